@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Runs every test of the project on a fresh clone: sets up what the tests need (a Python venv with
+# the reference implementations), builds the CLI, then runs `cargo test` and `pytest`.
+# Needs ../shared/data beside the checkout (real speech and motion); tests fail, not skip, without it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+
+if [ ! -d ../shared/data ]; then
+  echo "error: ../shared/data is missing: the tests run on the real recordings in it" >&2
+  exit 2
+fi
+
+# Python environment with the reference implementations (python-speech-features, librosa, parselmouth).
+if [ ! -x .venv/bin/python ]; then
+  python3 -m venv .venv
+fi
+.venv/bin/python -m pip install -q --disable-pip-version-check -r scripts/requirements-test.txt
+.venv/bin/python -m pip install -q --disable-pip-version-check -e python/train
+
+# Rust: build the CLI the Python tests drive, then the Rust tests.
+cargo build -p gesture-cli
+export GESTURE_CLI="$root/target/debug/gesture-cli"
+export GESTURE_SHARED="$root/../shared"
+cargo test --workspace
+
+# Python: parity tests against the references, and the training package's tests.
+.venv/bin/python -m ruff check python tests/python
+.venv/bin/python -m pytest -q tests/python python/train/tests
