@@ -1,0 +1,2 @@
+//! Feature-extraction benchmarks.
+fn main() {}

@@ -1,0 +1,2 @@
+//! `gesture-features`: speech audio in, the paper's feature sets out.
+#![deny(missing_docs)]
