@@ -10,3 +10,7 @@ pub mod intensity;
 pub mod pitch;
 
 pub use error::{FeatureError, Result};
+pub mod config;
+pub mod presets;
+
+pub use config::FeatureConfig;
