@@ -5,12 +5,25 @@
 //! matrix at the motion frame rate). Presets name the paper's settings.
 #![deny(missing_docs)]
 
+pub mod audio;
+pub mod config;
+pub mod decode;
+pub mod deltas;
 pub mod error;
+pub mod extract;
 pub mod intensity;
+pub mod mel;
+pub mod mfcc;
 pub mod pitch;
+pub mod pool;
+pub mod presets;
+pub mod prosody;
+pub mod resample;
 
 pub use error::{FeatureError, Result};
-pub mod config;
-pub mod presets;
 
+pub use audio::Audio;
 pub use config::FeatureConfig;
+pub use decode::decode_file;
+pub use extract::{extract, silence_vector, Features};
+pub use presets::preset;

@@ -119,7 +119,11 @@ pub fn preset(name: &str) -> Result<FeatureConfig> {
             })
         }
     };
-    Ok(FeatureConfig { sample_rate: None, fps: 20.0, blocks })
+    // The paper's Japanese recordings were 16 kHz; its presets analyse every input at that rate
+    // so that a model sees the same band whatever the file's rate (and the 5 ms spectrogram hop
+    // is a whole 80 samples). `trinity-demo` keeps the file's rate: its bundle sets 44.1 kHz.
+    let sample_rate = if name == "trinity-demo" { None } else { Some(16_000) };
+    Ok(FeatureConfig { sample_rate, fps: 20.0, blocks })
 }
 
 #[cfg(test)]

@@ -1,0 +1,248 @@
+//! Audio decoding: WAV through `hound`, everything else (and the WAV layouts hound does not
+//! read, such as 64-bit float) through Symphonia. The format is detected from the content, never
+//! from the file name. Channels are averaged to mono in floating point while decoding, so only
+//! the mono signal is ever held in memory.
+
+use crate::audio::Audio;
+use crate::error::{FeatureError, Result};
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::Path;
+use symphonia::core::audio::SampleBuffer;
+use symphonia::core::codecs::{DecoderOptions, CODEC_TYPE_NULL};
+use symphonia::core::errors::Error as SymError;
+use symphonia::core::formats::FormatOptions;
+use symphonia::core::io::MediaSourceStream;
+use symphonia::core::meta::MetadataOptions;
+use symphonia::core::probe::Hint;
+
+/// Decodes the audio file at `path` to mono.
+pub fn decode_file(path: impl AsRef<Path>) -> Result<Audio> {
+    let path = path.as_ref();
+    let io = |source| FeatureError::Io { path: path.to_path_buf(), source };
+    let mut head = [0u8; 12];
+    let got = read_prefix(path, &mut head).map_err(io)?;
+    if got == 0 {
+        return Err(FeatureError::EmptyFile { path: path.to_path_buf() });
+    }
+    let audio = if got == 12 && &head[0..4] == b"RIFF" && &head[8..12] == b"WAVE" {
+        match decode_wav(path)? {
+            Some(a) => a,
+            None => decode_symphonia(path)?,
+        }
+    } else {
+        decode_symphonia(path)?
+    };
+    if audio.samples.is_empty() {
+        return Err(FeatureError::NoSamples { path: path.to_path_buf() });
+    }
+    if let Some(index) = audio.samples.iter().position(|s| !s.is_finite()) {
+        return Err(FeatureError::NonFinite { path: path.to_path_buf(), index });
+    }
+    Ok(audio)
+}
+
+fn read_prefix(path: &Path, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut f = File::open(path)?;
+    let mut n = 0;
+    while n < buf.len() {
+        match f.read(&mut buf[n..])? {
+            0 => break,
+            k => n += k,
+        }
+    }
+    Ok(n)
+}
+
+/// Decodes a RIFF/WAVE file with hound; `Ok(None)` when hound does not support its layout.
+fn decode_wav(path: &Path) -> Result<Option<Audio>> {
+    let file = File::open(path).map_err(|source| FeatureError::Io { path: path.into(), source })?;
+    let malformed = |reason: String| FeatureError::Malformed { path: path.into(), reason };
+    let reader = match hound::WavReader::new(BufReader::new(file)) {
+        Ok(r) => r,
+        Err(hound::Error::Unsupported) => return Ok(None),
+        Err(hound::Error::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+            return Err(malformed("truncated WAV header".into()))
+        }
+        Err(hound::Error::IoError(source)) => {
+            return Err(FeatureError::Io { path: path.into(), source })
+        }
+        Err(e) => return Err(malformed(e.to_string())),
+    };
+    let spec = reader.spec();
+    let channels = spec.channels as usize;
+    if channels == 0 {
+        return Err(malformed("the header declares zero channels".into()));
+    }
+    if spec.sample_rate == 0 {
+        return Err(malformed("the header declares a sample rate of 0 Hz".into()));
+    }
+    let frames = reader.duration() as usize;
+    let mut mono = MonoMixer::new(channels, frames);
+    let map_err = |e: hound::Error, done: usize| match e {
+        hound::Error::IoError(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => malformed(
+            format!("truncated: the data chunk declares {frames} frames, the file ends after {done}"),
+        ),
+        e => malformed(e.to_string()),
+    };
+    match spec.sample_format {
+        hound::SampleFormat::Int => {
+            if !(1..=32).contains(&spec.bits_per_sample) {
+                return Ok(None);
+            }
+            let scale = 1.0 / (1u64 << (spec.bits_per_sample - 1)) as f64;
+            for s in reader.into_samples::<i32>() {
+                let done = mono.frames();
+                mono.push(s.map_err(|e| map_err(e, done))? as f64 * scale);
+            }
+        }
+        hound::SampleFormat::Float => {
+            if spec.bits_per_sample != 32 {
+                return Ok(None);
+            }
+            for s in reader.into_samples::<f32>() {
+                let done = mono.frames();
+                mono.push(s.map_err(|e| map_err(e, done))? as f64);
+            }
+        }
+    }
+    if !mono.is_whole_frames() {
+        return Err(malformed("the data chunk ends in the middle of a frame".into()));
+    }
+    Ok(Some(Audio { samples: mono.finish(), sample_rate: spec.sample_rate, source_channels: channels }))
+}
+
+/// Decodes any container/codec Symphonia knows (WAV, FLAC, MP3, Ogg Vorbis, MP4/AAC, MKV, …).
+fn decode_symphonia(path: &Path) -> Result<Audio> {
+    let file = File::open(path).map_err(|source| FeatureError::Io { path: path.into(), source })?;
+    let malformed = |reason: String| FeatureError::Malformed { path: path.into(), reason };
+    let mss = MediaSourceStream::new(Box::new(file), Default::default());
+    let probed = symphonia::default::get_probe()
+        .format(&Hint::new(), mss, &FormatOptions::default(), &MetadataOptions::default())
+        .map_err(|e| match e {
+            SymError::Unsupported(_) => FeatureError::UnsupportedFormat {
+                path: path.into(),
+                reason: "no known audio format signature in the content".into(),
+            },
+            SymError::IoError(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+                malformed("the file ends inside its header".into())
+            }
+            e => malformed(e.to_string()),
+        })?;
+    let mut format = probed.format;
+    let track = format
+        .tracks()
+        .iter()
+        .find(|t| t.codec_params.codec != CODEC_TYPE_NULL)
+        .ok_or_else(|| malformed("no audio track".into()))?;
+    let track_id = track.id;
+    let params = track.codec_params.clone();
+    let mut decoder = symphonia::default::get_codecs()
+        .make(&params, &DecoderOptions::default())
+        .map_err(|e| FeatureError::UnsupportedCodec {
+            path: path.into(),
+            codec: format!("{} ({e})", codec_name(params.codec)),
+        })?;
+    let mut sample_rate = params.sample_rate.unwrap_or(0);
+    let mut channels = params.channels.map_or(0, |c| c.count());
+    let mut mono: Option<MonoMixer> = None;
+    let mut buf: Option<SampleBuffer<f32>> = None;
+    let (mut good, mut bad) = (0usize, 0usize);
+    loop {
+        let packet = match format.next_packet() {
+            Ok(p) => p,
+            Err(SymError::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+            Err(SymError::ResetRequired) => break,
+            Err(e) => return Err(malformed(e.to_string())),
+        };
+        if packet.track_id() != track_id {
+            continue;
+        }
+        let decoded = match decoder.decode(&packet) {
+            Ok(d) => d,
+            // A damaged packet: skip it as players do, but fail if nothing decodes at all.
+            Err(SymError::DecodeError(_)) => {
+                bad += 1;
+                continue;
+            }
+            Err(SymError::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+            Err(e) => return Err(malformed(e.to_string())),
+        };
+        good += 1;
+        let spec = *decoded.spec();
+        let ch = spec.channels.count();
+        if ch == 0 {
+            return Err(malformed("a packet has zero channels".into()));
+        }
+        if mono.is_none() {
+            channels = ch;
+            sample_rate = spec.rate;
+            mono = Some(MonoMixer::new(ch, params.n_frames.unwrap_or(0) as usize));
+        } else if ch != channels || spec.rate != sample_rate {
+            return Err(malformed("the channel layout or rate changes mid-stream".into()));
+        }
+        let needed = decoded.capacity();
+        if buf.as_ref().is_none_or(|b| b.capacity() < needed) {
+            buf = Some(SampleBuffer::new(needed as u64, spec));
+        }
+        let b = buf.as_mut().expect("allocated above");
+        b.copy_interleaved_ref(decoded);
+        let m = mono.as_mut().expect("created above");
+        for &s in b.samples() {
+            m.push(s as f64);
+        }
+    }
+    let Some(mono) = mono else {
+        return Err(if bad > 0 {
+            malformed(format!("none of its {bad} packets could be decoded"))
+        } else {
+            FeatureError::NoSamples { path: path.into() }
+        });
+    };
+    if bad > good {
+        return Err(malformed(format!("{bad} of {} packets could not be decoded", bad + good)));
+    }
+    if sample_rate == 0 {
+        return Err(malformed("the stream declares a sample rate of 0 Hz".into()));
+    }
+    Ok(Audio { samples: mono.finish(), sample_rate, source_channels: channels })
+}
+
+fn codec_name(codec: symphonia::core::codecs::CodecType) -> String {
+    symphonia::default::get_codecs()
+        .get_codec(codec)
+        .map_or_else(|| format!("codec id {codec}"), |d| d.short_name.to_string())
+}
+
+/// Averages interleaved channels to mono in f64 as samples arrive.
+struct MonoMixer {
+    channels: usize,
+    acc: f64,
+    k: usize,
+    out: Vec<f32>,
+}
+
+impl MonoMixer {
+    fn new(channels: usize, frames_hint: usize) -> Self {
+        Self { channels, acc: 0.0, k: 0, out: Vec::with_capacity(frames_hint) }
+    }
+    #[inline]
+    fn push(&mut self, s: f64) {
+        self.acc += s;
+        self.k += 1;
+        if self.k == self.channels {
+            self.out.push((self.acc / self.channels as f64) as f32);
+            self.acc = 0.0;
+            self.k = 0;
+        }
+    }
+    fn frames(&self) -> usize {
+        self.out.len()
+    }
+    fn is_whole_frames(&self) -> bool {
+        self.k == 0
+    }
+    fn finish(self) -> Vec<f32> {
+        self.out
+    }
+}

@@ -1,0 +1,230 @@
+//! Log mel spectrogram with librosa semantics (SPEC.md §3.2): centred STFT (reflect or zero
+//! padding of half a window), periodic Hann window, `|X|^power`, Slaney mel filters with Slaney
+//! area normalisation, then `ln(S + offset)`.
+
+use crate::config::{MelConfig, PadMode};
+use crate::error::{FeatureError, Result};
+use ndarray::Array2;
+use realfft::{RealFftPlanner, RealToComplex};
+use std::sync::Arc;
+
+/// Slaney's mel scale as librosa's `hz_to_mel(htk=False)`: linear below 1 kHz, log above.
+fn hz_to_mel(hz: f64) -> f64 {
+    let f_sp = 200.0 / 3.0;
+    let min_log_hz = 1000.0;
+    let min_log_mel = min_log_hz / f_sp;
+    let logstep = 6.4f64.ln() / 27.0;
+    if hz >= min_log_hz {
+        min_log_mel + (hz / min_log_hz).ln() / logstep
+    } else {
+        hz / f_sp
+    }
+}
+
+fn mel_to_hz(mel: f64) -> f64 {
+    let f_sp = 200.0 / 3.0;
+    let min_log_hz = 1000.0;
+    let min_log_mel = min_log_hz / f_sp;
+    let logstep = 6.4f64.ln() / 27.0;
+    if mel >= min_log_mel {
+        min_log_hz * (logstep * (mel - min_log_mel)).exp()
+    } else {
+        f_sp * mel
+    }
+}
+
+/// librosa's `filters.mel(sr, n_fft, n_mels, fmin, fmax, htk=False, norm="slaney")` as sparse rows.
+fn mel_filters(sr: f64, n_fft: usize, n_mels: usize, fmin: f64, fmax: f64) -> Vec<(usize, Vec<f64>)> {
+    let nbins = n_fft / 2 + 1;
+    let d = 1.0 / (n_fft as f64 * (1.0 / sr));
+    let fftfreqs: Vec<f64> = (0..nbins).map(|i| i as f64 * d).collect();
+    let (lo, hi) = (hz_to_mel(fmin), hz_to_mel(fmax));
+    let n = n_mels + 2;
+    let step = (hi - lo) / (n - 1) as f64;
+    let mel_f: Vec<f64> = (0..n)
+        .map(|i| mel_to_hz(if i == n - 1 { hi } else { lo + step * i as f64 }))
+        .collect();
+    (0..n_mels)
+        .map(|i| {
+            let (fd0, fd1) = (mel_f[i + 1] - mel_f[i], mel_f[i + 2] - mel_f[i + 1]);
+            let enorm = 2.0 / (mel_f[i + 2] - mel_f[i]);
+            let w: Vec<f64> = fftfreqs
+                .iter()
+                .map(|&f| {
+                    let lower = -(mel_f[i] - f) / fd0;
+                    let upper = (mel_f[i + 2] - f) / fd1;
+                    lower.min(upper).max(0.0) * enorm
+                })
+                .collect();
+            let start = w.iter().position(|&v| v > 0.0).unwrap_or(0);
+            let end = w.iter().rposition(|&v| v > 0.0).map_or(start, |e| e + 1);
+            (start, w[start..end].to_vec())
+        })
+        .collect()
+}
+
+/// A planned log-mel analysis for one configuration and sample rate.
+pub struct MelPlan {
+    n_fft: usize,
+    hop: usize,
+    center: bool,
+    pad_mode: PadMode,
+    power: f64,
+    log_offset: f64,
+    scale: f64,
+    window: Vec<f64>,
+    filters: Vec<(usize, Vec<f64>)>,
+    fft: Arc<dyn RealToComplex<f64>>,
+}
+
+impl MelPlan {
+    /// Plans the analysis of `config` at `sample_rate` Hz; lengths in seconds are rounded to
+    /// whole samples.
+    pub fn new(config: &MelConfig, sample_rate: u32) -> Result<Self> {
+        let fs = sample_rate as f64;
+        let n_fft = (config.n_fft_s * fs).round() as usize;
+        let hop_exact = config.hop_s * fs;
+        let hop = hop_exact.round() as usize;
+        if n_fft < 2 || hop == 0 {
+            return Err(FeatureError::Config(format!(
+                "mel window {} s / hop {} s is too short at {sample_rate} Hz",
+                config.n_fft_s, config.hop_s
+            )));
+        }
+        if (hop as f64 - hop_exact).abs() > 1e-6 * hop_exact {
+            return Err(FeatureError::Config(format!(
+                "a mel hop of {} s is {hop_exact} samples at {sample_rate} Hz, not a whole number: \
+                 frames would drift against the motion; set the configuration's sample_rate \
+                 (e.g. 16000 or 48000)",
+                config.hop_s
+            )));
+        }
+        let fmax = config.fmax.unwrap_or(fs / 2.0);
+        if fmax > fs / 2.0 + 1e-9 {
+            return Err(FeatureError::Config(format!(
+                "mel fmax {fmax} Hz exceeds half the sample rate ({sample_rate} Hz)"
+            )));
+        }
+        let window = (0..n_fft)
+            .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos())
+            .collect();
+        Ok(Self {
+            n_fft,
+            hop,
+            center: config.center,
+            pad_mode: config.pad_mode,
+            power: config.power,
+            log_offset: config.log_offset,
+            scale: config.sample_scale.factor(),
+            window,
+            filters: mel_filters(fs, n_fft, config.n_mels, config.fmin, fmax),
+            fft: RealFftPlanner::<f64>::new().plan_fft_forward(n_fft),
+        })
+    }
+
+    /// Number of frames for `n` samples.
+    pub fn frame_count(&self, n: usize) -> usize {
+        let padded = if self.center { n + 2 * (self.n_fft / 2) } else { n };
+        if padded < self.n_fft {
+            0
+        } else {
+            1 + (padded - self.n_fft) / self.hop
+        }
+    }
+
+    /// Sample `i` of the (virtually) padded signal, `i` relative to the original start.
+    fn padded(&self, samples: &[f32], i: isize) -> f64 {
+        let n = samples.len() as isize;
+        let idx = if (0..n).contains(&i) {
+            i
+        } else {
+            match self.pad_mode {
+                PadMode::Constant => return 0.0,
+                PadMode::Reflect if n == 1 => 0,
+                PadMode::Reflect => {
+                    let period = 2 * (n - 1);
+                    let m = i.rem_euclid(period);
+                    if m >= n {
+                        period - m
+                    } else {
+                        m
+                    }
+                }
+            }
+        };
+        samples[idx as usize] as f64 * self.scale
+    }
+
+    /// Log mel spectrogram of `samples` as a `[frames, n_mels]` matrix.
+    pub fn compute(&self, samples: &[f32]) -> Array2<f64> {
+        let frames = if samples.is_empty() { 0 } else { self.frame_count(samples.len()) };
+        let mut out = Array2::<f64>::zeros((frames, self.filters.len()));
+        let mut input = self.fft.make_input_vec();
+        let mut spectrum = self.fft.make_output_vec();
+        let mut scratch = self.fft.make_scratch_vec();
+        let mut mag = vec![0.0f64; spectrum.len()];
+        let offset = if self.center { (self.n_fft / 2) as isize } else { 0 };
+        let n = samples.len() as isize;
+        for (f, mut row) in out.rows_mut().into_iter().enumerate() {
+            let start = (f * self.hop) as isize - offset;
+            if start >= 0 && start + self.n_fft as isize <= n {
+                let s = &samples[start as usize..start as usize + self.n_fft];
+                for ((v, &x), w) in input.iter_mut().zip(s).zip(&self.window) {
+                    *v = x as f64 * self.scale * w;
+                }
+            } else {
+                for (k, (v, w)) in input.iter_mut().zip(&self.window).enumerate() {
+                    *v = self.padded(samples, start + k as isize) * w;
+                }
+            }
+            self.fft
+                .process_with_scratch(&mut input, &mut spectrum, &mut scratch)
+                .expect("buffers come from the plan");
+            for (m, c) in mag.iter_mut().zip(&spectrum) {
+                let p = c.norm_sqr();
+                *m = if self.power == 2.0 { p } else { p.sqrt().powf(self.power) };
+            }
+            for (v, (start, w)) in row.iter_mut().zip(&self.filters) {
+                let s: f64 = w.iter().zip(&mag[*start..]).map(|(a, b)| a * b).sum();
+                *v = (s + self.log_offset).ln();
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slaney_scale_round_trips() {
+        for hz in [0.0, 20.0, 500.0, 999.0, 1000.0, 4000.0, 8000.0, 22050.0] {
+            assert!((mel_to_hz(hz_to_mel(hz)) - hz).abs() < 1e-9 * (1.0 + hz));
+        }
+        assert!((hz_to_mel(1000.0) - 15.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn reflect_padding_mirrors_without_the_edge() {
+        let cfg = MelConfig {
+            n_fft_s: 8.0 / 1000.0,
+            hop_s: 0.002,
+            n_mels: 2,
+            fmin: 0.0,
+            fmax: None,
+            power: 2.0,
+            center: true,
+            pad_mode: PadMode::Reflect,
+            log_offset: 1e-10,
+            sample_scale: crate::config::SampleScale::Unit,
+            deltas: None,
+            pool: crate::config::Pooling::NONE,
+        };
+        let p = MelPlan::new(&cfg, 1000).unwrap();
+        let x = [1.0f32, 2.0, 3.0];
+        let got: Vec<f64> = (-4..7).map(|i| p.padded(&x, i)).collect();
+        // numpy.pad([1,2,3], 4, mode="reflect")[0:11] = [1,2,3,2,1,2,3,2,1,2,3]
+        assert_eq!(got, vec![1.0, 2.0, 3.0, 2.0, 1.0, 2.0, 3.0, 2.0, 1.0, 2.0, 3.0]);
+    }
+}

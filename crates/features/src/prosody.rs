@@ -1,0 +1,96 @@
+//! The paper's four prosodic features (SPEC.md §3.3): Praat intensity and pitch sampled at
+//! `t = 0, Δ, 2Δ, … < duration − Δ`, normalised as Chiu & Marsella (2011)
+//! (`max(ln(dB) − 3, 0)`, `max(ln(F0 + 1) − 4, 0)`), and their backward differences divided by Δ
+//! in milliseconds. Column order `[intensity, Δintensity, pitch, Δpitch]` as the original code.
+
+use crate::config::ProsodyConfig;
+use crate::error::Result;
+use crate::intensity::{intensity_track, IntensityTrack};
+use crate::pitch::{pitch_track, PitchTrack};
+use ndarray::Array2;
+
+/// The sampling grid: `numpy.arange(0, duration − Δ, Δ)`.
+pub fn sample_times(duration: f64, dt: f64) -> Vec<f64> {
+    let stop = duration - dt;
+    if stop <= 0.0 {
+        return Vec::new();
+    }
+    let n = (stop / dt).ceil() as usize;
+    (0..n).map(|i| i as f64 * dt).collect()
+}
+
+/// The raw Praat tracks of one signal.
+pub struct ProsodyTracks {
+    /// The pitch contour.
+    pub pitch: PitchTrack,
+    /// The intensity contour.
+    pub intensity: IntensityTrack,
+}
+
+/// Runs both Praat analyses.
+pub fn tracks(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Result<ProsodyTracks> {
+    let fs = sample_rate as f64;
+    Ok(ProsodyTracks {
+        pitch: pitch_track(samples, fs, config.time_step, &config.pitch)?,
+        intensity: intensity_track(samples, fs, config.time_step, &config.intensity)?,
+    })
+}
+
+/// Raw F0 in Hz (0 where unvoiced or undefined) on the sampling grid, as a `[n, 1]` matrix.
+pub fn raw_pitch(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Result<Array2<f64>> {
+    let fs = sample_rate as f64;
+    let track = pitch_track(samples, fs, config.time_step, &config.pitch)?;
+    let times = sample_times(samples.len() as f64 / fs, config.time_step);
+    Ok(Array2::from_shape_fn((times.len(), 1), |(i, _)| track.value_at(times[i]).unwrap_or(0.0)))
+}
+
+/// Raw intensity in dB (0 where undefined) on the sampling grid, as a `[n, 1]` matrix.
+pub fn raw_intensity(
+    samples: &[f32],
+    sample_rate: u32,
+    config: &ProsodyConfig,
+) -> Result<Array2<f64>> {
+    let fs = sample_rate as f64;
+    let track = intensity_track(samples, fs, config.time_step, &config.intensity)?;
+    let times = sample_times(samples.len() as f64 / fs, config.time_step);
+    Ok(Array2::from_shape_fn((times.len(), 1), |(i, _)| {
+        track.value_at(times[i]).filter(|v| v.is_finite()).unwrap_or(0.0)
+    }))
+}
+
+/// The four normalised prosodic features on the sampling grid, `[n, 4]`.
+pub fn prosody(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Result<Array2<f64>> {
+    let t = tracks(samples, sample_rate, config)?;
+    let times = sample_times(samples.len() as f64 / sample_rate as f64, config.time_step);
+    let dt_ms = config.time_step * 1000.0;
+    let mut out = Array2::<f64>::zeros((times.len(), 4));
+    let (mut prev_i, mut prev_p) = (0.0, 0.0);
+    for (k, &time) in times.iter().enumerate() {
+        let db = t.intensity.value_at(time).filter(|v| v.is_finite()).unwrap_or(0.0);
+        let f0 = t.pitch.value_at(time).filter(|v| v.is_finite()).unwrap_or(0.0);
+        let int_n = (db.max(f64::EPSILON).ln() - 3.0).max(0.0);
+        let pitch_n = ((f0 + 1.0).ln() - 4.0).max(0.0);
+        out[[k, 0]] = int_n;
+        out[[k, 2]] = pitch_n;
+        if k > 0 {
+            out[[k, 1]] = (int_n - prev_i) / dt_ms;
+            out[[k, 3]] = (pitch_n - prev_p) / dt_ms;
+        }
+        prev_i = int_n;
+        prev_p = pitch_n;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_matches_numpy_arange() {
+        // numpy.arange(0, 1.0 - 0.005, 0.005) has 199 values; 68.8333125 s gives 13766.
+        assert_eq!(sample_times(1.0, 0.005).len(), 199);
+        assert_eq!(sample_times(1_101_333.0 / 16000.0, 0.005).len(), 13766);
+        assert!(sample_times(0.004, 0.005).is_empty());
+    }
+}
