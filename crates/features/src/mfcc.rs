@@ -61,6 +61,15 @@ impl MfccPlan {
                 config.winlen, config.winstep
             )));
         }
+        let step_exact = config.winstep * fs;
+        if (frame_step as f64 - step_exact).abs() > 1e-6 * step_exact.max(1.0) {
+            return Err(FeatureError::Config(format!(
+                "an MFCC step of {} s is {step_exact} samples at {sample_rate} Hz, not a whole \
+                 number: frames would drift against the motion; set the configuration's \
+                 sample_rate (e.g. 16000 or 44100)",
+                config.winstep
+            )));
+        }
         let highfreq = config.highfreq.unwrap_or(fs / 2.0);
         if highfreq > fs / 2.0 + 1e-9 {
             return Err(FeatureError::Config(format!(

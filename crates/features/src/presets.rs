@@ -119,10 +119,10 @@ pub fn preset(name: &str) -> Result<FeatureConfig> {
             })
         }
     };
-    // The paper's Japanese recordings were 16 kHz; its presets analyse every input at that rate
-    // so that a model sees the same band whatever the file's rate (and the 5 ms spectrogram hop
-    // is a whole 80 samples). `trinity-demo` keeps the file's rate: its bundle sets 44.1 kHz.
-    let sample_rate = if name == "trinity-demo" { None } else { Some(16_000) };
+    // Every preset analyses its input at the rate of the data its models were trained on, so a
+    // model sees the same band whatever the file's rate and every frame step is a whole number
+    // of samples: the paper's Japanese recordings were 16 kHz, the Trinity data 44.1 kHz.
+    let sample_rate = Some(if name == "trinity-demo" { 44_100 } else { 16_000 });
     Ok(FeatureConfig { sample_rate, fps: 20.0, blocks })
 }
 
