@@ -28,7 +28,16 @@ pub fn decode_file(path: impl AsRef<Path>) -> Result<Audio> {
     let audio = if got == 12 && &head[0..4] == b"RIFF" && &head[8..12] == b"WAVE" {
         match decode_wav(path)? {
             Some(a) => a,
-            None => decode_symphonia(path)?,
+            None => decode_symphonia(path).map_err(|e| match (e, wav_format_tag(path)) {
+                // Neither decoder reads this WAV: name its codec rather than the container.
+                (FeatureError::UnsupportedFormat { .. }, Some(tag)) => {
+                    FeatureError::UnsupportedCodec {
+                        path: path.into(),
+                        codec: format!("WAV format tag 0x{tag:04x}"),
+                    }
+                }
+                (e, _) => e,
+            })?,
         }
     } else {
         decode_symphonia(path)?
@@ -40,6 +49,22 @@ pub fn decode_file(path: impl AsRef<Path>) -> Result<Audio> {
         return Err(FeatureError::NonFinite { path: path.to_path_buf(), index });
     }
     Ok(audio)
+}
+
+/// The format tag of a WAV file's `fmt ` chunk, if it can be found in the first 4 KiB.
+fn wav_format_tag(path: &Path) -> Option<u16> {
+    let mut buf = [0u8; 4096];
+    let n = read_prefix(path, &mut buf).ok()?;
+    let buf = &buf[..n];
+    let at = buf.windows(4).position(|w| w == b"fmt ")?;
+    let tag = buf.get(at + 8..at + 10)?;
+    let tag = u16::from_le_bytes([tag[0], tag[1]]);
+    if tag == 0xFFFE {
+        // WAVE_FORMAT_EXTENSIBLE: the real tag opens the sub-format GUID.
+        let sub = buf.get(at + 32..at + 34)?;
+        return Some(u16::from_le_bytes([sub[0], sub[1]]));
+    }
+    Some(tag)
 }
 
 fn read_prefix(path: &Path, buf: &mut [u8]) -> std::io::Result<usize> {
@@ -60,12 +85,11 @@ fn decode_wav(path: &Path) -> Result<Option<Audio>> {
     let malformed = |reason: String| FeatureError::Malformed { path: path.into(), reason };
     let reader = match hound::WavReader::new(BufReader::new(file)) {
         Ok(r) => r,
-        Err(hound::Error::Unsupported) => return Ok(None),
-        Err(hound::Error::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
-            return Err(malformed("truncated WAV header".into()))
-        }
-        Err(hound::Error::IoError(source)) => {
-            return Err(FeatureError::Io { path: path.into(), source })
+        // Layouts hound does not read (64-bit float, A-law, …) go to Symphonia.
+        Err(hound::Error::Unsupported | hound::Error::FormatError(_)) => return Ok(None),
+        // The file opened, so a read error in the header means it ends too early.
+        Err(hound::Error::IoError(e)) => {
+            return Err(malformed(format!("truncated WAV header ({e})")))
         }
         Err(e) => return Err(malformed(e.to_string())),
     };
@@ -80,9 +104,9 @@ fn decode_wav(path: &Path) -> Result<Option<Audio>> {
     let frames = reader.duration() as usize;
     let mut mono = MonoMixer::new(channels, frames);
     let map_err = |e: hound::Error, done: usize| match e {
-        hound::Error::IoError(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => malformed(
-            format!("truncated: the data chunk declares {frames} frames, the file ends after {done}"),
-        ),
+        hound::Error::IoError(_) => malformed(format!(
+            "truncated: the data chunk declares {frames} frames, the file ends after {done}"
+        )),
         e => malformed(e.to_string()),
     };
     match spec.sample_format {
@@ -117,8 +141,10 @@ fn decode_symphonia(path: &Path) -> Result<Audio> {
     let file = File::open(path).map_err(|source| FeatureError::Io { path: path.into(), source })?;
     let malformed = |reason: String| FeatureError::Malformed { path: path.into(), reason };
     let mss = MediaSourceStream::new(Box::new(file), Default::default());
+    // Gapless: trim encoder delay and padding (MP3, AAC) so sample 0 is the recording's first.
+    let format_opts = FormatOptions { enable_gapless: true, ..Default::default() };
     let probed = symphonia::default::get_probe()
-        .format(&Hint::new(), mss, &FormatOptions::default(), &MetadataOptions::default())
+        .format(&Hint::new(), mss, &format_opts, &MetadataOptions::default())
         .map_err(|e| match e {
             SymError::Unsupported(_) => FeatureError::UnsupportedFormat {
                 path: path.into(),
