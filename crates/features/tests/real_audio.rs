@@ -1,0 +1,58 @@
+//! Feature extraction on the real recordings in ../shared/data: alignment with the motion frame
+//! rate, finiteness on silence and very short audio.
+
+use gesture_features::{decode_file, extract, preset, silence_vector, Audio, FeatureError};
+use std::path::PathBuf;
+
+fn data(rel: &str) -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel);
+    assert!(p.exists(), "{} is missing: tests run on the real data in ../shared/data", p.display());
+    p
+}
+
+#[test]
+fn zeggs_features_have_one_frame_per_motion_frame() {
+    // 1 101 333 samples at 16 kHz = 68.833 s; its BVH has 2065 frames at 30 fps, i.e. motion
+    // frames at k/20 s for k = 0..=1376 (1377 frames) once resampled to 20 fps. Feature frame k
+    // starts at k/20 s; the trailing partial block (68.80..68.83 s) still gives frame 1376.
+    let audio = decode_file(data("paired/zeggs/067_Speech_2_x_1_0.wav")).unwrap();
+    assert_eq!(audio.samples.len(), 1_101_333);
+    for name in ["mfcc", "spectrogram", "mfcc+spectrogram"] {
+        let f = extract(&audio, &preset(name).unwrap()).unwrap();
+        println!("{name}: {} frames × {} dims", f.frames(), f.data.ncols());
+        assert_eq!(f.frames(), 1377, "{name}");
+        assert!(f.data.iter().all(|v| v.is_finite()), "{name}");
+    }
+}
+
+#[test]
+fn silence_gives_finite_features_equal_to_the_padding() {
+    let cfg = preset("mfcc+spectrogram").unwrap();
+    let silent = Audio::new(vec![0.0; 32_000], 16_000);
+    let f = extract(&silent, &cfg).unwrap();
+    assert!(f.data.iter().all(|v| v.is_finite()));
+    let pad = silence_vector(&cfg).unwrap();
+    assert!((pad[0] as f64 - f64::EPSILON.ln()).abs() < 1e-4, "c0 of silence {}", pad[0]);
+    assert!((pad[26] as f64 - 1e-10f64.ln()).abs() < 1e-4, "log mel of silence {}", pad[26]);
+    for row in f.data.rows() {
+        for (a, b) in row.iter().zip(&pad) {
+            assert!((a - b).abs() < 1e-4);
+        }
+    }
+}
+
+#[test]
+fn audio_shorter_than_one_window_is_one_padded_frame() {
+    // 5 ms of real speech at 16 kHz: shorter than the 20 ms MFCC window and the 46 ms mel window.
+    let audio = decode_file(data("speech/arctic/arctic_a0007.wav")).unwrap();
+    let short = Audio::new(audio.samples[8000..8080].to_vec(), 16_000);
+    let f = extract(&short, &preset("mfcc+spectrogram").unwrap()).unwrap();
+    assert_eq!(f.frames(), 1);
+    assert!(f.data.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn empty_audio_is_a_clear_error() {
+    let e = extract(&Audio::new(vec![], 16_000), &preset("mfcc").unwrap()).unwrap_err();
+    assert!(matches!(e, FeatureError::TooShort { .. }), "{e}");
+}
