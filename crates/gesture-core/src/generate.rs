@@ -1,0 +1,119 @@
+//! The three generation pipelines: audio → features → speech network → (motion decoder) →
+//! de-normalised joint positions.
+
+use crate::bundle::{Bundle, System};
+use crate::network::NetworkError;
+use gesture_features::{extract, Audio, FeatureError, Features};
+use ndarray::{s, Array2, Axis};
+
+/// Errors of generation.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GenerateError {
+    /// Feature extraction failed (audio too short, bad configuration, …).
+    #[error(transparent)]
+    Features(#[from] FeatureError),
+    /// A network failed to run.
+    #[error("model: {0}")]
+    Network(#[from] NetworkError),
+}
+
+/// Runs a bundle on speech. Holds no per-call state: share one across threads.
+pub struct Generator {
+    bundle: Bundle,
+}
+
+impl Generator {
+    /// Wraps a loaded bundle.
+    pub fn new(bundle: Bundle) -> Self {
+        Self { bundle }
+    }
+
+    /// The bundle.
+    pub fn bundle(&self) -> &Bundle {
+        &self.bundle
+    }
+
+    /// The bundle's features of `audio`.
+    pub fn features(&self, audio: &Audio) -> Result<Features, GenerateError> {
+        Ok(extract(audio, &self.bundle.manifest.features)?)
+    }
+
+    /// Joint positions (`[frames, joints·3]`, cm, de-normalised, not post-processed) for
+    /// `audio`: one frame per feature frame.
+    pub fn positions(&self, audio: &Audio) -> Result<Array2<f32>, GenerateError> {
+        let f = self.features(audio)?;
+        self.positions_from_features(&f.data)
+    }
+
+    /// Joint positions from features already computed with the bundle's configuration.
+    pub fn positions_from_features(&self, feats: &Array2<f32>) -> Result<Array2<f32>, GenerateError> {
+        let raw = self.network_output(feats, false)?;
+        Ok(self.denormalise(raw))
+    }
+
+    /// The networks' normalised output for `feats`; `naive` recomputes every window from
+    /// scratch (the reference the shared computation must equal).
+    pub fn network_output(&self, feats: &Array2<f32>, naive: bool) -> Result<Array2<f32>, GenerateError> {
+        let m = &self.bundle.manifest;
+        let mut x = feats.clone();
+        if let Some(n) = &m.input_norm {
+            for mut row in x.axis_iter_mut(Axis(0)) {
+                for ((v, mu), sc) in row.iter_mut().zip(&n.mean).zip(&n.scale) {
+                    *v = (*v - mu) / sc;
+                }
+            }
+        }
+        let out = match m.system {
+            System::Aud2motion => self.bundle.speech.sequence(x.view())?,
+            System::Aud2pose | System::Aud2repr2pose => {
+                let padded = self.pad(&x);
+                let len = 2 * m.context + 1;
+                let code = if naive {
+                    self.bundle.speech.windows_naive(padded.view(), len)?
+                } else {
+                    self.bundle.speech.windows(padded.view(), len)?
+                };
+                match &self.bundle.decoder {
+                    Some(dec) => dec.run(code.view())?,
+                    None => code,
+                }
+            }
+        };
+        Ok(out)
+    }
+
+    /// `C` frames of (normalised) silence on each side of `x`.
+    fn pad(&self, x: &Array2<f32>) -> Array2<f32> {
+        let m = &self.bundle.manifest;
+        let c = m.context;
+        let mut pad: Vec<f32> = m.padding.clone();
+        if let Some(n) = &m.input_norm {
+            for ((v, mu), sc) in pad.iter_mut().zip(&n.mean).zip(&n.scale) {
+                *v = (*v - mu) / sc;
+            }
+        }
+        let (t, d) = x.dim();
+        let mut p = Array2::<f32>::zeros((t + 2 * c, d));
+        for i in 0..c {
+            p.row_mut(i).assign(&ndarray::ArrayView1::from(&pad));
+            p.row_mut(t + c + i).assign(&ndarray::ArrayView1::from(&pad));
+        }
+        p.slice_mut(s![c..c + t, ..]).assign(x);
+        p
+    }
+
+    /// `y = y_n · scale + mean`, keeping the position columns only.
+    fn denormalise(&self, raw: Array2<f32>) -> Array2<f32> {
+        let m = &self.bundle.manifest;
+        let norm = &m.output_norm;
+        let k = m.motion.position_dims();
+        let mut out = raw.slice(s![.., ..k]).to_owned();
+        for mut row in out.axis_iter_mut(Axis(0)) {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = *v * norm.scale[j] + norm.mean[j];
+            }
+        }
+        out
+    }
+}

@@ -1,0 +1,198 @@
+//! Runnable networks: the speech network split at its GRU (frame-wise part and head on tract,
+//! the recurrence on our kernel), and plain graphs such as the motion decoder.
+
+use crate::onnx_split::{split, GruOutput, SplitError};
+use crate::recurrent::Gru;
+use ndarray::{s, Array2, ArrayView2};
+use std::sync::Arc;
+use tract_onnx::pb::ModelProto;
+use tract_onnx::prelude::*;
+
+/// Errors of running or preparing a network (the caller names the file).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum NetworkError {
+    /// The graph could not be split at its recurrent layer.
+    #[error(transparent)]
+    Split(#[from] SplitError),
+    /// tract rejected or failed to run a graph.
+    #[error("{0}")]
+    Tract(String),
+    /// A tensor had an unexpected shape.
+    #[error("shape mismatch: {0}")]
+    Shape(String),
+}
+
+fn tract_err(e: impl std::fmt::Display) -> NetworkError {
+    NetworkError::Tract(format!("{e:#}"))
+}
+
+type Plan = Arc<TypedRunnableModel>;
+
+/// Loads `proto` with its single input given `shape` (symbolic axes as `None`).
+fn plan(proto: &ModelProto, shape: &[Option<usize>]) -> Result<Plan, NetworkError> {
+    let mut model = tract_onnx::onnx().model_for_proto_model(proto).map_err(tract_err)?;
+    let dims: TVec<TDim> = shape
+        .iter()
+        .enumerate()
+        .map(|(i, d)| match d {
+            Some(n) => (*n).to_dim(),
+            None => model.symbols.sym(&format!("n{i}")).to_dim(),
+        })
+        .collect();
+    model = model.with_input_fact(0, f32::fact(dims).into()).map_err(tract_err)?;
+    model.into_optimized().map_err(tract_err)?.into_runnable().map_err(tract_err)
+}
+
+/// Runs a plan on one f32 tensor, returning the output's shape and values.
+fn run(plan: &Plan, shape: &[usize], data: &[f32]) -> Result<(Vec<usize>, Vec<f32>), NetworkError> {
+    let input = Tensor::from_shape(shape, data).map_err(tract_err)?;
+    let out = plan.run(tvec!(input.into())).map_err(tract_err)?;
+    let t = out[0].clone().into_tensor();
+    let values = t.as_slice::<f32>().map_err(tract_err)?.to_vec();
+    Ok((t.shape().to_vec(), values))
+}
+
+/// A plain feed-forward graph with one `[batch, in]` input and one `[batch, out]` output.
+pub struct Dense {
+    plan: Plan,
+    input: usize,
+    output: usize,
+}
+
+impl Dense {
+    /// Prepares `proto` for `[batch, input]` inputs.
+    pub fn new(proto: &ModelProto, input: usize, output: usize) -> Result<Self, NetworkError> {
+        Ok(Self { plan: plan(proto, &[None, Some(input)])?, input, output })
+    }
+
+    /// Runs the graph on every row of `x`.
+    pub fn run(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
+        if x.ncols() != self.input {
+            return Err(NetworkError::Shape(format!("input has {} columns, not {}", x.ncols(), self.input)));
+        }
+        let x = x.as_standard_layout();
+        let (shape, v) = run(&self.plan, &[x.nrows(), self.input], x.as_slice().expect("standard"))?;
+        if shape != [x.nrows(), self.output] {
+            return Err(NetworkError::Shape(format!(
+                "output shape {shape:?}, expected [{}, {}]",
+                x.nrows(),
+                self.output
+            )));
+        }
+        Ok(Array2::from_shape_vec((x.nrows(), self.output), v).expect("checked"))
+    }
+}
+
+/// The speech network split at its GRU.
+pub struct SpeechNet {
+    pre: Option<Plan>,
+    input: usize,
+    gru: Gru,
+    post: Plan,
+    post_input: GruOutput,
+    output: usize,
+}
+
+/// Windows processed together: bounds memory on long recordings (the projections of a chunk
+/// are `chunk + 2C` frames × 3H per direction).
+const CHUNK: usize = 512;
+
+impl SpeechNet {
+    /// Splits and prepares `proto` for `input` feature columns and `output` result columns.
+    pub fn new(proto: &ModelProto, input: usize, output: usize) -> Result<Self, NetworkError> {
+        let sg = split(proto)?;
+        if sg.batch_first {
+            return Err(NetworkError::Shape("GRU layout = 1 (batch first) is not supported".into()));
+        }
+        let pre = if sg.pre.graph.as_ref().is_some_and(|g| g.node.is_empty()) {
+            None
+        } else {
+            Some(plan(&sg.pre, &[Some(1), None, Some(input)])?)
+        };
+        let dirs = sg.gru.directions.len();
+        let post_shape = match sg.post_input {
+            GruOutput::Final => vec![Some(dirs), None, Some(sg.gru.hidden())],
+            GruOutput::Sequence => vec![None, Some(dirs), Some(1), Some(sg.gru.hidden())],
+        };
+        let post = plan(&sg.post, &post_shape)?;
+        Ok(Self { pre, input, gru: sg.gru, post, post_input: sg.post_input, output })
+    }
+
+    /// Which GRU output the head reads: windows (`Final`) or whole sequences (`Sequence`).
+    pub fn reads(&self) -> GruOutput {
+        self.post_input
+    }
+
+    /// The frame-wise part on `x` (`[T, input]`): the GRU input of every frame, `[T, F]`.
+    fn frames(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
+        let x = x.as_standard_layout();
+        let Some(pre) = &self.pre else { return Ok(x.to_owned()) };
+        let t = x.nrows();
+        let (shape, v) = run(pre, &[1, t, self.input], x.as_slice().expect("standard"))?;
+        let f = self.gru.input();
+        if shape.iter().product::<usize>() != t * f || !shape.contains(&t) {
+            return Err(NetworkError::Shape(format!(
+                "the layers before the GRU give {shape:?} for {t} frames; expected {t} × {f}"
+            )));
+        }
+        Ok(Array2::from_shape_vec((t, f), v).expect("checked"))
+    }
+
+    fn head(&self, states: Vec<f32>, shape: &[usize]) -> Result<Array2<f32>, NetworkError> {
+        let (oshape, v) = run(&self.post, shape, &states)?;
+        let rows: usize = oshape.iter().product::<usize>() / self.output.max(1);
+        if oshape.last() != Some(&self.output) {
+            return Err(NetworkError::Shape(format!(
+                "the network's output has shape {oshape:?}, expected … × {}",
+                self.output
+            )));
+        }
+        Ok(Array2::from_shape_vec((rows, self.output), v).expect("checked"))
+    }
+
+    /// Outputs for every window of `len` frames of `padded` (`[T + len − 1, input]`), sharing
+    /// the frame-wise work: window `i` covers padded frames `i .. i + len`.
+    pub fn windows(&self, padded: ArrayView2<f32>, len: usize) -> Result<Array2<f32>, NetworkError> {
+        let n = padded.nrows().saturating_sub(len - 1);
+        let mut out = Array2::<f32>::zeros((n, self.output));
+        let mut start = 0;
+        while start < n {
+            let end = (start + CHUNK).min(n);
+            let frames = self.frames(padded.slice(s![start..end + len - 1, ..]))?;
+            let gx = self.gru.project(frames.view());
+            let starts: Vec<usize> = (0..end - start).collect();
+            let states = self.gru.final_states(&gx, &starts, len);
+            let dirs = self.gru.directions.len();
+            let y = self.head(states, &[dirs, end - start, self.gru.hidden()])?;
+            out.slice_mut(s![start..end, ..]).assign(&y);
+            start = end;
+        }
+        Ok(out)
+    }
+
+    /// The same outputs computed window by window, each from scratch: the reference that the
+    /// shared computation must equal.
+    pub fn windows_naive(&self, padded: ArrayView2<f32>, len: usize) -> Result<Array2<f32>, NetworkError> {
+        let n = padded.nrows().saturating_sub(len - 1);
+        let mut out = Array2::<f32>::zeros((n, self.output));
+        for i in 0..n {
+            let frames = self.frames(padded.slice(s![i..i + len, ..]))?;
+            let gx = self.gru.project(frames.view());
+            let states = self.gru.final_states(&gx, &[0], len);
+            let y = self.head(states, &[self.gru.directions.len(), 1, self.gru.hidden()])?;
+            out.row_mut(i).assign(&y.row(0));
+        }
+        Ok(out)
+    }
+
+    /// One output per frame of `x` from a causal pass over the whole sequence (Aud2Motion).
+    pub fn sequence(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
+        let frames = self.frames(x)?;
+        let gx = self.gru.project(frames.view());
+        let y = self.gru.sequence(&gx);
+        let (t, dirs, h) = (y.nrows(), self.gru.directions.len(), self.gru.hidden());
+        let states = y.as_standard_layout().as_slice().expect("standard").to_vec();
+        self.head(states, &[t, dirs, 1, h])
+    }
+}

@@ -1,0 +1,309 @@
+//! Splitting a speech network's ONNX graph at its recurrent layer: the frame-wise part before the
+//! GRU node, the GRU's weights and attributes (run by [`crate::recurrent`]), and the part after it
+//! that acts on the GRU's output. Running the frame-wise part once per recording instead of once
+//! per 61-frame window is what makes window inference cheap.
+
+use crate::recurrent::{Activation, Gru, GruDirection};
+use ndarray::{Array1, Array2};
+use std::collections::{HashMap, HashSet};
+use tract_onnx::pb::{self, ModelProto, NodeProto, ValueInfoProto};
+
+/// What went wrong while reading or splitting a graph. The caller adds the file name.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SplitError {
+    /// The bytes are not an ONNX model.
+    #[error("not an ONNX model: {0}")]
+    Parse(String),
+    /// The graph has no GRU node, or more than one.
+    #[error("expected exactly one GRU node, found {0}")]
+    GruCount(usize),
+    /// The graph is not of the shape the runtime can split.
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// The output of the GRU node the rest of the network reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GruOutput {
+    /// `Y`: every step's hidden state `[seq, dirs, batch, H]`.
+    Sequence,
+    /// `Y_h`: the final hidden state `[dirs, batch, H]`.
+    Final,
+}
+
+/// A speech network split at its GRU node.
+pub struct SplitGraph {
+    /// Nodes from the graph input to the GRU's `X` (output named by `pre_output`).
+    pub pre: ModelProto,
+    /// Name of the tensor fed to the GRU.
+    pub pre_output: String,
+    /// The GRU.
+    pub gru: Gru,
+    /// Whether the GRU reads its input as `[batch, seq, feature]` (`layout = 1`).
+    pub batch_first: bool,
+    /// Nodes from the GRU's output to the graph output.
+    pub post: ModelProto,
+    /// Which GRU output `post` reads.
+    pub post_input: GruOutput,
+}
+
+/// Decodes ONNX bytes.
+pub fn parse(bytes: &[u8]) -> Result<ModelProto, SplitError> {
+    use tract_onnx::prelude::Framework;
+    tract_onnx::onnx()
+        .proto_model_for_read(&mut &bytes[..])
+        .map_err(|e| SplitError::Parse(format!("{e:#}")))
+}
+
+/// Float tensor data of an initializer or a Constant node's value.
+fn tensor_f32(t: &pb::TensorProto) -> Result<(Vec<usize>, Vec<f32>), SplitError> {
+    if t.data_type != 1 {
+        return Err(SplitError::Unsupported(format!(
+            "tensor '{}' has ONNX data type {}, expected float32",
+            t.name, t.data_type
+        )));
+    }
+    let dims: Vec<usize> = t.dims.iter().map(|&d| d.max(0) as usize).collect();
+    let n: usize = dims.iter().product();
+    let data: Vec<f32> = if !t.raw_data.is_empty() {
+        t.raw_data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+    } else {
+        t.float_data.clone()
+    };
+    if data.len() != n {
+        return Err(SplitError::Unsupported(format!(
+            "tensor '{}' declares {n} values but holds {}",
+            t.name,
+            data.len()
+        )));
+    }
+    Ok((dims, data))
+}
+
+fn attr<'a>(node: &'a NodeProto, name: &str) -> Option<&'a pb::AttributeProto> {
+    node.attribute.iter().find(|a| a.name == name)
+}
+
+/// Splits `model` at its single GRU node.
+pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
+    let graph = model.graph.as_ref().ok_or_else(|| SplitError::Parse("no graph".into()))?;
+    let grus: Vec<usize> =
+        graph.node.iter().enumerate().filter(|(_, n)| n.op_type == "GRU").map(|(i, _)| i).collect();
+    if grus.len() != 1 {
+        return Err(SplitError::GruCount(grus.len()));
+    }
+    let gi = grus[0];
+    let gru_node = &graph.node[gi];
+    if graph.input.iter().filter(|i| !graph.initializer.iter().any(|t| t.name == i.name)).count()
+        != 1
+    {
+        return Err(SplitError::Unsupported("the speech network must have exactly one input".into()));
+    }
+    if graph.output.len() != 1 {
+        return Err(SplitError::Unsupported("the speech network must have exactly one output".into()));
+    }
+
+    // Constants: initializers and Constant nodes, by name.
+    let mut consts: HashMap<&str, &pb::TensorProto> =
+        graph.initializer.iter().map(|t| (t.name.as_str(), t)).collect();
+    for n in &graph.node {
+        if n.op_type == "Constant" {
+            if let (Some(out), Some(t)) = (n.output.first(), attr(n, "value").and_then(|a| a.t.as_ref())) {
+                consts.insert(out.as_str(), t);
+            }
+        }
+    }
+    let input_of = |k: usize| gru_node.input.get(k).filter(|s| !s.is_empty());
+    let weight = |k: usize, what: &str| -> Result<(Vec<usize>, Vec<f32>), SplitError> {
+        let name = input_of(k)
+            .ok_or_else(|| SplitError::Unsupported(format!("the GRU has no {what} input")))?;
+        let t = consts.get(name.as_str()).ok_or_else(|| {
+            SplitError::Unsupported(format!("the GRU's {what} ('{name}') is not a constant"))
+        })?;
+        tensor_f32(t)
+    };
+    if input_of(4).is_some() || input_of(5).is_some() {
+        return Err(SplitError::Unsupported(
+            "GRU sequence_lens and initial_h inputs are not supported".into(),
+        ));
+    }
+    if attr(gru_node, "clip").is_some() {
+        return Err(SplitError::Unsupported("the GRU 'clip' attribute is not supported".into()));
+    }
+    let hidden = attr(gru_node, "hidden_size").map(|a| a.i as usize);
+    let direction = attr(gru_node, "direction")
+        .map(|a| String::from_utf8_lossy(&a.s).into_owned())
+        .unwrap_or_else(|| "forward".into());
+    let lbr = attr(gru_node, "linear_before_reset").is_some_and(|a| a.i != 0);
+    let batch_first = attr(gru_node, "layout").is_some_and(|a| a.i != 0);
+    let (wd, w) = weight(1, "W")?;
+    let (rd, r) = weight(2, "R")?;
+    if wd.len() != 3 || rd.len() != 3 || wd[1] % 3 != 0 {
+        return Err(SplitError::Unsupported(format!("GRU W {wd:?} / R {rd:?} have unexpected shapes")));
+    }
+    let (dirs, h3, inp) = (wd[0], wd[1], wd[2]);
+    let h = h3 / 3;
+    if hidden.is_some_and(|hs| hs != h) || rd != [dirs, h3, h] {
+        return Err(SplitError::Unsupported(format!(
+            "GRU hidden_size {hidden:?} does not match W {wd:?} and R {rd:?}"
+        )));
+    }
+    let b = match input_of(3) {
+        Some(_) => {
+            let (bd, b) = weight(3, "B")?;
+            if bd != [dirs, 2 * h3] {
+                return Err(SplitError::Unsupported(format!("GRU B has shape {bd:?}")));
+            }
+            b
+        }
+        None => vec![0.0; dirs * 2 * h3],
+    };
+    let expected_dirs = match direction.as_str() {
+        "forward" | "reverse" => 1,
+        "bidirectional" => 2,
+        other => return Err(SplitError::Unsupported(format!("GRU direction '{other}'"))),
+    };
+    if dirs != expected_dirs {
+        return Err(SplitError::Unsupported(format!(
+            "GRU direction '{direction}' with {dirs} weight sets"
+        )));
+    }
+    let names: Vec<String> = attr(gru_node, "activations")
+        .map(|a| a.strings.iter().map(|s| String::from_utf8_lossy(s).into_owned()).collect())
+        .unwrap_or_default();
+    let alphas = attr(gru_node, "activation_alpha").map(|a| a.floats.clone()).unwrap_or_default();
+    let betas = attr(gru_node, "activation_beta").map(|a| a.floats.clone()).unwrap_or_default();
+    let (mut ai, mut bi) = (0usize, 0usize);
+    let mut acts = Vec::new();
+    for d in 0..dirs {
+        for (k, default) in [(0, "Sigmoid"), (1, "Tanh")] {
+            let name = names.get(2 * d + k).map(String::as_str).unwrap_or(default);
+            let takes = name.eq_ignore_ascii_case("hardsigmoid");
+            let mut params = std::iter::empty::<f32>();
+            let act = if takes {
+                let alpha = alphas.get(ai).copied().unwrap_or(0.2);
+                let beta = betas.get(bi).copied().unwrap_or(0.5);
+                ai += 1;
+                bi += 1;
+                Activation::HardSigmoid { alpha, beta }
+            } else {
+                Activation::from_onnx(name, &mut params).ok_or_else(|| {
+                    SplitError::Unsupported(format!("GRU activation '{name}' is not supported"))
+                })?
+            };
+            acts.push(act);
+        }
+    }
+    let mut directions = Vec::with_capacity(dirs);
+    for d in 0..dirs {
+        let wm = Array2::from_shape_vec((h3, inp), w[d * h3 * inp..(d + 1) * h3 * inp].to_vec())
+            .expect("sizes checked");
+        let rm = Array2::from_shape_vec((h3, h), r[d * h3 * h..(d + 1) * h3 * h].to_vec())
+            .expect("sizes checked");
+        let bd = &b[d * 2 * h3..(d + 1) * 2 * h3];
+        let reverse = direction == "reverse" || d == 1;
+        directions.push(GruDirection::new(
+            wm,
+            rm,
+            Array1::from(bd[..h3].to_vec()),
+            Array1::from(bd[h3..].to_vec()),
+            acts[2 * d],
+            acts[2 * d + 1],
+            reverse,
+        ));
+    }
+    let gru = Gru { directions, linear_before_reset: lbr };
+
+    // Pre: ancestors of X. Post: ancestors of the output, stopping at the GRU's outputs.
+    let producer: HashMap<&str, usize> = graph
+        .node
+        .iter()
+        .enumerate()
+        .flat_map(|(i, n)| n.output.iter().map(move |o| (o.as_str(), i)))
+        .collect();
+    let x_name = input_of(0).ok_or_else(|| SplitError::Unsupported("the GRU has no X".into()))?;
+    let ancestors = |roots: &[&str], stop: &HashSet<&str>| -> Vec<usize> {
+        let mut seen = HashSet::new();
+        let mut stack: Vec<&str> = roots.to_vec();
+        while let Some(t) = stack.pop() {
+            if stop.contains(t) {
+                continue;
+            }
+            if let Some(&i) = producer.get(t) {
+                if seen.insert(i) {
+                    stack.extend(graph.node[i].input.iter().map(String::as_str));
+                }
+            }
+        }
+        let mut v: Vec<usize> = seen.into_iter().collect();
+        v.sort_unstable();
+        v
+    };
+    let pre_nodes = ancestors(&[x_name.as_str()], &HashSet::new());
+    if pre_nodes.contains(&gi) {
+        return Err(SplitError::Unsupported("the GRU feeds its own input".into()));
+    }
+    let y = gru_node.output.first().filter(|s| !s.is_empty()).map(String::as_str);
+    let y_h = gru_node.output.get(1).filter(|s| !s.is_empty()).map(String::as_str);
+    let stop: HashSet<&str> = y.into_iter().chain(y_h).collect();
+    let out_name = graph.output[0].name.as_str();
+    let post_nodes = ancestors(&[out_name], &stop);
+    if post_nodes.contains(&gi) {
+        return Err(SplitError::Unsupported("the output depends on the GRU's weights".into()));
+    }
+    let reads = |name: Option<&str>| {
+        name.is_some_and(|n| post_nodes.iter().any(|&i| graph.node[i].input.iter().any(|s| s == n)))
+            || name == Some(out_name)
+    };
+    let post_input = match (reads(y), reads(y_h)) {
+        (false, true) => GruOutput::Final,
+        (true, false) => GruOutput::Sequence,
+        (true, true) => {
+            return Err(SplitError::Unsupported("the network reads both Y and Y_h of the GRU".into()))
+        }
+        (false, false) => {
+            return Err(SplitError::Unsupported("the output does not depend on the GRU".into()))
+        }
+    };
+    let graph_input = graph
+        .input
+        .iter()
+        .find(|i| !graph.initializer.iter().any(|t| t.name == i.name))
+        .expect("counted above");
+    for &i in &post_nodes {
+        if graph.node[i].input.iter().any(|s| s == &graph_input.name) {
+            return Err(SplitError::Unsupported(
+                "a layer after the GRU reads the network input: the graph cannot be split".into(),
+            ));
+        }
+    }
+    let gru_out_name = match post_input {
+        GruOutput::Final => y_h.expect("read above"),
+        GruOutput::Sequence => y.expect("read above"),
+    };
+    let subgraph = |nodes: &[usize], inputs: Vec<ValueInfoProto>, outputs: Vec<ValueInfoProto>| {
+        let used: HashSet<&str> =
+            nodes.iter().flat_map(|&i| graph.node[i].input.iter().map(String::as_str)).collect();
+        let mut g = graph.clone();
+        g.node = nodes.iter().map(|&i| graph.node[i].clone()).collect();
+        g.initializer.retain(|t| used.contains(t.name.as_str()));
+        g.input = inputs;
+        g.output = outputs;
+        g.value_info.clear();
+        let mut m = model.clone();
+        m.graph = Some(g);
+        m
+    };
+    let pre = subgraph(
+        &pre_nodes,
+        vec![graph_input.clone()],
+        vec![ValueInfoProto { name: x_name.clone(), ..Default::default() }],
+    );
+    let post = subgraph(
+        &post_nodes,
+        vec![ValueInfoProto { name: gru_out_name.to_string(), ..Default::default() }],
+        vec![ValueInfoProto { name: out_name.to_string(), ..Default::default() }],
+    );
+    Ok(SplitGraph { pre, pre_output: x_name.clone(), gru, batch_first, post, post_input })
+}

@@ -1,0 +1,324 @@
+//! Our own GRU kernel, batched across many sequences (the overlapping context windows of one
+//! recording). It honours ONNX's gate activations (HardSigmoid for Keras models) and
+//! `linear_before_reset`, which tract 0.23 ignores (sonos/tract issue 2751), and lets the
+//! frame-wise input projection `W·x + Wb` be computed once per frame instead of once per window.
+
+use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView2, Axis};
+
+/// A gate activation of the ONNX recurrent operators.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Activation {
+    /// `1 / (1 + e^−x)`.
+    Sigmoid,
+    /// `tanh(x)`.
+    Tanh,
+    /// `max(0, min(1, α·x + β))`.
+    HardSigmoid {
+        /// Slope α.
+        alpha: f32,
+        /// Offset β.
+        beta: f32,
+    },
+    /// `max(0, x)`.
+    Relu,
+}
+
+impl Activation {
+    /// Parses an ONNX activation name, taking its α/β from `params` when it has any.
+    pub fn from_onnx(name: &str, params: &mut impl Iterator<Item = f32>) -> Option<Self> {
+        match name.to_ascii_lowercase().as_str() {
+            "sigmoid" => Some(Activation::Sigmoid),
+            "tanh" => Some(Activation::Tanh),
+            "relu" => Some(Activation::Relu),
+            "hardsigmoid" => {
+                let alpha = params.next().unwrap_or(0.2);
+                let beta = params.next().unwrap_or(0.5);
+                Some(Activation::HardSigmoid { alpha, beta })
+            }
+            _ => None,
+        }
+    }
+
+    #[inline]
+    fn apply(self, x: f32) -> f32 {
+        match self {
+            Activation::Sigmoid => 1.0 / (1.0 + (-x).exp()),
+            Activation::Tanh => x.tanh(),
+            Activation::HardSigmoid { alpha, beta } => (alpha * x + beta).clamp(0.0, 1.0),
+            Activation::Relu => x.max(0.0),
+        }
+    }
+}
+
+/// The weights of one direction of a GRU, in ONNX's gate order z, r, h.
+#[derive(Debug, Clone)]
+pub struct GruDirection {
+    /// Input weights `[3H, I]`.
+    pub w: Array2<f32>,
+    /// Recurrent weights `[3H, H]`.
+    pub r: Array2<f32>,
+    /// Input bias `[3H]`.
+    pub wb: Array1<f32>,
+    /// Recurrent bias `[3H]`.
+    pub rb: Array1<f32>,
+    /// Gate activation f (z and r).
+    pub f: Activation,
+    /// Candidate activation g (h).
+    pub g: Activation,
+    /// Runs from the last step to the first.
+    pub reverse: bool,
+    rzr_t: Array2<f32>,
+    rh_t: Array2<f32>,
+    w_t: Array2<f32>,
+}
+
+impl GruDirection {
+    /// Prepares one direction (transposes the weights once for the batched products).
+    pub fn new(
+        w: Array2<f32>,
+        r: Array2<f32>,
+        wb: Array1<f32>,
+        rb: Array1<f32>,
+        f: Activation,
+        g: Activation,
+        reverse: bool,
+    ) -> Self {
+        let h = r.ncols();
+        let rzr_t = r.slice(s![..2 * h, ..]).t().as_standard_layout().to_owned();
+        let rh_t = r.slice(s![2 * h.., ..]).t().as_standard_layout().to_owned();
+        let w_t = w.t().as_standard_layout().to_owned();
+        Self { w, r, wb, rb, f, g, reverse, rzr_t, rh_t, w_t }
+    }
+
+    /// Hidden size H.
+    pub fn hidden(&self) -> usize {
+        self.r.ncols()
+    }
+}
+
+/// A (uni- or bidirectional) GRU layer.
+#[derive(Debug, Clone)]
+pub struct Gru {
+    /// One or two directions (forward first).
+    pub directions: Vec<GruDirection>,
+    /// ONNX `linear_before_reset`.
+    pub linear_before_reset: bool,
+}
+
+impl Gru {
+    /// Hidden size.
+    pub fn hidden(&self) -> usize {
+        self.directions[0].hidden()
+    }
+
+    /// Input size.
+    pub fn input(&self) -> usize {
+        self.directions[0].w.ncols()
+    }
+
+    /// The input projections `x·Wᵀ + Wb` of every frame, per direction: `[T, 3H]` each.
+    pub fn project(&self, x: ArrayView2<f32>) -> Vec<Array2<f32>> {
+        self.directions
+            .iter()
+            .map(|d| {
+                let mut gx = Array2::<f32>::zeros((x.nrows(), d.w.nrows()));
+                general_mat_mul(1.0, &x, &d.w_t, 0.0, &mut gx);
+                gx += &d.wb;
+                gx
+            })
+            .collect()
+    }
+
+    /// Final hidden states of `starts.len()` windows of `len` frames, window `b` covering
+    /// projected frames `starts[b] .. starts[b] + len`, starting from zero state. Returns
+    /// `[directions, B, H]` flattened as ONNX's `Y_h`.
+    pub fn final_states(&self, gx: &[Array2<f32>], starts: &[usize], len: usize) -> Vec<f32> {
+        let b = starts.len();
+        let hid = self.hidden();
+        let mut out = Vec::with_capacity(self.directions.len() * b * hid);
+        let mut scratch = Scratch::new(b, hid);
+        for (d, gxd) in self.directions.iter().zip(gx) {
+            scratch.h.fill(0.0);
+            for k in 0..len {
+                let step = if d.reverse { len - 1 - k } else { k };
+                self.step(d, gxd, starts, step, &mut scratch);
+            }
+            out.extend(scratch.h.iter());
+        }
+        out
+    }
+
+    /// All hidden states of one sequence (batch 1) over the projected frames: `[T, dirs·H]`,
+    /// as ONNX's `Y` with the direction axis folded into the columns.
+    pub fn sequence(&self, gx: &[Array2<f32>]) -> Array2<f32> {
+        let t = gx[0].nrows();
+        let hid = self.hidden();
+        let mut y = Array2::<f32>::zeros((t, self.directions.len() * hid));
+        let mut scratch = Scratch::new(1, hid);
+        for (di, (d, gxd)) in self.directions.iter().zip(gx).enumerate() {
+            scratch.h.fill(0.0);
+            for k in 0..t {
+                let step = if d.reverse { t - 1 - k } else { k };
+                self.step(d, gxd, &[0], step, &mut scratch);
+                y.slice_mut(s![step, di * hid..(di + 1) * hid]).assign(&scratch.h.row(0));
+            }
+        }
+        y
+    }
+
+    /// One time step for every window of the batch.
+    fn step(&self, d: &GruDirection, gx: &Array2<f32>, starts: &[usize], k: usize, sc: &mut Scratch) {
+        let hid = d.hidden();
+        general_mat_mul(1.0, &sc.h, &d.rzr_t, 0.0, &mut sc.zr);
+        for (bi, &s0) in starts.iter().enumerate() {
+            let x = gx.row(s0 + k);
+            let mut zr = sc.zr.row_mut(bi);
+            for j in 0..2 * hid {
+                zr[j] = d.f.apply(x[j] + zr[j] + d.rb[j]);
+            }
+        }
+        if self.linear_before_reset {
+            general_mat_mul(1.0, &sc.h, &d.rh_t, 0.0, &mut sc.hh);
+        } else {
+            // (r ⊙ h) · R_hᵀ
+            for ((mut rh, h), zr) in
+                sc.rh.axis_iter_mut(Axis(0)).zip(sc.h.axis_iter(Axis(0))).zip(sc.zr.axis_iter(Axis(0)))
+            {
+                for j in 0..hid {
+                    rh[j] = zr[hid + j] * h[j];
+                }
+            }
+            general_mat_mul(1.0, &sc.rh, &d.rh_t, 0.0, &mut sc.hh);
+        }
+        for (bi, &s0) in starts.iter().enumerate() {
+            let x = gx.row(s0 + k);
+            let zr = sc.zr.row(bi);
+            let hh = sc.hh.row(bi);
+            let mut h = sc.h.row_mut(bi);
+            for j in 0..hid {
+                let rbh = d.rb[2 * hid + j];
+                let cand = if self.linear_before_reset {
+                    d.g.apply(x[2 * hid + j] + zr[hid + j] * (hh[j] + rbh))
+                } else {
+                    d.g.apply(x[2 * hid + j] + hh[j] + rbh)
+                };
+                let z = zr[j];
+                h[j] = (1.0 - z) * cand + z * h[j];
+            }
+        }
+    }
+}
+
+/// Per-batch buffers reused across steps.
+struct Scratch {
+    h: Array2<f32>,
+    zr: Array2<f32>,
+    rh: Array2<f32>,
+    hh: Array2<f32>,
+}
+
+impl Scratch {
+    fn new(b: usize, hid: usize) -> Self {
+        Self {
+            h: Array2::zeros((b, hid)),
+            zr: Array2::zeros((b, 2 * hid)),
+            rh: Array2::zeros((b, hid)),
+            hh: Array2::zeros((b, hid)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A direct, unbatched transcription of the ONNX GRU equations, one window at a time.
+    fn naive(d: &GruDirection, lbr: bool, x: ArrayView2<f32>) -> Vec<f32> {
+        let hid = d.hidden();
+        let mut h = vec![0.0f32; hid];
+        let t = x.nrows();
+        for k in 0..t {
+            let step = if d.reverse { t - 1 - k } else { k };
+            let xt = x.row(step);
+            let gate = |row: usize, hv: &[f32]| -> f32 {
+                let wx: f32 = (0..xt.len()).map(|i| d.w[[row, i]] * xt[i]).sum();
+                let rh: f32 = (0..hid).map(|i| d.r[[row, i]] * hv[i]).sum();
+                wx + d.wb[row] + rh + d.rb[row]
+            };
+            let z: Vec<f32> = (0..hid).map(|j| d.f.apply(gate(j, &h))).collect();
+            let r: Vec<f32> = (0..hid).map(|j| d.f.apply(gate(hid + j, &h))).collect();
+            let cand: Vec<f32> = (0..hid)
+                .map(|j| {
+                    let row = 2 * hid + j;
+                    let wx: f32 = (0..xt.len()).map(|i| d.w[[row, i]] * xt[i]).sum::<f32>() + d.wb[row];
+                    if lbr {
+                        let rh: f32 = (0..hid).map(|i| d.r[[row, i]] * h[i]).sum::<f32>() + d.rb[row];
+                        d.g.apply(wx + r[j] * rh)
+                    } else {
+                        let rh: f32 = (0..hid).map(|i| d.r[[row, i]] * r[i] * h[i]).sum::<f32>();
+                        d.g.apply(wx + rh + d.rb[row])
+                    }
+                })
+                .collect();
+            for j in 0..hid {
+                h[j] = (1.0 - z[j]) * cand[j] + z[j] * h[j];
+            }
+        }
+        h
+    }
+
+    fn pseudo(n: usize, m: usize, seed: u32) -> Array2<f32> {
+        let mut s = seed;
+        Array2::from_shape_fn((n, m), |_| {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 0.8
+        })
+    }
+
+    #[test]
+    fn batched_windows_equal_the_equations_window_by_window() {
+        let (inp, hid, t, len) = (7, 5, 30, 9);
+        for (lbr, f, reverse) in [
+            (false, Activation::HardSigmoid { alpha: 0.2, beta: 0.5 }, false),
+            (true, Activation::Sigmoid, false),
+            (false, Activation::Sigmoid, true),
+        ] {
+            let d = GruDirection::new(
+                pseudo(3 * hid, inp, 1),
+                pseudo(3 * hid, hid, 2),
+                pseudo(1, 3 * hid, 3).row(0).to_owned(),
+                pseudo(1, 3 * hid, 4).row(0).to_owned(),
+                f,
+                Activation::Tanh,
+                reverse,
+            );
+            let gru = Gru { directions: vec![d.clone()], linear_before_reset: lbr };
+            let x = pseudo(t, inp, 5);
+            let gx = gru.project(x.view());
+            let starts: Vec<usize> = (0..=t - len).collect();
+            let got = gru.final_states(&gx, &starts, len);
+            for (b, &s0) in starts.iter().enumerate() {
+                let want = naive(&d, lbr, x.slice(s![s0..s0 + len, ..]));
+                for j in 0..hid {
+                    let g = got[b * hid + j];
+                    assert!((g - want[j]).abs() < 1e-5, "lbr {lbr} window {b}: {g} vs {}", want[j]);
+                }
+            }
+            // The whole-sequence mode ends in the same state as one window over all frames.
+            let y = gru.sequence(&gx);
+            let last = if reverse { 0 } else { t - 1 };
+            let want = naive(&d, lbr, x.view());
+            for j in 0..hid {
+                assert!((y[[last, j]] - want[j]).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn hard_sigmoid_is_not_sigmoid() {
+        let hs = Activation::HardSigmoid { alpha: 0.2, beta: 0.5 };
+        assert_eq!(hs.apply(3.0), 1.0);
+        assert!((Activation::Sigmoid.apply(3.0) - 0.952_574_1).abs() < 1e-6);
+        assert_eq!(hs.apply(0.5), 0.6);
+    }
+}
