@@ -1,0 +1,257 @@
+//! `gesture-cli motion`: a BVH file to global joint positions at a uniform frame rate, written as
+//! a float32 `.npy` `[frames, joints×3 (+ joints×3 velocities)]` and a JSON sidecar describing
+//! the joints, their parents and rest offsets, the frame rate, units and column layout.
+
+use crate::usage::usage;
+use anyhow::{Context, Result};
+use clap::Args;
+use gesture_core::fk::{self, Positions};
+use gesture_core::motion::{self, ColumnLayout};
+use gesture_core::postprocess::{PostProcess, Smoothing};
+use gesture_core::skeleton::Skeleton;
+use gesture_core::{bvh, resample, retarget};
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `gesture-cli motion`.
+#[derive(Debug, Args)]
+pub struct MotionArgs {
+    /// Input BVH file.
+    pub input: PathBuf,
+    /// Output `.npy` file; the sidecar goes beside it with extension `.json`.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Output frame rate (uniform resampling by linear interpolation of positions).
+    #[arg(long, default_value_t = 20.0)]
+    pub fps: f64,
+    /// Keep the file's own frame rate (no resampling; overrides --fps).
+    #[arg(long)]
+    pub no_resample: bool,
+    /// Comma-separated joint names to keep, in the column order wanted (default: every joint,
+    /// end sites only with --end-sites).
+    #[arg(long, value_delimiter = ',')]
+    pub joints: Option<Vec<String>>,
+    /// Include BVH End Sites (named `<Parent>_End`) in the default joint set.
+    #[arg(long)]
+    pub end_sites: bool,
+    /// Append per-frame velocities `p_t − p_{t−1}` (`v_0 = 0`) after the positions.
+    #[arg(long)]
+    pub velocities: bool,
+    /// Subtract the root joint's position from every joint, per frame.
+    #[arg(long)]
+    pub hip_center: bool,
+    /// Smoothing after resampling: none, ma5 (maN, ma:N), euro (euro:FREQ:MINCUT:BETA:DCUT),
+    /// savgol (savgol:WINDOW:ORDER).
+    #[arg(long, default_value = "none")]
+    pub smooth: String,
+    /// Units recorded in the sidecar; values are copied from the file unscaled.
+    #[arg(long, default_value = "cm")]
+    pub units: String,
+    /// Also write the (processed) positions back as a BVH on the file's skeleton (retargeted:
+    /// swing/twist rotations, root translation from the root joint).
+    #[arg(long)]
+    pub bvh_out: Option<PathBuf>,
+    /// Overwrite existing outputs.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The JSON sidecar written beside the `.npy`.
+#[derive(Debug, Serialize)]
+struct Sidecar<'a> {
+    format: &'static str,
+    source: String,
+    source_fps: f64,
+    fps: f64,
+    resampling: &'static str,
+    frames: usize,
+    units: &'a str,
+    dtype: &'static str,
+    shape: [usize; 2],
+    /// Joint names in column order.
+    joints: &'a [String],
+    /// Parent of each joint as an index into `joints` (nearest kept ancestor), null for roots.
+    parents: Vec<Option<usize>>,
+    /// Rest offset of each joint from that parent (summed over dropped joints).
+    offsets: Vec<[f64; 3]>,
+    /// Whether each joint is a BVH End Site.
+    end_sites: Vec<bool>,
+    layout: ColumnLayout,
+    postprocess: PostProcess,
+    /// The kept joints as a skeleton (file order, parents before children).
+    skeleton: &'a Skeleton,
+}
+
+/// Runs the command.
+pub fn run(args: MotionArgs) -> Result<()> {
+    let smooth: Smoothing = args
+        .smooth
+        .parse()
+        .map_err(|e| usage(format!("--smooth: {e}")))?;
+    if !args.no_resample && !(args.fps.is_finite() && args.fps > 0.0) {
+        return Err(usage(format!("--fps must be positive, got {}", args.fps)));
+    }
+    let npy_path = args.output.clone();
+    let json_path = args.output.with_extension("json");
+    if json_path == npy_path {
+        return Err(usage(format!(
+            "output {} must not end in .json (the sidecar takes that name)",
+            npy_path.display()
+        )));
+    }
+    let mut outputs = vec![npy_path.clone(), json_path.clone()];
+    outputs.extend(args.bvh_out.clone());
+    for p in &outputs {
+        check_output(p, args.force)?;
+    }
+
+    let take =
+        bvh::read_file(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
+    let mut positions = fk::forward_kinematics(&take)
+        .with_context(|| format!("forward kinematics of {}", args.input.display()))?;
+    if !args.no_resample {
+        positions = resample::resample(&positions, args.fps)
+            .with_context(|| format!("resampling {}", args.input.display()))?;
+    }
+
+    let skel = &take.skeleton;
+    let names: Vec<String> = match &args.joints {
+        Some(list) => {
+            skel.indices_of(list)
+                .map_err(|e| usage(format!("--joints: {e}")))?;
+            list.clone()
+        }
+        None => skel
+            .joints()
+            .iter()
+            .filter(|j| args.end_sites || !j.end_site)
+            .map(|j| j.name.clone())
+            .collect(),
+    };
+    let subset = skel
+        .subset(&names)
+        .map_err(|e| usage(format!("--joints: {e}")))?;
+
+    let post = PostProcess {
+        hip_center: args.hip_center,
+        smooth,
+    };
+    // Hip-centre on the full set (the root need not be among the kept joints), smooth after.
+    if post.hip_center {
+        motion::hip_center(&mut positions.data, 0).context("hip-centring")?;
+    }
+    let mut kept = motion::select_joints(&positions, &names).context("selecting joints")?;
+    post.smooth
+        .apply(&mut kept.data)
+        .with_context(|| format!("smoothing {}", args.input.display()))?;
+
+    let table = if args.velocities {
+        motion::with_velocities(kept.data.view())
+    } else {
+        kept.data.clone()
+    };
+    let table32 = table.mapv(|v| v as f32);
+
+    let mut parents = Vec::with_capacity(names.len());
+    let mut offsets = Vec::with_capacity(names.len());
+    let mut end_sites = Vec::with_capacity(names.len());
+    for n in &names {
+        let j = subset.joint(n).context("joint lookup")?;
+        parents.push(
+            j.parent
+                .and_then(|p| names.iter().position(|x| *x == subset.joints()[p].name)),
+        );
+        offsets.push(j.offset);
+        end_sites.push(j.end_site);
+    }
+    let sidecar = Sidecar {
+        format: "gesture-motion/1",
+        source: args.input.display().to_string(),
+        source_fps: take.fps(),
+        fps: kept.fps,
+        resampling: if args.no_resample { "none" } else { "linear" },
+        frames: table.nrows(),
+        units: &args.units,
+        dtype: "float32",
+        shape: [table.nrows(), table.ncols()],
+        joints: &names,
+        parents,
+        offsets,
+        end_sites,
+        layout: ColumnLayout::new(names.clone(), args.velocities),
+        postprocess: post,
+        skeleton: &subset,
+    };
+    let json = serde_json::to_string_pretty(&sidecar).context("encoding the sidecar")?;
+
+    let mut npy_bytes = Vec::new();
+    ndarray_npy::WriteNpyExt::write_npy(&table32, &mut npy_bytes).context("encoding npy")?;
+    let bvh_text = match &args.bvh_out {
+        Some(_) => Some(retargeted_bvh(&subset, &kept)?),
+        None => None,
+    };
+
+    write_atomic(&npy_path, &npy_bytes, args.force)?;
+    write_atomic(&json_path, json.as_bytes(), args.force)?;
+    if let (Some(path), Some(text)) = (&args.bvh_out, bvh_text) {
+        write_atomic(path, text.as_bytes(), args.force)?;
+    }
+    Ok(())
+}
+
+fn retargeted_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<String> {
+    let out = retarget::positions_to_bvh(skeleton, positions).context("positions to BVH")?;
+    Ok(bvh::to_string(&out)?)
+}
+
+fn check_output(path: &Path, force: bool) -> Result<()> {
+    if path.exists() && !force {
+        return Err(usage(format!(
+            "{} exists (use --force to overwrite)",
+            path.display()
+        )));
+    }
+    let dir = parent_dir(path);
+    if !dir.is_dir() {
+        return Err(usage(format!(
+            "output directory {} does not exist",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it into place (refusing to
+/// replace an existing file unless `force`).
+fn write_atomic(path: &Path, bytes: &[u8], force: bool) -> Result<()> {
+    let dir = parent_dir(path);
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".gesture-tmp-")
+        .tempfile_in(&dir)
+        .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
+    tmp.write_all(bytes)
+        .and_then(|_| tmp.as_file().sync_all())
+        .with_context(|| format!("writing {}", path.display()))?;
+    if force {
+        tmp.persist(path)
+            .map_err(|e| anyhow::Error::new(e.error))
+            .with_context(|| format!("renaming into {}", path.display()))?;
+    } else {
+        tmp.persist_noclobber(path).map_err(|e| {
+            usage(format!(
+                "{} appeared while writing ({}); use --force to overwrite",
+                path.display(),
+                e.error
+            ))
+        })?;
+    }
+    Ok(())
+}

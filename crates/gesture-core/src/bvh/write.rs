@@ -1,0 +1,125 @@
+//! BVH writer: tab-indented hierarchy, one frame per line, values with ≥ 9 significant digits.
+
+use super::error::BvhError;
+use super::Bvh;
+use crate::skeleton::Skeleton;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Formats a value with at least 9 significant digits for |v| ≥ 1e-11 (fixed notation, which
+/// every BVH reader accepts), trailing zeros trimmed.
+pub fn format_value(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return "0".to_string();
+    }
+    let magnitude = v.abs().log10().floor() as i32;
+    let decimals = (8 - magnitude).clamp(6, 20) as usize;
+    let mut s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        while s.ends_with('0') {
+            s.pop();
+        }
+        if s.ends_with('.') {
+            s.pop();
+        }
+    }
+    if s == "-0" {
+        s = "0".into();
+    }
+    s
+}
+
+/// The BVH text of `bvh`. End-site joints become `End Site` blocks (their names are dropped).
+pub fn to_string(bvh: &Bvh) -> Result<String, BvhError> {
+    let skel = &bvh.skeleton;
+    let channels = skel.channel_count();
+    if bvh.motion.ncols() != channels {
+        return Err(BvhError::ShapeMismatch {
+            expected: channels,
+            got: bvh.motion.ncols(),
+        });
+    }
+    let mut out = String::with_capacity(64 * skel.len() + bvh.motion.len() * 12);
+    out.push_str("HIERARCHY\n");
+    write_joint(skel, &skel.children(), 0, 0, &mut out);
+    out.push_str("MOTION\n");
+    let _ = writeln!(out, "Frames: {}", bvh.motion.nrows());
+    let _ = writeln!(out, "Frame Time: {}", format_value(bvh.frame_time));
+    // The hierarchy is written depth-first; the frame columns follow that order.
+    let offsets = skel.channel_offsets();
+    let mut columns = Vec::with_capacity(channels);
+    for i in depth_first(&skel.children()) {
+        let n = skel.joints()[i].channels.len();
+        columns.extend(offsets[i]..offsets[i] + n);
+    }
+    for row in bvh.motion.rows() {
+        for (k, &c) in columns.iter().enumerate() {
+            if k > 0 {
+                out.push(' ');
+            }
+            out.push_str(&format_value(row[c]));
+        }
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+/// Joint indices in depth-first pre-order from the root (the order of a BVH hierarchy).
+fn depth_first(children: &[Vec<usize>]) -> Vec<usize> {
+    let mut order = Vec::with_capacity(children.len());
+    let mut stack = vec![0usize];
+    while let Some(i) = stack.pop() {
+        order.push(i);
+        stack.extend(children[i].iter().rev());
+    }
+    order
+}
+
+fn write_joint(skel: &Skeleton, children: &[Vec<usize>], i: usize, depth: usize, out: &mut String) {
+    let j = &skel.joints()[i];
+    let pad = "\t".repeat(depth);
+    let off = j.offset.map(format_value).join(" ");
+    if j.end_site {
+        let _ = writeln!(out, "{pad}End Site\n{pad}{{\n{pad}\tOFFSET {off}\n{pad}}}");
+        return;
+    }
+    let kind = if j.parent.is_none() { "ROOT" } else { "JOINT" };
+    let _ = writeln!(out, "{pad}{kind} {}\n{pad}{{\n{pad}\tOFFSET {off}", j.name);
+    let names: Vec<&str> = j.channels.iter().map(|c| c.bvh_name()).collect();
+    let _ = writeln!(out, "{pad}\tCHANNELS {} {}", names.len(), names.join(" "));
+    for &c in &children[i] {
+        write_joint(skel, children, c, depth + 1, out);
+    }
+    let _ = writeln!(out, "{pad}}}");
+}
+
+/// Writes `bvh` to `path` (not atomically; the CLI handles temp files and renames).
+pub fn write_file(bvh: &Bvh, path: impl AsRef<Path>) -> Result<(), BvhError> {
+    let path = path.as_ref();
+    let text = to_string(bvh)?;
+    std::fs::write(path, text).map_err(|source| BvhError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_keep_significant_digits() {
+        for v in [
+            123.456789012_f64,
+            -0.000123456789,
+            1.5,
+            98765.4321,
+            1e-9 * 3.7,
+        ] {
+            let back: f64 = format_value(v).parse().unwrap();
+            assert!(((back - v) / v).abs() < 1e-8, "{v} -> {}", format_value(v));
+        }
+        assert_eq!(format_value(-0.0), "0");
+        assert_eq!(format_value(2.0), "2");
+    }
+}

@@ -1,0 +1,260 @@
+//! Joint positions to an animated BVH on a given skeleton (rest offsets fix the bone lengths).
+//!
+//! Per frame and joint, the global orientation is updated by the minimal rotation (swing) that
+//! turns the bone towards its *first* child with a non-zero rest offset (file order) onto the
+//! observed direction, starting from the joint's orientation in the previous frame (the rest
+//! pose before the first frame), so the twist about the bone stays continuous. For a joint with
+//! several children the other children then set the twist about that bone: the angle that best
+//! aligns them in the least-squares sense (closed form). Joints without children keep their
+//! parent's orientation. The root's translation channels carry the root joint's position.
+//! Rotation channels follow each joint's own order where it has three rotation channels, else
+//! `Zrotation Xrotation Yrotation`; Euler angles are unwrapped to stay near the previous frame.
+
+use crate::bvh::Bvh;
+use crate::fk::Positions;
+use crate::rotation::{self, Mat3, Vec3};
+use crate::skeleton::{Channel, Joint, Skeleton};
+use ndarray::Array2;
+use thiserror::Error;
+
+/// Errors of positions → BVH.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum RetargetError {
+    /// A skeleton joint has no positions.
+    #[error("the positions have no joint '{name}' of the skeleton")]
+    MissingJoint {
+        /// Joint name.
+        name: String,
+    },
+    /// The positions' frame rate is not positive.
+    #[error("frame rate must be positive, got {0}")]
+    BadRate(f64),
+    /// The positions matrix does not have 3 columns per joint name.
+    #[error("positions have {got} columns for {joints} joints")]
+    ShapeMismatch {
+        /// Joint names.
+        joints: usize,
+        /// Columns.
+        got: usize,
+    },
+    /// The output skeleton is invalid.
+    #[error("{0}")]
+    Skeleton(#[from] crate::skeleton::SkeletonError),
+}
+
+/// Rotation order used when a joint has no complete set of rotation channels.
+pub const DEFAULT_ORDER: [usize; 3] = [2, 0, 1];
+
+fn axis_channel(axis: usize) -> Channel {
+    match axis {
+        0 => Channel::Xrotation,
+        1 => Channel::Yrotation,
+        _ => Channel::Zrotation,
+    }
+}
+
+fn order_of(j: &Joint) -> [usize; 3] {
+    match j.rotation_order().as_slice() {
+        &[a, b, c] if a != b && b != c && a != c => [a, b, c],
+        _ => DEFAULT_ORDER,
+    }
+}
+
+/// Euler angles equal to `raw` as a rotation, chosen nearest to `prev` (the alternative
+/// Tait–Bryan solution and ±360° shifts considered).
+fn unwrap_angles(raw: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
+    let Some(prev) = prev else { return raw };
+    let near = |v: f64, p: f64| v + 360.0 * ((p - v) / 360.0).round();
+    let alt = [raw[0] + 180.0, 180.0 - raw[1], raw[2] + 180.0];
+    let mut best = raw;
+    let mut best_cost = f64::INFINITY;
+    for cand in [raw, alt] {
+        let c = [
+            near(cand[0], prev[0]),
+            near(cand[1], prev[1]),
+            near(cand[2], prev[2]),
+        ];
+        let cost: f64 = (0..3).map(|k| (c[k] - prev[k]).abs()).sum();
+        if cost < best_cost {
+            best_cost = cost;
+            best = c;
+        }
+    }
+    best
+}
+
+/// Writes `positions` (matched to `skeleton` joints by name; every joint needs one) as BVH
+/// motion on `skeleton`: root with 6 channels, other joints 3 rotation channels, end sites none.
+pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bvh, RetargetError> {
+    if !(positions.fps.is_finite() && positions.fps > 0.0) {
+        return Err(RetargetError::BadRate(positions.fps));
+    }
+    if positions.data.ncols() != 3 * positions.joint_names.len() {
+        return Err(RetargetError::ShapeMismatch {
+            joints: positions.joint_names.len(),
+            got: positions.data.ncols(),
+        });
+    }
+    let joints = skeleton.joints();
+    let col: Vec<usize> = joints
+        .iter()
+        .map(|j| {
+            positions
+                .joint_names
+                .iter()
+                .position(|n| *n == j.name)
+                .ok_or_else(|| RetargetError::MissingJoint {
+                    name: j.name.clone(),
+                })
+        })
+        .collect::<Result<_, _>>()?;
+
+    // Output skeleton: same hierarchy and offsets, our channels.
+    let orders: Vec<[usize; 3]> = joints.iter().map(order_of).collect();
+    let out_joints: Vec<Joint> = joints
+        .iter()
+        .zip(&orders)
+        .map(|(j, order)| {
+            let mut channels = Vec::new();
+            if !j.end_site {
+                if j.parent.is_none() {
+                    channels.extend([Channel::Xposition, Channel::Yposition, Channel::Zposition]);
+                }
+                channels.extend(order.iter().map(|&a| axis_channel(a)));
+            }
+            Joint {
+                channels,
+                ..j.clone()
+            }
+        })
+        .collect();
+    let out_skel = Skeleton::new(out_joints)?;
+    let first_col = out_skel.channel_offsets();
+
+    // Swing child and twist children of every joint.
+    let children = skeleton.children();
+    let drivers: Vec<Vec<usize>> = children
+        .iter()
+        .map(|cs| {
+            cs.iter()
+                .copied()
+                .filter(|&c| rotation::norm(&joints[c].offset) > 1e-9)
+                .collect()
+        })
+        .collect();
+
+    let frames = positions.data.nrows();
+    let mut motion = Array2::<f64>::zeros((frames, out_skel.channel_count()));
+    let n = joints.len();
+    let mut prev_g: Vec<Mat3> = vec![rotation::IDENTITY; n];
+    let mut g: Vec<Mat3> = vec![rotation::IDENTITY; n];
+    let mut prev_angles: Vec<Option<[f64; 3]>> = vec![None; n];
+
+    for f in 0..frames {
+        let row = positions.data.row(f);
+        let pos = |j: usize| -> Vec3 {
+            let c = 3 * col[j];
+            [row[c], row[c + 1], row[c + 2]]
+        };
+        for (j, joint) in joints.iter().enumerate() {
+            if joint.end_site {
+                g[j] = joint.parent.map_or(rotation::IDENTITY, |p| g[p]);
+                continue;
+            }
+            let pj = pos(j);
+            let mut gj = match drivers[j].first() {
+                None => joint.parent.map_or(rotation::IDENTITY, |p| g[p]),
+                Some(&c) => {
+                    let d = sub(&pos(c), &pj);
+                    match (
+                        rotation::normalized(&d),
+                        rotation::normalized(&joints[c].offset),
+                    ) {
+                        (Some(o), Some(r)) => {
+                            let a = rotation::apply(&prev_g[j], &r);
+                            rotation::mul(&rotation::between(&a, &o), &prev_g[j])
+                        }
+                        _ => prev_g[j],
+                    }
+                }
+            };
+            if drivers[j].len() > 1 {
+                let c0 = drivers[j][0];
+                if let Some(o) = rotation::normalized(&sub(&pos(c0), &pj)) {
+                    let (mut num, mut den) = (0.0, 0.0);
+                    for &c in &drivers[j][1..] {
+                        let u = perp(&rotation::apply(&gj, &joints[c].offset), &o);
+                        let v = perp(&sub(&pos(c), &pj), &o);
+                        num += rotation::dot(&o, &rotation::cross(&u, &v));
+                        den += rotation::dot(&u, &v);
+                    }
+                    if num != 0.0 || den != 0.0 {
+                        let twist = rotation::axis_angle(&o, num.atan2(den));
+                        gj = rotation::mul(&twist, &gj);
+                    }
+                }
+            }
+            g[j] = gj;
+            prev_g[j] = gj;
+            let local = match joint.parent {
+                None => gj,
+                Some(p) => rotation::mul_tn(&g[p], &gj),
+            };
+            let angles = unwrap_angles(rotation::to_euler(orders[j], &local), prev_angles[j]);
+            prev_angles[j] = Some(angles);
+            let mut k = first_col[j];
+            if joint.parent.is_none() {
+                for v in pj {
+                    motion[[f, k]] = v;
+                    k += 1;
+                }
+            }
+            for a in angles {
+                motion[[f, k]] = a;
+                k += 1;
+            }
+        }
+    }
+    Ok(Bvh {
+        skeleton: out_skel,
+        frame_time: 1.0 / positions.fps,
+        motion,
+    })
+}
+
+fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// The part of `v` perpendicular to unit vector `axis`.
+fn perp(v: &Vec3, axis: &Vec3) -> Vec3 {
+    let d = rotation::dot(v, axis);
+    [v[0] - d * axis[0], v[1] - d * axis[1], v[2] - d * axis[2]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn alternative_euler_solution_is_the_same_rotation() {
+        for order in [
+            [0, 1, 2],
+            [2, 0, 1],
+            [2, 1, 0],
+            [1, 0, 2],
+            [0, 2, 1],
+            [1, 2, 0],
+        ] {
+            let raw = [30.0, 50.0, -70.0];
+            let a = rotation::from_euler(order, raw);
+            let b = rotation::from_euler(order, unwrap_angles(raw, Some([210.0, 130.0, 110.0])));
+            for i in 0..3 {
+                for k in 0..3 {
+                    assert!((a[i][k] - b[i][k]).abs() < 1e-12, "{order:?}");
+                }
+            }
+        }
+    }
+}

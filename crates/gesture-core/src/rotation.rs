@@ -1,0 +1,195 @@
+//! 3×3 rotation matrices in f64: products, axis rotations, Euler angles in any order, and the
+//! minimal rotation between two directions. Shared by forward kinematics and retargeting.
+
+/// A row-major 3×3 matrix.
+pub type Mat3 = [[f64; 3]; 3];
+/// A 3-vector.
+pub type Vec3 = [f64; 3];
+
+/// The identity matrix.
+pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// `a · b`.
+#[inline]
+pub fn mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    let mut r = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    r
+}
+
+/// `aᵀ · b`.
+#[inline]
+pub fn mul_tn(a: &Mat3, b: &Mat3) -> Mat3 {
+    let mut r = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = a[0][i] * b[0][j] + a[1][i] * b[1][j] + a[2][i] * b[2][j];
+        }
+    }
+    r
+}
+
+/// `m · v`.
+#[inline]
+pub fn apply(m: &Mat3, v: &Vec3) -> Vec3 {
+    [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
+}
+
+/// Rotation by `degrees` about coordinate axis `axis` (0 = x, 1 = y, 2 = z), right-handed.
+#[inline]
+pub fn axis_rotation(axis: usize, degrees: f64) -> Mat3 {
+    let (s, c) = degrees.to_radians().sin_cos();
+    match axis {
+        0 => [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]],
+        1 => [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]],
+        _ => [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
+    }
+}
+
+/// `R = R_{order[0]}(angles[0]) · R_{order[1]}(angles[1]) · R_{order[2]}(angles[2])` (intrinsic
+/// rotations in BVH channel order, degrees).
+pub fn from_euler(order: [usize; 3], angles: [f64; 3]) -> Mat3 {
+    let a = axis_rotation(order[0], angles[0]);
+    let b = axis_rotation(order[1], angles[1]);
+    let c = axis_rotation(order[2], angles[2]);
+    mul(&mul(&a, &b), &c)
+}
+
+/// Euler angles (degrees) with `from_euler(order, angles) == m` for a permutation `order` of the
+/// three axes. In gimbal lock the last angle is set to 0.
+pub fn to_euler(order: [usize; 3], m: &Mat3) -> [f64; 3] {
+    let [i, j, k] = order;
+    // +1 for cyclic orders (xyz, yzx, zxy), −1 for the others.
+    let s = if (j + 3 - i) % 3 == 1 { 1.0 } else { -1.0 };
+    let sb = (s * m[i][k]).clamp(-1.0, 1.0);
+    let b = sb.asin();
+    let (a, c);
+    if sb.abs() < 1.0 - 1e-12 {
+        a = (-s * m[j][k]).atan2(m[k][k]);
+        c = (-s * m[i][j]).atan2(m[i][i]);
+    } else {
+        // cos b = 0: only a ± c is defined; put it all in a.
+        a = (s * m[k][j]).atan2(m[j][j]);
+        c = 0.0;
+    }
+    [a.to_degrees(), b.to_degrees(), c.to_degrees()]
+}
+
+/// Rotation by `angle` radians about the unit vector `axis` (Rodrigues).
+pub fn axis_angle(axis: &Vec3, angle: f64) -> Mat3 {
+    let (s, c) = angle.sin_cos();
+    let t = 1.0 - c;
+    let [x, y, z] = *axis;
+    [
+        [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
+        [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
+        [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
+    ]
+}
+
+/// Dot product.
+#[inline]
+pub fn dot(a: &Vec3, b: &Vec3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Cross product.
+#[inline]
+pub fn cross(a: &Vec3, b: &Vec3) -> Vec3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// Euclidean norm.
+#[inline]
+pub fn norm(a: &Vec3) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// `a / |a|`, or `None` for a (near) zero vector.
+pub fn normalized(a: &Vec3) -> Option<Vec3> {
+    let n = norm(a);
+    (n > 1e-12).then(|| [a[0] / n, a[1] / n, a[2] / n])
+}
+
+/// The minimal rotation taking unit vector `a` onto unit vector `b` (about `a × b`). For opposite
+/// vectors it turns by 180° about an axis perpendicular to `a`.
+pub fn between(a: &Vec3, b: &Vec3) -> Mat3 {
+    let c = dot(a, b).clamp(-1.0, 1.0);
+    let axis = cross(a, b);
+    let s = norm(&axis);
+    if s < 1e-12 {
+        if c > 0.0 {
+            return IDENTITY;
+        }
+        // Any perpendicular axis will do for a half turn.
+        let helper = if a[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let p = normalized(&cross(a, &helper)).unwrap_or([0.0, 0.0, 1.0]);
+        return axis_angle(&p, std::f64::consts::PI);
+    }
+    let axis = [axis[0] / s, axis[1] / s, axis[2] / s];
+    axis_angle(&axis, s.atan2(c))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: &Mat3, b: &Mat3, tol: f64) -> bool {
+        (0..3).all(|i| (0..3).all(|j| (a[i][j] - b[i][j]).abs() < tol))
+    }
+
+    const ORDERS: [[usize; 3]; 6] = [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ];
+
+    #[test]
+    fn euler_round_trip_every_order() {
+        let angle_sets = [
+            [10.0, 20.0, 30.0],
+            [-170.0, 45.0, 100.0],
+            [5.0, -80.0, -60.0],
+            [33.0, 90.0, 0.0],
+            [-20.0, -90.0, 0.0],
+            [0.0, 0.0, 0.0],
+        ];
+        for order in ORDERS {
+            for angles in angle_sets {
+                let m = from_euler(order, angles);
+                let back = from_euler(order, to_euler(order, &m));
+                assert!(close(&m, &back, 1e-9), "{order:?} {angles:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn between_maps_a_onto_b() {
+        let a = normalized(&[1.0, 2.0, -0.5]).unwrap();
+        for b in [[0.0, 0.0, 1.0], [-a[0], -a[1], -a[2]], a] {
+            let r = between(&a, &b);
+            let got = apply(&r, &a);
+            assert!((0..3).all(|i| (got[i] - b[i]).abs() < 1e-12));
+            assert!(close(&mul_tn(&r, &r), &IDENTITY, 1e-12));
+        }
+    }
+}
