@@ -1,12 +1,17 @@
 //! Joint positions to an animated BVH on a given skeleton (rest offsets fix the bone lengths).
 //!
+//! Joints are visited parents first; each bone is aimed from where the output's own FK puts
+//! the joint (so bone-length mismatches in generated positions do not accumulate down a chain).
 //! Per frame and joint, the global orientation is updated by the minimal rotation (swing) that
 //! turns the bone towards its *first* child with a non-zero rest offset (file order) onto the
 //! observed direction, starting from the joint's orientation in the previous frame (the rest
 //! pose before the first frame), so the twist about the bone stays continuous. For a joint with
 //! several children the other children then set the twist about that bone: the angle that best
 //! aligns them in the least-squares sense (closed form). Joints without children keep their
-//! parent's orientation. The root's translation channels carry the root joint's position.
+//! parent's orientation. The root's translation channels carry the root joint's position; other
+//! joints that have position channels in the given skeleton (Bandai files animate the hips below
+//! a fixed dummy root) keep them, holding the translation from the parent that reproduces the
+//! observed position exactly; all other joints get the skeleton's rest offsets.
 //! Rotation channels follow each joint's own order where it has three rotation channels, else
 //! `Zrotation Xrotation Yrotation`; Euler angles are unwrapped to stay near the previous frame.
 
@@ -112,13 +117,18 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
 
     // Output skeleton: same hierarchy and offsets, our channels.
     let orders: Vec<[usize; 3]> = joints.iter().map(order_of).collect();
+    let translated: Vec<bool> = joints
+        .iter()
+        .map(|j| !j.end_site && (j.parent.is_none() || j.channels.iter().any(|c| !c.is_rotation())))
+        .collect();
     let out_joints: Vec<Joint> = joints
         .iter()
         .zip(&orders)
-        .map(|(j, order)| {
+        .zip(&translated)
+        .map(|((j, order), &translated)| {
             let mut channels = Vec::new();
             if !j.end_site {
-                if j.parent.is_none() {
+                if translated {
                     channels.extend([Channel::Xposition, Channel::Yposition, Channel::Zposition]);
                 }
                 channels.extend(order.iter().map(|&a| axis_channel(a)));
@@ -150,6 +160,7 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
     let mut prev_g: Vec<Mat3> = vec![rotation::IDENTITY; n];
     let mut g: Vec<Mat3> = vec![rotation::IDENTITY; n];
     let mut prev_angles: Vec<Option<[f64; 3]>> = vec![None; n];
+    let mut recon: Vec<Vec3> = vec![[0.0; 3]; n];
 
     for f in 0..frames {
         let row = positions.data.row(f);
@@ -162,7 +173,14 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
                 g[j] = joint.parent.map_or(rotation::IDENTITY, |p| g[p]);
                 continue;
             }
-            let pj = pos(j);
+            // Where FK of the output puts this joint: bones are aimed from there, so a bone-length
+            // mismatch in the positions stays local instead of accumulating down the chain.
+            let pj = match joint.parent {
+                None => pos(j),
+                Some(_) if translated[j] => pos(j),
+                Some(p) => add(&recon[p], &rotation::apply(&g[p], &joint.offset)),
+            };
+            recon[j] = pj;
             let mut gj = match drivers[j].first() {
                 None => joint.parent.map_or(rotation::IDENTITY, |p| g[p]),
                 Some(&c) => {
@@ -204,8 +222,16 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
             let angles = unwrap_angles(rotation::to_euler(orders[j], &local), prev_angles[j]);
             prev_angles[j] = Some(angles);
             let mut k = first_col[j];
-            if joint.parent.is_none() {
-                for v in pj {
+            if translated[j] {
+                let t = match joint.parent {
+                    None => pj,
+                    Some(p) => {
+                        let gp = g[p];
+                        let d = sub(&pj, &recon[p]);
+                        rotation::apply(&transpose(&gp), &d)
+                    }
+                };
+                for v in t {
                     motion[[f, k]] = v;
                     k += 1;
                 }
@@ -221,6 +247,18 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
         frame_time: 1.0 / positions.fps,
         motion,
     })
+}
+
+fn transpose(m: &Mat3) -> Mat3 {
+    [
+        [m[0][0], m[1][0], m[2][0]],
+        [m[0][1], m[1][1], m[2][1]],
+        [m[0][2], m[1][2], m[2][2]],
+    ]
+}
+
+fn add(a: &Vec3, b: &Vec3) -> Vec3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
