@@ -18,6 +18,9 @@ fi
 .venv/bin/python -m pip install -q --disable-pip-version-check -r scripts/requirements-test.txt
 .venv/bin/python -m pip install -q --disable-pip-version-check -e python/train
 
+# Blender (Debian's package) for the test that imports our BVH into a real client.
+command -v blender >/dev/null || (apt-get update && apt-get install -y --no-install-recommends blender)
+
 # Rust: build the CLI the Python tests drive, then the Rust tests.
 cargo build -p gesture-cli
 export GESTURE_CLI="$root/target/debug/gesture-cli"
