@@ -126,6 +126,7 @@ def run_motion(tmp: Path, bvh: Path, *flags: str, name: str = "out") -> tuple[np
     out = tmp / f"{name}.npy"
     proc = subprocess.run(
         [CLI, "motion", str(data_file(bvh)), "-o", str(out), *flags],
+        check=False,
         capture_output=True,
         text=True,
     )
@@ -271,12 +272,12 @@ def test_velocities_subset_and_sidecar(tmp_path: Path) -> None:
 def test_exit_codes_and_no_overwrite(tmp_path: Path) -> None:
     out = tmp_path / "x.npy"
     args = [CLI, "motion", str(data_file(CRLF)), "-o", str(out)]
-    assert subprocess.run(args, capture_output=True).returncode == 0
-    again = subprocess.run(args, capture_output=True, text=True)
+    assert subprocess.run(args, check=False, capture_output=True).returncode == 0
+    again = subprocess.run(args, check=False, capture_output=True, text=True)
     assert again.returncode == 2 and "--force" in again.stderr
-    assert subprocess.run([*args, "--force"], capture_output=True).returncode == 0
+    assert subprocess.run([*args, "--force"], check=False, capture_output=True).returncode == 0
     bad_joint = subprocess.run(
-        [*args, "--force", "--joints", "Nope"], capture_output=True, text=True
+        [*args, "--force", "--joints", "Nope"], check=False, capture_output=True, text=True
     )
     assert bad_joint.returncode == 2 and "Nope" in bad_joint.stderr
     broken = tmp_path / "broken.bvh"
@@ -284,7 +285,10 @@ def test_exit_codes_and_no_overwrite(tmp_path: Path) -> None:
     lines[-3] = lines[-3] + " 1.0"
     broken.write_text("\n".join(lines) + "\n")
     failed = subprocess.run(
-        [CLI, "motion", str(broken), "-o", str(tmp_path / "y.npy")], capture_output=True, text=True
+        [CLI, "motion", str(broken), "-o", str(tmp_path / "y.npy")],
+        check=False,
+        capture_output=True,
+        text=True,
     )
     assert failed.returncode == 1
     assert f"broken.bvh:{len(lines) - 2}:" in failed.stderr, failed.stderr

@@ -89,7 +89,8 @@ pub fn run(args: MotionArgs) -> Result<()> {
         .smooth
         .parse()
         .map_err(|e| usage(format!("--smooth: {e}")))?;
-    if !args.no_resample && !(args.fps.is_finite() && args.fps > 0.0) {
+    let fps_ok = args.fps.is_finite() && args.fps > 0.0;
+    if !args.no_resample && !fps_ok {
         return Err(usage(format!("--fps must be positive, got {}", args.fps)));
     }
     let npy_path = args.output.clone();

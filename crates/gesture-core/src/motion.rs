@@ -59,7 +59,7 @@ pub fn select_joints(positions: &Positions, names: &[String]) -> Result<Position
 /// Subtracts joint `root`'s position from every joint, frame by frame (the root ends at 0).
 pub fn hip_center(data: &mut Array2<f64>, root: usize) -> Result<(), MotionError> {
     let joints = data.ncols() / 3;
-    if data.ncols() % 3 != 0 || root >= joints {
+    if 3 * joints != data.ncols() || root >= joints {
         return Err(MotionError::ShapeMismatch {
             expected: 3 * (root + 1),
             got: data.ncols(),

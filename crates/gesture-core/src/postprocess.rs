@@ -137,12 +137,7 @@ impl Smoothing {
             Smoothing::Savgol { window, order } if order >= window => bad(format!(
                 "Savitzky-Golay order {order} must be below the window {window}"
             )),
-            Smoothing::OneEuro(p)
-                if !(p.freq > 0.0 && p.min_cutoff > 0.0 && p.d_cutoff > 0.0 && p.beta >= 0.0)
-                    || ![p.freq, p.min_cutoff, p.beta, p.d_cutoff]
-                        .iter()
-                        .all(|v| v.is_finite()) =>
-            {
+            Smoothing::OneEuro(p) if !one_euro_params_ok(&p) => {
                 bad(format!("One-Euro parameters must be positive: {p:?}"))
             }
             _ => Ok(()),
@@ -179,6 +174,13 @@ impl Smoothing {
         }
         Ok(())
     }
+}
+
+fn one_euro_params_ok(p: &OneEuroParams) -> bool {
+    let finite = [p.freq, p.min_cutoff, p.beta, p.d_cutoff]
+        .iter()
+        .all(|v| v.is_finite());
+    finite && p.freq > 0.0 && p.min_cutoff > 0.0 && p.d_cutoff > 0.0 && p.beta >= 0.0
 }
 
 /// Post-processing a model bundle carries: hip-centring (first), then smoothing.
