@@ -5,10 +5,12 @@
 //! Per frame and joint, the global orientation is updated by the minimal rotation (swing) that
 //! turns the bone towards its *first* child with a non-zero rest offset (file order) onto the
 //! observed direction, starting from the joint's orientation in the previous frame (the rest
-//! pose before the first frame), so the twist about the bone stays continuous. For a joint with
-//! several children the other children then set the twist about that bone: the angle that best
-//! aligns them in the least-squares sense (closed form). Joints without children keep their
-//! parent's orientation. The root's translation channels carry the root joint's position; other
+//! pose before the first frame), so the twist about the bone stays continuous. A joint with
+//! several non-parallel children (hips, chest, hands) takes instead the rotation that fits all
+//! its children best in the least-squares sense (Horn's quaternion method), which is exact for
+//! rigid input and spreads the error when generated positions do not keep bone lengths; with
+//! parallel children it falls back to the first child's swing. Joints without children keep
+//! their parent's orientation. The root's translation channels carry the root joint's position; other
 //! joints that have position channels in the given skeleton (Bandai files animate the hips below
 //! a fixed dummy root) keep them, holding the translation from the parent that reproduces the
 //! observed position exactly; all other joints get the skeleton's rest offsets.
@@ -198,19 +200,13 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
                 }
             };
             if drivers[j].len() > 1 {
-                let c0 = drivers[j][0];
-                if let Some(o) = rotation::normalized(&sub(&pos(c0), &pj)) {
-                    let (mut num, mut den) = (0.0, 0.0);
-                    for &c in &drivers[j][1..] {
-                        let u = perp(&rotation::apply(&gj, &joints[c].offset), &o);
-                        let v = perp(&sub(&pos(c), &pj), &o);
-                        num += rotation::dot(&o, &rotation::cross(&u, &v));
-                        den += rotation::dot(&u, &v);
-                    }
-                    if num != 0.0 || den != 0.0 {
-                        let twist = rotation::axis_angle(&o, num.atan2(den));
-                        gj = rotation::mul(&twist, &gj);
-                    }
+                // Several children fix the whole rotation: least squares over all of them.
+                let pairs: Vec<(Vec3, Vec3)> = drivers[j]
+                    .iter()
+                    .map(|&c| (joints[c].offset, sub(&pos(c), &pj)))
+                    .collect();
+                if let Some(best) = rotation::best_fit(&pairs) {
+                    gj = best;
                 }
             }
             g[j] = gj;
@@ -263,12 +259,6 @@ fn add(a: &Vec3, b: &Vec3) -> Vec3 {
 
 fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-/// The part of `v` perpendicular to unit vector `axis`.
-fn perp(v: &Vec3, axis: &Vec3) -> Vec3 {
-    let d = rotation::dot(v, axis);
-    [v[0] - d * axis[0], v[1] - d * axis[1], v[2] - d * axis[2]]
 }
 
 #[cfg(test)]

@@ -146,6 +146,118 @@ pub fn between(a: &Vec3, b: &Vec3) -> Mat3 {
     axis_angle(&axis, s.atan2(c))
 }
 
+/// The rotation `R` maximising `Σ vᵢ·(R rᵢ)` (least squares `Σ |R rᵢ − vᵢ|²` for fixed
+/// lengths; Horn 1987, unit quaternions), or `None` when the pairs do not fix it (fewer than two
+/// non-parallel directions).
+pub fn best_fit(pairs: &[(Vec3, Vec3)]) -> Option<Mat3> {
+    let mut s = [[0.0; 3]; 3];
+    for (r, v) in pairs {
+        for a in 0..3 {
+            for b in 0..3 {
+                s[a][b] += r[a] * v[b];
+            }
+        }
+    }
+    let n = [
+        [
+            s[0][0] + s[1][1] + s[2][2],
+            s[1][2] - s[2][1],
+            s[2][0] - s[0][2],
+            s[0][1] - s[1][0],
+        ],
+        [
+            s[1][2] - s[2][1],
+            s[0][0] - s[1][1] - s[2][2],
+            s[0][1] + s[1][0],
+            s[2][0] + s[0][2],
+        ],
+        [
+            s[2][0] - s[0][2],
+            s[0][1] + s[1][0],
+            -s[0][0] + s[1][1] - s[2][2],
+            s[1][2] + s[2][1],
+        ],
+        [
+            s[0][1] - s[1][0],
+            s[2][0] + s[0][2],
+            s[1][2] + s[2][1],
+            -s[0][0] - s[1][1] + s[2][2],
+        ],
+    ];
+    let (values, vectors) = symmetric_eigen4(n);
+    let mut idx = [0, 1, 2, 3];
+    idx.sort_by(|&a, &b| values[b].total_cmp(&values[a]));
+    let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if scale <= 0.0 || values[idx[0]] - values[idx[1]] <= 1e-9 * scale {
+        return None;
+    }
+    let q: Vec<f64> = (0..4).map(|k| vectors[k][idx[0]]).collect();
+    let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (w, x, y, z) = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm);
+    Some([
+        [
+            w * w + x * x - y * y - z * z,
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            w * w - x * x + y * y - z * z,
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            w * w - x * x - y * y + z * z,
+        ],
+    ])
+}
+
+/// Eigenvalues and eigenvectors (columns) of a symmetric 4×4 matrix by cyclic Jacobi rotations.
+fn symmetric_eigen4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
+    let mut v = [[0.0; 4]; 4];
+    for (i, row) in v.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    for _sweep in 0..50 {
+        let off: f64 = (0..4)
+            .flat_map(|i| (0..4).filter(move |&j| j != i).map(move |j| (i, j)))
+            .map(|(i, j)| a[i][j] * a[i][j])
+            .sum();
+        if off < 1e-30 {
+            break;
+        }
+        for p in 0..3 {
+            for q in p + 1..4 {
+                if a[p][q].abs() < 1e-300 {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..4 {
+                    let (akp, akq) = (a[k][p], a[k][q]);
+                    a[k][p] = c * akp - s * akq;
+                    a[k][q] = s * akp + c * akq;
+                }
+                for k in 0..4 {
+                    let (apk, aqk) = (a[p][k], a[q][k]);
+                    a[p][k] = c * apk - s * aqk;
+                    a[q][k] = s * apk + c * aqk;
+                }
+                for row in v.iter_mut() {
+                    let (vp, vq) = (row[p], row[q]);
+                    row[p] = c * vp - s * vq;
+                    row[q] = s * vp + c * vq;
+                }
+            }
+        }
+    }
+    ([a[0][0], a[1][1], a[2][2], a[3][3]], v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -180,6 +292,21 @@ mod tests {
                 assert!(close(&m, &back, 1e-9), "{order:?} {angles:?}");
             }
         }
+    }
+
+    #[test]
+    fn best_fit_recovers_a_rotation() {
+        let r = from_euler([2, 0, 1], [40.0, -25.0, 130.0]);
+        let pts = [[1.0, 2.0, 0.5], [-3.0, 0.2, 1.0], [0.3, -1.0, 2.0]];
+        let pairs: Vec<(Vec3, Vec3)> = pts.iter().map(|p| (*p, apply(&r, p))).collect();
+        assert!(close(&best_fit(&pairs).unwrap(), &r, 1e-9));
+        // One direction (or parallel ones) leaves the twist free.
+        assert!(best_fit(&pairs[..1]).is_none());
+        let par = [
+            (pts[0], apply(&r, &pts[0])),
+            ([2.0, 4.0, 1.0], apply(&r, &[2.0, 4.0, 1.0])),
+        ];
+        assert!(best_fit(&par).is_none());
     }
 
     #[test]
