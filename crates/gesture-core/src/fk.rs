@@ -116,24 +116,25 @@ impl Fk {
                     local[a] = values[*c];
                 }
             }
-            let mut r = rotation::IDENTITY;
-            for &(axis, col) in &jp.rotations {
-                r = rotation::mul(&r, &rotation::axis_rotation(axis, values[col]));
-            }
-            match jp.parent {
-                None => {
-                    globals[i] = r;
-                    out[3 * i..3 * i + 3].copy_from_slice(&local);
-                }
+            // `local` becomes the global position, `g` the global rotation.
+            let mut g = match jp.parent {
+                None => rotation::IDENTITY,
                 Some(p) => {
                     let g = globals[p];
                     let d = rotation::apply(&g, &local);
-                    for a in 0..3 {
-                        out[3 * i + a] = out[3 * p + a] + d[a];
-                    }
-                    globals[i] = rotation::mul(&g, &r);
+                    local = [
+                        out[3 * p] + d[0],
+                        out[3 * p + 1] + d[1],
+                        out[3 * p + 2] + d[2],
+                    ];
+                    g
                 }
+            };
+            for &(axis, col) in &jp.rotations {
+                rotation::rotate_right(&mut g, axis, values[col]);
             }
+            globals[i] = g;
+            out[3 * i..3 * i + 3].copy_from_slice(&local);
         }
     }
 

@@ -54,6 +54,22 @@ pub fn axis_rotation(axis: usize, degrees: f64) -> Mat3 {
     }
 }
 
+/// `m · R_axis(degrees)` in place, touching only the two columns the axis rotation mixes.
+#[inline]
+pub fn rotate_right(m: &mut Mat3, axis: usize, degrees: f64) {
+    let (s, c) = degrees.to_radians().sin_cos();
+    let (a, b) = match axis {
+        0 => (1, 2),
+        1 => (2, 0),
+        _ => (0, 1),
+    };
+    for row in m.iter_mut() {
+        let (ra, rb) = (row[a], row[b]);
+        row[a] = c * ra + s * rb;
+        row[b] = c * rb - s * ra;
+    }
+}
+
 /// `R = R_{order[0]}(angles[0]) · R_{order[1]}(angles[1]) · R_{order[2]}(angles[2])` (intrinsic
 /// rotations in BVH channel order, degrees).
 pub fn from_euler(order: [usize; 3], angles: [f64; 3]) -> Mat3 {
@@ -307,6 +323,16 @@ mod tests {
             ([2.0, 4.0, 1.0], apply(&r, &[2.0, 4.0, 1.0])),
         ];
         assert!(best_fit(&par).is_none());
+    }
+
+    #[test]
+    fn rotate_right_matches_the_product() {
+        let m = from_euler([0, 1, 2], [12.0, -40.0, 77.0]);
+        for axis in 0..3 {
+            let mut r = m;
+            rotate_right(&mut r, axis, 33.0);
+            assert!(close(&r, &mul(&m, &axis_rotation(axis, 33.0)), 1e-12));
+        }
     }
 
     #[test]
