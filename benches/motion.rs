@@ -1,6 +1,11 @@
 //! Motion benchmarks: forward kinematics of one minute of 75-joint motion (the ZEGGS take,
 //! 1800 frames at 30 fps, 96 nodes with end sites), resampling it to 20 fps, and writing it
 //! back as BVH from positions. Needs `../shared/data`.
+//!
+//! `cargo bench --bench motion -- --warm-up-time 1 --measurement-time 3`, 2026-12-13, shared
+//! 2-core VM under load ~7 (other builds running; expect faster on an idle machine):
+//! fk_zeggs_1min_75_joints 24–30 ms, resample_zeggs_1min_30_to_20fps 1.3–1.5 ms,
+//! positions_to_bvh_zeggs_1min 103 ms.
 use criterion::{criterion_group, criterion_main, Criterion};
 use gesture::core::{bvh, fk, resample, retarget};
 use std::path::Path;

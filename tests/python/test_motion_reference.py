@@ -228,14 +228,18 @@ def one_euro(x: np.ndarray, freq: float, min_cutoff: float, beta: float, d_cutof
 
 
 def test_one_euro_matches_python(tmp_path: Path) -> None:
-    ours, meta = run_motion(tmp_path, BANDAI, "--smooth", "euro", "--hip-center")
+    ours, meta = run_motion(
+        tmp_path, BANDAI, "--smooth", "euro", "--hip-center", "--hip-joint", "Hips"
+    )
+    assert meta["hip_joint"] == "Hips"
     smooth = meta["postprocess"]["smooth"]
     assert smooth["kind"] == "one_euro" and smooth["freq"] == 20.0
     names, fps_in, ref = numpy_fk(BANDAI)
     t_out = np.arange(ours.shape[0]) / 20.0
     t_in = np.arange(ref.shape[0]) / fps_in
     res = np.stack([np.interp(t_out, t_in, ref[:, c]) for c in range(ref.shape[1])], axis=1)
-    res -= np.tile(res[:, :3], len(names))  # hip-centring about the root node
+    hips = 3 * names.index("Hips")
+    res -= np.tile(res[:, hips : hips + 3], len(names))
     keep = [3 * i + a for i, n in enumerate(names) if not n.endswith("_End") for a in range(3)]
     expect = one_euro(res[:, keep], 20.0, 0.1, 0.08, 1.0)
     err = np.abs(ours - expect).max()

@@ -38,9 +38,13 @@ pub struct MotionArgs {
     /// Append per-frame velocities `p_t − p_{t−1}` (`v_0 = 0`) after the positions.
     #[arg(long)]
     pub velocities: bool,
-    /// Subtract the root joint's position from every joint, per frame.
+    /// Subtract the hip joint's position from every joint, per frame.
     #[arg(long)]
     pub hip_center: bool,
+    /// The joint --hip-center subtracts (default: the BVH ROOT; Bandai files need `Hips`, as
+    /// their ROOT is a fixed dummy at the origin).
+    #[arg(long)]
+    pub hip_joint: Option<String>,
     /// Smoothing after resampling: none, ma5 (maN, ma:N), euro (euro:FREQ:MINCUT:BETA:DCUT),
     /// savgol (savgol:WINDOW:ORDER).
     #[arg(long, default_value = "none")]
@@ -79,6 +83,8 @@ struct Sidecar<'a> {
     end_sites: Vec<bool>,
     layout: ColumnLayout,
     postprocess: PostProcess,
+    /// The joint hip-centring subtracted (null when off).
+    hip_joint: Option<String>,
     /// The kept joints as a skeleton (file order, parents before children).
     skeleton: &'a Skeleton,
 }
@@ -138,9 +144,15 @@ pub fn run(args: MotionArgs) -> Result<()> {
         hip_center: args.hip_center,
         smooth,
     };
-    // Hip-centre on the full set (the root need not be among the kept joints), smooth after.
+    // Hip-centre on the full set (the hips need not be among the kept joints), smooth after.
+    let hip = match &args.hip_joint {
+        Some(name) => skel
+            .index_of(name)
+            .ok_or_else(|| usage(format!("--hip-joint: no joint '{name}' in the file")))?,
+        None => 0,
+    };
     if post.hip_center {
-        motion::hip_center(&mut positions.data, 0).context("hip-centring")?;
+        motion::hip_center(&mut positions.data, hip).context("hip-centring")?;
     }
     let mut kept = motion::select_joints(&positions, &names).context("selecting joints")?;
     post.smooth
@@ -182,6 +194,7 @@ pub fn run(args: MotionArgs) -> Result<()> {
         end_sites,
         layout: ColumnLayout::new(names.clone(), args.velocities),
         postprocess: post,
+        hip_joint: post.hip_center.then(|| skel.joints()[hip].name.clone()),
         skeleton: &subset,
     };
     let json = serde_json::to_string_pretty(&sidecar).context("encoding the sidecar")?;

@@ -38,7 +38,7 @@ pub enum MotionError {
     Skeleton(#[from] SkeletonError),
 }
 
-/// The columns of joints `indices` (each joint's x, y, z), in the order given.
+/// The named joints' columns (each joint's x, y, z), in the order given.
 pub fn select_joints(positions: &Positions, names: &[String]) -> Result<Positions, MotionError> {
     let mut cols = Vec::with_capacity(3 * names.len());
     for n in names {

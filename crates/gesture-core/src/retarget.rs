@@ -163,6 +163,7 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
     let mut g: Vec<Mat3> = vec![rotation::IDENTITY; n];
     let mut prev_angles: Vec<Option<[f64; 3]>> = vec![None; n];
     let mut recon: Vec<Vec3> = vec![[0.0; 3]; n];
+    let mut pairs: Vec<(Vec3, Vec3)> = Vec::new();
 
     for f in 0..frames {
         let row = positions.data.row(f);
@@ -201,10 +202,12 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
             };
             if drivers[j].len() > 1 {
                 // Several children fix the whole rotation: least squares over all of them.
-                let pairs: Vec<(Vec3, Vec3)> = drivers[j]
-                    .iter()
-                    .map(|&c| (joints[c].offset, sub(&pos(c), &pj)))
-                    .collect();
+                pairs.clear();
+                pairs.extend(
+                    drivers[j]
+                        .iter()
+                        .map(|&c| (joints[c].offset, sub(&pos(c), &pj))),
+                );
                 if let Some(best) = rotation::best_fit(&pairs) {
                     gj = best;
                 }

@@ -240,7 +240,8 @@ fn symmetric_eigen4(mut a: [[f64; 4]; 4]) -> ([f64; 4], [[f64; 4]; 4]) {
             .flat_map(|i| (0..4).filter(move |&j| j != i).map(move |j| (i, j)))
             .map(|(i, j)| a[i][j] * a[i][j])
             .sum();
-        if off < 1e-30 {
+        let diag: f64 = (0..4).map(|i| a[i][i] * a[i][i]).sum();
+        if off <= 1e-28 * diag || off < 1e-300 {
             break;
         }
         for p in 0..3 {
