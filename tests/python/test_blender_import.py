@@ -10,7 +10,8 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from test_motion_reference import CLI, ZEGGS, data_file, numpy_fk
+import pytest
+from test_motion_reference import BANDAI, CLI, ZEGGS, data_file, numpy_fk
 
 SCRIPT = Path(__file__).resolve().parents[1] / "blender" / "import_bvh.py"
 TOL_CM = 1.0
@@ -31,8 +32,16 @@ def blender_pose(bvh: Path, out: Path, frames: list[int]) -> dict:
     return json.loads(out.read_text())
 
 
-def compare(pose: dict, names: list[str], parents: list, offsets, pos: np.ndarray) -> float:
-    """Worst head/tail distance; tail = mean of the children (Blender's rest tail, rigid)."""
+def compare(
+    pose: dict,
+    names: list[str],
+    parents: list,
+    offsets,
+    pos: np.ndarray,
+    translated: frozenset[str] = frozenset(),
+) -> float:
+    """Worst head/tail distance; tail = mean of the children (Blender's rest tail moves rigidly
+    with the bone, so it is only a joint position when no child has its own translation)."""
     children: dict[int, list[int]] = {}
     for j, p in enumerate(parents):
         if p is not None:
@@ -48,27 +57,39 @@ def compare(pose: dict, names: list[str], parents: list, offsets, pos: np.ndarra
             rest_tail = np.mean([offsets[c] for c in kids], axis=0) if kids else None
             if rest_tail is None or np.linalg.norm(rest_tail) <= 0.001:
                 continue  # Blender invents a 0.1 tail for zero-length bones
+            if any(names[c] in translated for c in kids):
+                continue
             tail = row[kids].mean(axis=0)
             worst = max(worst, float(np.linalg.norm(np.array(bones[name]["tail"]) - tail)))
     return worst
 
 
-def test_blender_reads_our_bvh(tmp_path: Path) -> None:
-    # Positions at the capture rate (bone lengths hold), every node, written back as BVH.
+@pytest.mark.parametrize(("source", "bones"), [(ZEGGS, 75), (BANDAI, 22)], ids=["zeggs", "bandai"])
+def test_blender_reads_our_bvh(tmp_path: Path, source: Path, bones: int) -> None:
+    # Positions at the capture rate (bone lengths hold), every node, written back as BVH. Bandai
+    # keeps position channels on every joint (its hips move below a fixed dummy root).
     npy, bvh = tmp_path / "pos.npy", tmp_path / "ours.bvh"
-    cmd = [CLI, "motion", str(data_file(ZEGGS)), "-o", str(npy), "--no-resample"]
+    cmd = [CLI, "motion", str(data_file(source)), "-o", str(npy), "--no-resample"]
     cmd += ["--end-sites", "--bvh-out", str(bvh)]
     proc = subprocess.run(cmd, check=False, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     pos = np.load(npy).astype(np.float64)
     meta = json.loads(npy.with_suffix(".json").read_text())
-    frames = [0, 1, 100, 517, 1000, 1500, pos.shape[0] - 1]
+    frames = sorted({min(f, pos.shape[0] - 1) for f in (0, 1, 100, 517, 1000, 1500, 2064)})
     pose = blender_pose(bvh, tmp_path / "pose.json", frames)
     assert abs(pose["fps"] - 30.0) < 1e-3
     bone_count = len(pose["frames"]["0"])
-    assert bone_count == sum(not e for e in meta["end_sites"]) == 75
-    err = compare(pose, meta["joints"], meta["parents"], np.array(meta["offsets"]), pos)
-    print(f"Blender vs our positions, ZEGGS {bone_count} bones, frames {frames}: max {err:.2e} cm")
+    assert bone_count == sum(not e for e in meta["end_sites"]) == bones
+    translated = frozenset(
+        j["name"]
+        for j in meta["skeleton"]["joints"]
+        if j["parent"] is not None and any(c.endswith("position") for c in j["channels"])
+    )
+    offsets = np.array(meta["offsets"])
+    err = compare(pose, meta["joints"], meta["parents"], offsets, pos, translated)
+    print(
+        f"Blender vs our positions, {source.name} {bones} bones, frames {frames}: max {err:.2e} cm"
+    )
     assert err <= TOL_CM
 
 
