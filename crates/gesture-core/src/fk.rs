@@ -107,7 +107,8 @@ impl Fk {
 
     /// FK of one frame: `values` holds the frame's channels, `globals` is scratch of one matrix
     /// per joint (left holding each joint's global rotation), `out` receives `joints*3`
-    /// coordinates. Does not allocate.
+    /// coordinates. Does not allocate. Panics if `values` is shorter than the skeleton's channel
+    /// count or `globals`/`out` shorter than `joints()` / `3·joints()` (a caller bug, not input).
     pub fn frame_into(&self, values: &[f64], globals: &mut [Mat3], out: &mut [f64]) {
         for (i, jp) in self.plan.iter().enumerate() {
             let mut local = jp.offset;

@@ -45,6 +45,14 @@ pub enum RetargetError {
         /// Columns.
         got: usize,
     },
+    /// A position is NaN or infinite.
+    #[error("position of joint '{joint}' at frame {frame} is not finite")]
+    NonFinite {
+        /// Joint name.
+        joint: String,
+        /// 0-based frame.
+        frame: usize,
+    },
     /// The output skeleton is invalid.
     #[error("{0}")]
     Skeleton(#[from] crate::skeleton::SkeletonError),
@@ -101,6 +109,12 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
         return Err(RetargetError::ShapeMismatch {
             joints: positions.joint_names.len(),
             got: positions.data.ncols(),
+        });
+    }
+    if let Some(((frame, c), _)) = positions.data.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(RetargetError::NonFinite {
+            joint: positions.joint_names[c / 3].clone(),
+            frame,
         });
     }
     let joints = skeleton.joints();
@@ -267,6 +281,25 @@ fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn non_finite_positions_are_rejected() {
+        let text = "HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n\
+                    End Site\n{\nOFFSET 0 1 0\n}\n}\nMOTION\nFrames: 2\nFrame Time: 0.05\n\
+                    0 0 0\n10 0 0\n";
+        let b = crate::bvh::parse_str(text).unwrap();
+        let mut p = crate::fk::forward_kinematics(&b).unwrap();
+        assert!(positions_to_bvh(&b.skeleton, &p).is_ok());
+        p.data[[1, 4]] = f64::NAN;
+        let e = positions_to_bvh(&b.skeleton, &p).unwrap_err();
+        assert_eq!(
+            e,
+            RetargetError::NonFinite {
+                joint: "A_End".into(),
+                frame: 1
+            }
+        );
+    }
 
     #[test]
     fn alternative_euler_solution_is_the_same_rotation() {

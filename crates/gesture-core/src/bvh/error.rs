@@ -33,6 +33,16 @@ pub enum BvhError {
         /// Columns of the motion.
         got: usize,
     },
+    /// A value to write is NaN or infinite.
+    #[error("motion value at frame {frame}, column {column} is not finite ({value})")]
+    NonFinite {
+        /// 0-based frame.
+        frame: usize,
+        /// 0-based column.
+        column: usize,
+        /// The value.
+        value: f64,
+    },
     /// The skeleton itself is inconsistent.
     #[error("{0}")]
     Skeleton(#[from] crate::skeleton::SkeletonError),

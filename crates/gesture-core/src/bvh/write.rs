@@ -7,7 +7,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// Formats a value with at least 9 significant digits for |v| ≥ 1e-11 (fixed notation, which
-/// every BVH reader accepts), trailing zeros trimmed.
+/// every BVH reader accepts), trailing zeros trimmed. Non-finite values give "0"; [`to_string`]
+/// rejects them before formatting.
 pub fn format_value(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return "0".to_string();
@@ -30,6 +31,7 @@ pub fn format_value(v: f64) -> String {
 }
 
 /// The BVH text of `bvh`. End-site joints become `End Site` blocks (their names are dropped).
+/// NaN or infinite motion values are an error.
 pub fn to_string(bvh: &Bvh) -> Result<String, BvhError> {
     let skel = &bvh.skeleton;
     let channels = skel.channel_count();
@@ -37,6 +39,14 @@ pub fn to_string(bvh: &Bvh) -> Result<String, BvhError> {
         return Err(BvhError::ShapeMismatch {
             expected: channels,
             got: bvh.motion.ncols(),
+        });
+    }
+    if let Some(((frame, column), &value)) = bvh.motion.indexed_iter().find(|(_, v)| !v.is_finite())
+    {
+        return Err(BvhError::NonFinite {
+            frame,
+            column,
+            value,
         });
     }
     let mut out = String::with_capacity(64 * skel.len() + bvh.motion.len() * 12);
