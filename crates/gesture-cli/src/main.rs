@@ -1,36 +1,57 @@
 //! `gesture-cli`: speech audio in, 3D co-speech gestures out.
 //!
-//! Exit codes: 0 success, 1 some inputs failed (the others were processed), 2 usage or setup error.
+//! Exit codes: 0 success, 1 some inputs failed (the others were processed), 2 usage or setup
+//! error.
 
+mod default_model;
 mod features_cmd;
+mod generate_cmd;
+mod motion_cmd;
 mod output;
+mod postprocess_opts;
+mod progress;
+mod usage;
 
 use clap::{Parser, Subcommand};
+use std::process::ExitCode;
 
-/// Speech-driven 3D gesture generation (Aud2Repr2Pose and baselines).
-#[derive(Debug, Parser)]
+/// Speech-driven 3D co-speech gesture generation (Aud2Repr2Pose and baselines).
+#[derive(Parser)]
 #[command(name = "gesture-cli", version, about)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
 
-#[derive(Debug, Subcommand)]
+#[derive(Subcommand)]
 enum Command {
+    /// Speech → gestures (BVH, or joint positions as npy / csv / json).
+    Generate(generate_cmd::GenerateArgs),
     /// Compute speech features (MFCC, mel spectrogram, prosody) at the motion frame rate.
     Features(features_cmd::FeaturesArgs),
+    /// BVH motion capture to joint positions (.npy + JSON sidecar).
+    Motion(motion_cmd::MotionArgs),
 }
 
-fn main() {
+fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Features(a) => features_cmd::run(a),
-    };
-    match result {
-        Ok(code) => std::process::exit(code),
+    // Batch commands report per-file failures themselves (exit 1); their errors are setup errors.
+    let batch = |r: anyhow::Result<i32>| match r {
+        Ok(code) => ExitCode::from(code as u8),
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::exit(2);
+            ExitCode::from(2)
         }
+    };
+    match cli.command {
+        Command::Generate(a) => batch(generate_cmd::run(a)),
+        Command::Features(a) => batch(features_cmd::run(a)),
+        Command::Motion(args) => match motion_cmd::run(args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::from(usage::exit_code(&e))
+            }
+        },
     }
 }

@@ -1,0 +1,324 @@
+//! Joint positions to an animated BVH on a given skeleton (rest offsets fix the bone lengths).
+//!
+//! Joints are visited parents first; each bone is aimed from where the output's own FK puts
+//! the joint (so bone-length mismatches in generated positions do not accumulate down a chain).
+//! Per frame and joint, the global orientation is updated by the minimal rotation (swing) that
+//! turns the bone towards its *first* child with a non-zero rest offset (file order) onto the
+//! observed direction, starting from the joint's orientation in the previous frame (the rest
+//! pose before the first frame), so the twist about the bone stays continuous. A joint with
+//! several non-parallel children (hips, chest, hands) takes instead the rotation that fits all
+//! its children best in the least-squares sense (Horn's quaternion method), which is exact for
+//! rigid input and spreads the error when generated positions do not keep bone lengths; with
+//! parallel children it falls back to the first child's swing. Joints without children keep
+//! their parent's orientation. The root's translation channels carry the root joint's position; other
+//! joints that have position channels in the given skeleton (Bandai files animate the hips below
+//! a fixed dummy root) keep them, holding the translation from the parent that reproduces the
+//! observed position exactly; all other joints get the skeleton's rest offsets.
+//! Rotation channels follow each joint's own order where it has three rotation channels, else
+//! `Zrotation Xrotation Yrotation`; Euler angles are unwrapped to stay near the previous frame.
+
+use crate::bvh::Bvh;
+use crate::fk::Positions;
+use crate::rotation::{self, Mat3, Vec3};
+use crate::skeleton::{Channel, Joint, Skeleton};
+use ndarray::Array2;
+use thiserror::Error;
+
+/// Errors of positions → BVH.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum RetargetError {
+    /// A skeleton joint has no positions.
+    #[error("the positions have no joint '{name}' of the skeleton")]
+    MissingJoint {
+        /// Joint name.
+        name: String,
+    },
+    /// The positions' frame rate is not positive.
+    #[error("frame rate must be positive, got {0}")]
+    BadRate(f64),
+    /// The positions matrix does not have 3 columns per joint name.
+    #[error("positions have {got} columns for {joints} joints")]
+    ShapeMismatch {
+        /// Joint names.
+        joints: usize,
+        /// Columns.
+        got: usize,
+    },
+    /// A position is NaN or infinite.
+    #[error("position of joint '{joint}' at frame {frame} is not finite")]
+    NonFinite {
+        /// Joint name.
+        joint: String,
+        /// 0-based frame.
+        frame: usize,
+    },
+    /// The output skeleton is invalid.
+    #[error("{0}")]
+    Skeleton(#[from] crate::skeleton::SkeletonError),
+}
+
+/// Rotation order used when a joint has no complete set of rotation channels.
+pub const DEFAULT_ORDER: [usize; 3] = [2, 0, 1];
+
+fn axis_channel(axis: usize) -> Channel {
+    match axis {
+        0 => Channel::Xrotation,
+        1 => Channel::Yrotation,
+        _ => Channel::Zrotation,
+    }
+}
+
+fn order_of(j: &Joint) -> [usize; 3] {
+    match j.rotation_order().as_slice() {
+        &[a, b, c] if a != b && b != c && a != c => [a, b, c],
+        _ => DEFAULT_ORDER,
+    }
+}
+
+/// Euler angles equal to `raw` as a rotation, chosen nearest to `prev` (the alternative
+/// Tait–Bryan solution and ±360° shifts considered).
+fn unwrap_angles(raw: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
+    let Some(prev) = prev else { return raw };
+    let near = |v: f64, p: f64| v + 360.0 * ((p - v) / 360.0).round();
+    let alt = [raw[0] + 180.0, 180.0 - raw[1], raw[2] + 180.0];
+    let mut best = raw;
+    let mut best_cost = f64::INFINITY;
+    for cand in [raw, alt] {
+        let c = [
+            near(cand[0], prev[0]),
+            near(cand[1], prev[1]),
+            near(cand[2], prev[2]),
+        ];
+        let cost: f64 = (0..3).map(|k| (c[k] - prev[k]).abs()).sum();
+        if cost < best_cost {
+            best_cost = cost;
+            best = c;
+        }
+    }
+    best
+}
+
+/// Writes `positions` (matched to `skeleton` joints by name; every joint needs one) as BVH
+/// motion on `skeleton`: root with 6 channels, other joints 3 rotation channels, end sites none.
+pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bvh, RetargetError> {
+    if !(positions.fps.is_finite() && positions.fps > 0.0) {
+        return Err(RetargetError::BadRate(positions.fps));
+    }
+    if positions.data.ncols() != 3 * positions.joint_names.len() {
+        return Err(RetargetError::ShapeMismatch {
+            joints: positions.joint_names.len(),
+            got: positions.data.ncols(),
+        });
+    }
+    if let Some(((frame, c), _)) = positions.data.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(RetargetError::NonFinite {
+            joint: positions.joint_names[c / 3].clone(),
+            frame,
+        });
+    }
+    let joints = skeleton.joints();
+    let col: Vec<usize> = joints
+        .iter()
+        .map(|j| {
+            positions
+                .joint_names
+                .iter()
+                .position(|n| *n == j.name)
+                .ok_or_else(|| RetargetError::MissingJoint {
+                    name: j.name.clone(),
+                })
+        })
+        .collect::<Result<_, _>>()?;
+
+    // Output skeleton: same hierarchy and offsets, our channels.
+    let orders: Vec<[usize; 3]> = joints.iter().map(order_of).collect();
+    let translated: Vec<bool> = joints
+        .iter()
+        .map(|j| !j.end_site && (j.parent.is_none() || j.channels.iter().any(|c| !c.is_rotation())))
+        .collect();
+    let out_joints: Vec<Joint> = joints
+        .iter()
+        .zip(&orders)
+        .zip(&translated)
+        .map(|((j, order), &translated)| {
+            let mut channels = Vec::new();
+            if !j.end_site {
+                if translated {
+                    channels.extend([Channel::Xposition, Channel::Yposition, Channel::Zposition]);
+                }
+                channels.extend(order.iter().map(|&a| axis_channel(a)));
+            }
+            Joint {
+                channels,
+                ..j.clone()
+            }
+        })
+        .collect();
+    let out_skel = Skeleton::new(out_joints)?;
+    let first_col = out_skel.channel_offsets();
+
+    // Swing child and twist children of every joint.
+    let children = skeleton.children();
+    let drivers: Vec<Vec<usize>> = children
+        .iter()
+        .map(|cs| {
+            cs.iter()
+                .copied()
+                .filter(|&c| rotation::norm(&joints[c].offset) > 1e-9)
+                .collect()
+        })
+        .collect();
+
+    let frames = positions.data.nrows();
+    let mut motion = Array2::<f64>::zeros((frames, out_skel.channel_count()));
+    let n = joints.len();
+    let mut prev_g: Vec<Mat3> = vec![rotation::IDENTITY; n];
+    let mut g: Vec<Mat3> = vec![rotation::IDENTITY; n];
+    let mut prev_angles: Vec<Option<[f64; 3]>> = vec![None; n];
+    let mut recon: Vec<Vec3> = vec![[0.0; 3]; n];
+    let mut pairs: Vec<(Vec3, Vec3)> = Vec::new();
+
+    for f in 0..frames {
+        let row = positions.data.row(f);
+        let pos = |j: usize| -> Vec3 {
+            let c = 3 * col[j];
+            [row[c], row[c + 1], row[c + 2]]
+        };
+        for (j, joint) in joints.iter().enumerate() {
+            if joint.end_site {
+                g[j] = joint.parent.map_or(rotation::IDENTITY, |p| g[p]);
+                continue;
+            }
+            // Where FK of the output puts this joint: bones are aimed from there, so a bone-length
+            // mismatch in the positions stays local instead of accumulating down the chain.
+            let pj = match joint.parent {
+                None => pos(j),
+                Some(_) if translated[j] => pos(j),
+                Some(p) => add(&recon[p], &rotation::apply(&g[p], &joint.offset)),
+            };
+            recon[j] = pj;
+            let mut gj = match drivers[j].first() {
+                None => joint.parent.map_or(rotation::IDENTITY, |p| g[p]),
+                Some(&c) => {
+                    let d = sub(&pos(c), &pj);
+                    match (
+                        rotation::normalized(&d),
+                        rotation::normalized(&joints[c].offset),
+                    ) {
+                        (Some(o), Some(r)) => {
+                            let a = rotation::apply(&prev_g[j], &r);
+                            rotation::mul(&rotation::between(&a, &o), &prev_g[j])
+                        }
+                        _ => prev_g[j],
+                    }
+                }
+            };
+            if drivers[j].len() > 1 {
+                // Several children fix the whole rotation: least squares over all of them.
+                pairs.clear();
+                pairs.extend(
+                    drivers[j]
+                        .iter()
+                        .map(|&c| (joints[c].offset, sub(&pos(c), &pj))),
+                );
+                if let Some(best) = rotation::best_fit(&pairs) {
+                    gj = best;
+                }
+            }
+            g[j] = gj;
+            prev_g[j] = gj;
+            let local = match joint.parent {
+                None => gj,
+                Some(p) => rotation::mul_tn(&g[p], &gj),
+            };
+            let angles = unwrap_angles(rotation::to_euler(orders[j], &local), prev_angles[j]);
+            prev_angles[j] = Some(angles);
+            let mut k = first_col[j];
+            if translated[j] {
+                let t = match joint.parent {
+                    None => pj,
+                    Some(p) => {
+                        let gp = g[p];
+                        let d = sub(&pj, &recon[p]);
+                        rotation::apply(&transpose(&gp), &d)
+                    }
+                };
+                for v in t {
+                    motion[[f, k]] = v;
+                    k += 1;
+                }
+            }
+            for a in angles {
+                motion[[f, k]] = a;
+                k += 1;
+            }
+        }
+    }
+    Ok(Bvh {
+        skeleton: out_skel,
+        frame_time: 1.0 / positions.fps,
+        motion,
+    })
+}
+
+fn transpose(m: &Mat3) -> Mat3 {
+    [
+        [m[0][0], m[1][0], m[2][0]],
+        [m[0][1], m[1][1], m[2][1]],
+        [m[0][2], m[1][2], m[2][2]],
+    ]
+}
+
+fn add(a: &Vec3, b: &Vec3) -> Vec3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn non_finite_positions_are_rejected() {
+        let text = "HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n\
+                    End Site\n{\nOFFSET 0 1 0\n}\n}\nMOTION\nFrames: 2\nFrame Time: 0.05\n\
+                    0 0 0\n10 0 0\n";
+        let b = crate::bvh::parse_str(text).unwrap();
+        let mut p = crate::fk::forward_kinematics(&b).unwrap();
+        assert!(positions_to_bvh(&b.skeleton, &p).is_ok());
+        p.data[[1, 4]] = f64::NAN;
+        let e = positions_to_bvh(&b.skeleton, &p).unwrap_err();
+        assert_eq!(
+            e,
+            RetargetError::NonFinite {
+                joint: "A_End".into(),
+                frame: 1
+            }
+        );
+    }
+
+    #[test]
+    fn alternative_euler_solution_is_the_same_rotation() {
+        for order in [
+            [0, 1, 2],
+            [2, 0, 1],
+            [2, 1, 0],
+            [1, 0, 2],
+            [0, 2, 1],
+            [1, 2, 0],
+        ] {
+            let raw = [30.0, 50.0, -70.0];
+            let a = rotation::from_euler(order, raw);
+            let b = rotation::from_euler(order, unwrap_angles(raw, Some([210.0, 130.0, 110.0])));
+            for i in 0..3 {
+                for k in 0..3 {
+                    assert!((a[i][k] - b[i][k]).abs() < 1e-12, "{order:?}");
+                }
+            }
+        }
+    }
+}
