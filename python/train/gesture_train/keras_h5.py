@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import h5py
 import numpy as np
@@ -41,7 +41,10 @@ class Dense:
 
 @dataclass(frozen=True)
 class BatchNorm:
-    """Inference-mode batch norm: `(x - moving_mean) / sqrt(moving_variance + epsilon) * gamma + beta`."""
+    """Inference batch norm: `(x - moving_mean) / sqrt(moving_variance + epsilon) · gamma + beta`.
+
+    Keras uses the moving statistics at inference; `epsilon` is 1e-3 by default.
+    """
 
     name: str
     gamma: np.ndarray  # [features]
@@ -83,7 +86,7 @@ class GRU:
     go_backwards: bool
 
 
-Layer = Union[Dense, BatchNorm, Activation, Dropout, GRU]
+Layer = Dense | BatchNorm | Activation | Dropout | GRU
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ def _bn_affine(layer: BatchNorm) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class _Affine:
-    """y = x @ w + b, or y = x * scale + b when `w` is None (a BatchNorm with no Dense before it)."""
+    """y = x @ w + b, or y = x * scale + b when `w` is None (a BatchNorm with no Dense before)."""
 
     w: np.ndarray | None
     b: np.ndarray
@@ -225,7 +225,11 @@ def export_motion_decoder(
     return _model(
         graph,
         "motion_decoder",
-        [helper.make_tensor_value_info(input_name, TensorProto.FLOAT, ["batch", decoder.code_size])],
+        [
+            helper.make_tensor_value_info(
+                input_name, TensorProto.FLOAT, ["batch", decoder.code_size]
+            )
+        ],
         [
             helper.make_tensor_value_info(
                 output_name, TensorProto.FLOAT, ["batch", decoder.output_size]

@@ -49,6 +49,12 @@ def activation(name: str) -> Callable[[np.ndarray], np.ndarray]:
         raise ReferenceError(f"activation {name!r} is not implemented") from None
 
 
+def _matmul_last(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """x [..., in] @ w [in, out] in float64, as one 2-D product (batched matmul is slow)."""
+    flat = x.reshape(-1, x.shape[-1]) @ w.astype(np.float64)
+    return flat.reshape(*x.shape[:-1], w.shape[1])
+
+
 def batch_norm(layer: BatchNorm, x: np.ndarray) -> np.ndarray:
     """Inference-mode Keras BatchNormalization over the last axis."""
     inv = layer.gamma.astype(np.float64) / np.sqrt(
@@ -76,12 +82,15 @@ def gru_last_state(
     w = layer.kernel.astype(np.float64)
     u = layer.recurrent_kernel.astype(np.float64)
     b = layer.bias.astype(np.float64)
-    xw = x @ w + b  # [batch, time, 3n], gates z | r | h
+    xw = _matmul_last(x, w) + b  # [batch, time, 3n], gates z | r | h
+    xw = np.ascontiguousarray(xw.transpose(1, 0, 2))  # [time, batch, 3n]
+    u_zr = np.ascontiguousarray(u[:, : 2 * n])  # [n, 2n]
+    u_h = np.ascontiguousarray(u[:, 2 * n :])  # [n, n]
     h = np.zeros((x.shape[0], n))
-    for t in range(x.shape[1]):
-        z = f(xw[:, t, :n] + h @ u[:, :n])
-        r = f(xw[:, t, n : 2 * n] + h @ u[:, n : 2 * n])
-        cand = g(xw[:, t, 2 * n :] + (r * h) @ u[:, 2 * n :])
+    for xw_t in xw:
+        zr = f(xw_t[:, : 2 * n] + h @ u_zr)
+        z, r = zr[:, :n], zr[:, n:]
+        cand = g(xw_t[:, 2 * n :] + (r * h) @ u_h)
         h = z * h + (1.0 - z) * cand
     return h
 
@@ -98,7 +107,7 @@ def speech_forward(
     x = np.asarray(windows, dtype=np.float64)
     for layer in model.layers:
         if isinstance(layer, Dense):
-            x = activation(layer.activation)(x @ layer.kernel.astype(np.float64) + layer.bias)
+            x = activation(layer.activation)(_matmul_last(x, layer.kernel) + layer.bias)
         elif isinstance(layer, BatchNorm):
             x = batch_norm(layer, x)
         elif isinstance(layer, Activation):

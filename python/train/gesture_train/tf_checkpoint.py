@@ -301,7 +301,9 @@ def read_checkpoint(prefix: Path, verify_crc: bool = True) -> dict[str, np.ndarr
     for name, entry in entries.items():
         dtype = entry.numpy_dtype
         if dtype is None:
-            raise CheckpointError(index_path, f"tensor {name!r} has unsupported dtype {entry.dtype}")
+            raise CheckpointError(
+                index_path, f"tensor {name!r} has unsupported dtype {entry.dtype}"
+            )
         count = int(np.prod(entry.shape, dtype=np.int64))
         if entry.size != count * dtype.itemsize:
             raise CheckpointError(
