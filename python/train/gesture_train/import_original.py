@@ -244,6 +244,15 @@ absolute differences (the import refuses to write above {TOLERANCE}):
 
 For contrast, the same reference with sigmoid instead of hard-sigmoid gates is
 {m["code_vs_sigmoid_gates"]:.3g} away from the exported codes: the gate function matters.
+
+## Notes
+- The hip joint's columns have `max_val = 0` (the training data was hip-centred), so their
+  scale is 1e-15 and they decode to exactly 0.
+- The authors' `predict.py` (as published) applied the Savitzky–Golay filter (9, 3) to the
+  predicted *codes* before decoding; this bundle's default applies it to the decoded poses
+  (SPEC.md §8). The two differ slightly because the decoder is non-linear.
+- The authors padded with the MFCCs of a `silence.wav` file; this bundle uses the MFCCs of an
+  all-zero signal (SPEC.md §3.4).
 """
 
 

@@ -9,6 +9,7 @@ praat-parselmouth and scipy are needed only here and are imported lazily.
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +56,17 @@ def mfcc_frames(rate: int, samples: np.ndarray) -> np.ndarray:
     """26 MFCCs at 60 fps from int16-scale samples, decimated to 20 fps: [T, 26]."""
     from python_speech_features import mfcc
 
-    return np.asarray(mfcc(samples, samplerate=rate, **MFCC_PARAMS))[::MFCC_DECIMATE]
+    # python_speech_features logs a warning per call that frames exceed nfft: that truncation is
+    # the preset's documented behaviour, so the warning is filtered out while it runs.
+    def not_truncation(record: logging.LogRecord) -> bool:
+        return "frame will be truncated" not in record.getMessage()
+
+    root = logging.getLogger()
+    root.addFilter(not_truncation)
+    try:
+        return np.asarray(mfcc(samples, samplerate=rate, **MFCC_PARAMS))[::MFCC_DECIMATE]
+    finally:
+        root.removeFilter(not_truncation)
 
 
 def prosody_frames(rate: int, samples: np.ndarray) -> np.ndarray:
