@@ -222,7 +222,7 @@ fn one(gen: &Generator, input: &Path, output: &Path, format: Format, args: &Gene
         let audio = decode_file(input)?;
         gen.positions(&audio).with_context(|| format!("{}", input.display()))?
     };
-    let positions = if args.raw { positions } else { crate::postprocess_opts::apply(m, positions, args)? };
+    let positions = if args.raw { positions } else { crate::postprocess_opts::apply(gen, positions, args)? };
     let joints = &m.motion.joints;
     match format {
         Format::Npy => write_npy(output, &positions, args.force),
@@ -243,6 +243,6 @@ fn one(gen: &Generator, input: &Path, output: &Path, format: Format, args: &Gene
             });
             serde_json::to_writer(w, &doc).map_err(|e| anyhow!(e))
         }),
-        Format::Bvh => crate::postprocess_opts::write_bvh(m, &positions, output, args.force),
+        Format::Bvh => crate::postprocess_opts::write_bvh(gen, &positions, output, args.force),
     }
 }

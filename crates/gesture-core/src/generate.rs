@@ -2,7 +2,12 @@
 //! de-normalised joint positions.
 
 use crate::bundle::{Bundle, System};
+use crate::bvh::Bvh;
+use crate::fk::Positions;
 use crate::network::NetworkError;
+use crate::postprocess::{PostProcess, PostProcessError};
+use crate::retarget::{positions_to_bvh, RetargetError};
+use crate::skeleton::SkeletonError;
 use gesture_features::{extract, Audio, FeatureError, Features};
 use ndarray::{s, Array2, Axis};
 
@@ -16,6 +21,15 @@ pub enum GenerateError {
     /// A network failed to run.
     #[error("model: {0}")]
     Network(#[from] NetworkError),
+    /// Post-processing failed (bad parameters).
+    #[error(transparent)]
+    PostProcess(#[from] PostProcessError),
+    /// The model's skeleton is unusable for BVH.
+    #[error("the model's skeleton: {0}")]
+    Skeleton(#[from] SkeletonError),
+    /// Positions could not be turned into joint rotations.
+    #[error(transparent)]
+    Retarget(#[from] RetargetError),
 }
 
 /// Runs a bundle on speech. Holds no per-call state: share one across threads.
@@ -101,6 +115,48 @@ impl Generator {
         }
         p.slice_mut(s![c..c + t, ..]).assign(x);
         p
+    }
+
+    /// Applies `post` (hip-centring about the root, then smoothing) to positions.
+    pub fn postprocess(&self, positions: &Array2<f32>, post: &PostProcess) -> Result<Array2<f32>, GenerateError> {
+        let mut data = positions.mapv(f64::from);
+        post.apply(&mut data, 0)?;
+        Ok(data.mapv(|v| v as f32))
+    }
+
+    /// Positions as an animated BVH on the model's skeleton.
+    pub fn to_bvh(&self, positions: &Array2<f32>) -> Result<Bvh, GenerateError> {
+        let m = &self.bundle.manifest;
+        let skeleton = m.motion.skeleton()?;
+        // Order the position columns as the BVH skeleton orders its joints.
+        let names = skeleton.joint_names();
+        let mut data = Array2::<f64>::zeros((positions.nrows(), names.len() * 3));
+        for (k, name) in names.iter().enumerate() {
+            let src = m.motion.joints.iter().position(|j| &j.name == name);
+            for t in 0..positions.nrows() {
+                for a in 0..3 {
+                    data[[t, 3 * k + a]] = match src {
+                        Some(j) => positions[[t, 3 * j + a]] as f64,
+                        None => f64::NAN,
+                    };
+                }
+            }
+        }
+        // End sites are not generated: place them along their parent's bone.
+        for (k, joint) in skeleton.joints().iter().enumerate() {
+            if joint.end_site {
+                let p = joint.parent.expect("end sites have parents");
+                let gp = skeleton.joints()[p].parent.expect("leaf joints have parents");
+                for t in 0..positions.nrows() {
+                    for a in 0..3 {
+                        let (pp, gpp) = (data[[t, 3 * p + a]], data[[t, 3 * gp + a]]);
+                        data[[t, 3 * k + a]] = pp + (pp - gpp) / 3.0;
+                    }
+                }
+            }
+        }
+        let pos = Positions { fps: m.fps, joint_names: names, data };
+        Ok(positions_to_bvh(&skeleton, &pos)?)
     }
 
     /// `y = y_n · scale + mean`, keeping the position columns only.

@@ -1,5 +1,7 @@
 //! `bundle.json`, the manifest of a model bundle (docs/bundle-format.md, version 1).
 
+use crate::postprocess::PostProcess;
+use crate::skeleton::{Channel, Joint, Skeleton, SkeletonError};
 use gesture_features::FeatureConfig;
 use serde::{Deserialize, Serialize};
 
@@ -50,7 +52,7 @@ pub struct Manifest {
     /// What the output columns are.
     pub motion: MotionLayout,
     /// Default post-processing.
-    pub postprocess: serde_json::Value,
+    pub postprocess: PostProcess,
     /// Free-form provenance.
     #[serde(default)]
     pub provenance: serde_json::Value,
@@ -166,4 +168,75 @@ impl MotionLayout {
             self.position_dims()
         }
     }
+}
+
+impl MotionLayout {
+    /// The output skeleton for writing BVH: the root carries position and rotation channels,
+    /// every other joint ZXY rotations; leaf joints get an End Site along their bone.
+    pub fn skeleton(&self) -> Result<Skeleton, SkeletonError> {
+        let rot = [Channel::Zrotation, Channel::Xrotation, Channel::Yrotation];
+        let mut joints: Vec<Joint> = self
+            .joints
+            .iter()
+            .map(|j| Joint {
+                name: j.name.clone(),
+                parent: j.parent,
+                offset: j.offset,
+                channels: if j.parent.is_none() {
+                    [Channel::Xposition, Channel::Yposition, Channel::Zposition]
+                        .into_iter()
+                        .chain(rot)
+                        .collect()
+                } else {
+                    rot.to_vec()
+                },
+                end_site: false,
+            })
+            .collect();
+        // BVH leaves end in an End Site: continue each leaf bone by a third of its length.
+        let n = joints.len();
+        for i in 0..n {
+            if !self.joints.iter().any(|c| c.parent == Some(i)) && self.joints[i].parent.is_some() {
+                let o = self.joints[i].offset;
+                joints.push(Joint {
+                    name: format!("{}_End", self.joints[i].name),
+                    parent: Some(i),
+                    offset: [o[0] / 3.0, o[1] / 3.0, o[2] / 3.0],
+                    channels: vec![],
+                    end_site: true,
+                });
+            }
+        }
+        Skeleton::new(order_depth_first(joints))
+    }
+}
+
+/// Reorders joints so that every joint's subtree follows it (BVH's nesting), keeping parents
+/// before children and sibling order.
+fn order_depth_first(joints: Vec<Joint>) -> Vec<Joint> {
+    let n = joints.len();
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (i, j) in joints.iter().enumerate() {
+        if let Some(p) = j.parent {
+            children[p].push(i);
+        }
+    }
+    let mut order = Vec::with_capacity(n);
+    let mut stack: Vec<usize> = (0..n).filter(|&i| joints[i].parent.is_none()).rev().collect();
+    while let Some(i) = stack.pop() {
+        order.push(i);
+        stack.extend(children[i].iter().rev());
+    }
+    let mut new_index = vec![0; n];
+    for (k, &i) in order.iter().enumerate() {
+        new_index[i] = k;
+    }
+    order
+        .into_iter()
+        .map(|i| {
+            let mut j = joints[i].clone();
+            j.parent = j.parent.map(|p| new_index[p]);
+            j
+        })
+        .collect()
 }
