@@ -1,9 +1,19 @@
 //! Praat-style intensity contour ("To Intensity" with "subtract mean").
 //!
-//! PLACEHOLDER: the implementation is being written; until then `intensity_track` returns an error.
+//! [`intensity_track`] reproduces Praat's "Sound: To Intensity...": a Kaiser–Bessel window
+//! 6.4 / min_pitch long (effective length 3.2 / min_pitch) around every frame centre, the window's
+//! mean removed, and the weighted mean square in dB re (2·10⁻⁵)². [`IntensityTrack::value_at`] is
+//! Praat's "Get value at time..." with its default cubic interpolation.
 
 use crate::error::{FeatureError, Result};
+use crate::pitch::{check_input, frame_grid};
 use serde::{Deserialize, Serialize};
+
+/// The dB value Praat gives a frame whose weighted mean square is zero (digital silence).
+pub const SILENCE_DB: f64 = -300.0;
+
+/// Squared reference pressure, (2·10⁻⁵ Pa)².
+const REFERENCE_POWER: f64 = 4.0e-10;
 
 /// Parameters of Praat's "To Intensity" command. Defaults are Praat's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -17,7 +27,10 @@ pub struct IntensityConfig {
 
 impl Default for IntensityConfig {
     fn default() -> Self {
-        Self { min_pitch: 100.0, subtract_mean: true }
+        Self {
+            min_pitch: 100.0,
+            subtract_mean: true,
+        }
     }
 }
 
@@ -28,24 +41,228 @@ pub struct IntensityTrack {
     pub t1: f64,
     /// Time step in seconds.
     pub dt: f64,
-    /// Intensity per frame in dB (re 2·10⁻⁵).
+    /// Intensity per frame in dB (re 2·10⁻⁵); [`SILENCE_DB`] (−300) where the window is silent.
     pub db: Vec<f64>,
 }
 
 impl IntensityTrack {
+    /// Centre time of frame `i` in seconds.
+    pub fn time(&self, i: usize) -> f64 {
+        self.t1 + i as f64 * self.dt
+    }
+
     /// Intensity at time `t` with Praat's default interpolation for `Get value` (cubic),
     /// `None` outside the frames' range.
-    pub fn value_at(&self, _t: f64) -> Option<f64> {
-        None
+    ///
+    /// The range is the frames' cells: from half a step before the first centre to half a step
+    /// after the last. Between the outer centres and the cell edges the outer frame's value is
+    /// returned; next to the first and last frame the interpolation falls back to linear.
+    pub fn value_at(&self, t: f64) -> Option<f64> {
+        let n = self.db.len();
+        if n == 0 || self.dt.is_nan() || self.dt <= 0.0 || !t.is_finite() {
+            return None;
+        }
+        let left_edge = self.t1 - 0.5 * self.dt;
+        let right_edge = left_edge + n as f64 * self.dt;
+        if t < left_edge || t > right_edge {
+            return None;
+        }
+        Some(cubic_at(&self.db, (t - self.t1) / self.dt))
     }
 }
 
+/// Praat's "cubic" interpolation of `y` at real index `x` (0-based): a cubic through the two
+/// neighbours with central-difference slopes; linear next to the ends, clamped outside.
+fn cubic_at(y: &[f64], x: f64) -> f64 {
+    let n = y.len();
+    if x >= (n - 1) as f64 {
+        return y[n - 1];
+    }
+    if x <= 0.0 {
+        return y[0];
+    }
+    let left = x.floor();
+    let l = left as usize;
+    if x == left {
+        return y[l];
+    }
+    let r = l + 1;
+    let fl = x - left; // distance to the left neighbour
+    let fr = 1.0 - fl;
+    if l == 0 || r == n - 1 {
+        return y[l] + fl * (y[r] - y[l]);
+    }
+    let (yl, yr) = (y[l], y[r]);
+    let slope_l = 0.5 * (yr - y[l - 1]);
+    let slope_r = 0.5 * (y[r + 1] - yl);
+    yl * fr + yr * fl
+        - fl * fr * (0.5 * (slope_r - slope_l) + (fl - 0.5) * (slope_l + slope_r - 2.0 * (yr - yl)))
+}
+
+/// Modified Bessel function of the first kind, order 0, by its power series (converges quickly
+/// for the arguments of the Kaiser window, up to about 20).
+fn bessel_i0(x: f64) -> f64 {
+    let q = 0.25 * x * x;
+    let mut term = 1.0;
+    let mut sum = 1.0;
+    let mut k = 1.0;
+    while term > 1e-17 * sum {
+        term *= q / (k * k);
+        sum += term;
+        k += 1.0;
+    }
+    sum
+}
+
 /// Computes the intensity of `samples` (mono, in [-1, 1]) with frames every `time_step` s.
+///
+/// Frames are centred on the signal like Praat's: `floor((duration − 6.4/min_pitch) / time_step)
+/// + 1` of them. Audio shorter than one window (64 ms by default) is an error,
+/// [`FeatureError::TooShort`], as in Praat; invalid parameters give [`FeatureError::Config`].
+/// Silent windows get [`SILENCE_DB`], never NaN or −∞.
 pub fn intensity_track(
-    _samples: &[f32],
-    _sample_rate: f64,
-    _time_step: f64,
-    _config: &IntensityConfig,
+    samples: &[f32],
+    sample_rate: f64,
+    time_step: f64,
+    config: &IntensityConfig,
 ) -> Result<IntensityTrack> {
-    Err(FeatureError::Config("intensity is not implemented yet".into()))
+    check_input("intensity", samples, sample_rate, time_step)?;
+    if !(config.min_pitch.is_finite() && config.min_pitch > 0.0) {
+        return Err(FeatureError::Config(format!(
+            "intensity: min_pitch must be a positive frequency, got {}",
+            config.min_pitch
+        )));
+    }
+    let dx = 1.0 / sample_rate;
+    let window = 6.4 / config.min_pitch;
+    let Some((n_frames, t1)) = frame_grid(samples.len(), dx, window, time_step) else {
+        return Err(FeatureError::TooShort {
+            reason: format!(
+                "intensity analysis needs at least {:.4} s (6.4 periods of {} Hz), got {:.4} s",
+                window,
+                config.min_pitch,
+                samples.len() as f64 * dx
+            ),
+        });
+    };
+
+    // Kaiser–Bessel window over ±half, indexed by offset + half.
+    let half_duration = 0.5 * window;
+    let half = (half_duration / dx).floor() as usize;
+    let weights: Vec<f64> = (0..=2 * half)
+        .map(|k| {
+            let u = (k as f64 - half as f64) * dx / half_duration;
+            let root = 1.0 - u * u;
+            if root <= 0.0 {
+                0.0
+            } else {
+                bessel_i0((2.0 * std::f64::consts::PI * std::f64::consts::PI + 0.5) * root.sqrt())
+            }
+        })
+        .collect();
+
+    let x: Vec<f64> = samples.iter().map(|&s| f64::from(s)).collect();
+    let n = x.len();
+    let mut db = Vec::with_capacity(n_frames);
+    for i in 0..n_frames {
+        let t = t1 + i as f64 * time_step;
+        let mid = ((t - 0.5 * dx) / dx + 0.5).floor() as isize;
+        let first = (mid - half as isize).max(0) as usize;
+        let last = ((mid + half as isize) as usize).min(n - 1);
+        let span = &x[first..=last];
+        let mean = if config.subtract_mean {
+            span.iter().sum::<f64>() / span.len() as f64
+        } else {
+            0.0
+        };
+        let w = &weights[(first as isize - mid + half as isize) as usize..];
+        let (mut power, mut weight) = (0.0, 0.0);
+        for (&s, &w) in span.iter().zip(w) {
+            let d = s - mean;
+            power += d * d * w;
+            weight += w;
+        }
+        let mean_square = power / weight;
+        db.push(if mean_square > 0.0 {
+            10.0 * (mean_square / REFERENCE_POWER).log10()
+        } else {
+            SILENCE_DB
+        });
+    }
+    Ok(IntensityTrack {
+        t1,
+        dt: time_step,
+        db,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bessel_matches_known_values() {
+        // I0(1) and I0(10) from Abramowitz & Stegun, table 9.8.
+        assert!((bessel_i0(1.0) - 1.266_065_877_752_008).abs() < 1e-14);
+        assert!((bessel_i0(10.0) / 2_815.716_628_466_254 - 1.0).abs() < 1e-13);
+    }
+
+    #[test]
+    fn sine_has_the_intensity_of_its_mean_square() {
+        // A 0.1-amplitude sine has mean square 0.005: 10·log10(0.005 / 4e-10) ≈ 70.97 dB.
+        let rate = 16_000.0;
+        let x: Vec<f32> = (0..16_000)
+            .map(|i| (0.1 * (2.0 * std::f64::consts::PI * 250.0 * i as f64 / rate).sin()) as f32)
+            .collect();
+        let track = intensity_track(&x, rate, 0.005, &IntensityConfig::default()).unwrap();
+        let expected = 10.0 * (0.005f64 / 4e-10).log10();
+        let worst = track
+            .db
+            .iter()
+            .fold(0.0f64, |m, v| m.max((v - expected).abs()));
+        println!("250 Hz sine: worst deviation from {expected:.3} dB is {worst:.2e} dB");
+        assert!(worst < 0.01);
+    }
+
+    #[test]
+    fn silence_is_finite() {
+        let x = vec![0.0f32; 16_000];
+        let track = intensity_track(&x, 16_000.0, 0.005, &IntensityConfig::default()).unwrap();
+        assert_eq!(track.db.len(), 188);
+        assert!(track.db.iter().all(|&v| v == SILENCE_DB));
+        assert_eq!(track.value_at(0.5), Some(SILENCE_DB));
+    }
+
+    #[test]
+    fn too_short_is_an_error() {
+        let x = vec![0.1f32; 1000]; // 62.5 ms < 64 ms
+        match intensity_track(&x, 16_000.0, 0.005, &IntensityConfig::default()) {
+            Err(FeatureError::TooShort { reason }) => assert!(reason.contains("0.064")),
+            other => panic!("expected TooShort, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn value_at_is_cubic_inside_and_clamped_at_the_cells() {
+        let track = IntensityTrack {
+            t1: 0.1,
+            dt: 0.01,
+            db: vec![1.0, 2.0, 4.0, 8.0, 16.0],
+        };
+        assert_eq!(track.value_at(0.0949), None);
+        assert_eq!(track.value_at(0.1451), None);
+        assert_eq!(track.value_at(0.096), Some(1.0));
+        assert_eq!(track.value_at(0.144), Some(16.0));
+        assert!((track.value_at(0.12).unwrap() - 4.0).abs() < 1e-12);
+        // Next to the ends: linear.
+        assert!((track.value_at(0.105).unwrap() - 1.5).abs() < 1e-12);
+        // Inside: a cubic exact on the samples of a cubic polynomial.
+        let cubic: Vec<f64> = (0..6).map(|i| f64::from(i * i)).collect();
+        let t = IntensityTrack {
+            t1: 0.0,
+            dt: 1.0,
+            db: cubic,
+        };
+        assert!((t.value_at(2.5).unwrap() - 6.25).abs() < 1e-12);
+    }
 }

@@ -1,9 +1,19 @@
 //! Praat-style pitch (F0) tracking: the autocorrelation method of Boersma (1993) with a Viterbi path.
 //!
-//! PLACEHOLDER: the implementation is being written; until then `pitch_track` returns an error.
+//! [`pitch_track`] reproduces Praat's "Sound: To Pitch (ac)..." with "very accurate" off: frames of
+//! three floor periods under a Hann window, the normalised autocorrelation divided by the window's
+//! own, up to `max_candidates − 1` voiced candidates per frame refined by sinc interpolation, and
+//! the cheapest path through them. [`PitchTrack::value_at`] is Praat's "Get value at time..."
+//! (linear interpolation in Hertz).
+
+mod frames;
+mod path;
+mod sinc;
 
 use crate::error::{FeatureError, Result};
 use serde::{Deserialize, Serialize};
+
+use frames::{Candidates, FrameAnalyser};
 
 /// Parameters of Praat's "To Pitch (ac)" command. Defaults are Praat's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,6 +52,43 @@ impl Default for PitchConfig {
     }
 }
 
+impl PitchConfig {
+    /// Checks that every parameter is usable, naming the first one that is not.
+    fn validate(&self) -> Result<()> {
+        let bad = |what: &str| Err(FeatureError::Config(format!("pitch: {what}")));
+        if !(self.floor.is_finite() && self.floor > 0.0) {
+            return bad(&format!(
+                "floor must be a positive frequency, got {}",
+                self.floor
+            ));
+        }
+        if !(self.ceiling.is_finite() && self.ceiling > self.floor) {
+            return bad(&format!(
+                "ceiling ({}) must be finite and above the floor ({})",
+                self.ceiling, self.floor
+            ));
+        }
+        if self.max_candidates < 2 {
+            return bad(&format!(
+                "max_candidates must be at least 2 (one is the unvoiced candidate), got {}",
+                self.max_candidates
+            ));
+        }
+        for (name, v) in [
+            ("silence_threshold", self.silence_threshold),
+            ("voicing_threshold", self.voicing_threshold),
+            ("octave_cost", self.octave_cost),
+            ("octave_jump_cost", self.octave_jump_cost),
+            ("voiced_unvoiced_cost", self.voiced_unvoiced_cost),
+        ] {
+            if !v.is_finite() {
+                return bad(&format!("{name} must be finite, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A pitch contour on a regular time grid, as Praat's Pitch object holds it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PitchTrack {
@@ -54,18 +101,222 @@ pub struct PitchTrack {
 }
 
 impl PitchTrack {
+    /// Centre time of frame `i` in seconds.
+    pub fn time(&self, i: usize) -> f64 {
+        self.t1 + i as f64 * self.dt
+    }
+
     /// F0 at time `t` as Praat's `Get value at time` (linear interpolation), `None` where unvoiced.
-    pub fn value_at(&self, _t: f64) -> Option<f64> {
-        None
+    ///
+    /// The frame nearest to `t` decides: unvoiced (or `t` more than half a step outside the
+    /// frames) gives `None`. Otherwise the value is interpolated linearly towards the other
+    /// neighbouring frame, or is the nearest frame's own value when that neighbour is unvoiced or
+    /// missing (the first and last half steps).
+    pub fn value_at(&self, t: f64) -> Option<f64> {
+        if self.f0.is_empty() || self.dt.is_nan() || self.dt <= 0.0 || !t.is_finite() {
+            return None;
+        }
+        let index = (t - self.t1) / self.dt;
+        let left = index.floor();
+        let mut phase = index - left;
+        let (near, far) = if phase < 0.5 {
+            (left, left + 1.0)
+        } else {
+            phase = 1.0 - phase;
+            (left + 1.0, left)
+        };
+        let voiced = |i: f64| -> Option<f64> {
+            if i < 0.0 || i >= self.f0.len() as f64 {
+                return None;
+            }
+            let f = self.f0[i as usize];
+            (f > 0.0).then_some(f)
+        };
+        let f_near = voiced(near)?;
+        Some(match voiced(far) {
+            Some(f_far) => f_near + phase * (f_far - f_near),
+            None => f_near,
+        })
     }
 }
 
+/// Number of frames and centre of the first one for a short-term analysis, as Praat places them:
+/// as many windows of `window` seconds as fit, `dt` apart, centred on the signal. `None` when not
+/// even one window fits.
+pub(crate) fn frame_grid(n_samples: usize, dx: f64, window: f64, dt: f64) -> Option<(usize, f64)> {
+    let duration = n_samples as f64 * dx;
+    let fit = ((duration - window) / dt).floor();
+    if fit.is_nan() || fit < 0.0 {
+        return None;
+    }
+    let n_frames = fit as usize + 1;
+    let t1 = 0.5 * duration - 0.5 * (n_frames as f64 * dt) + 0.5 * dt;
+    Some((n_frames, t1))
+}
+
+/// Checks the sampling arguments shared by the pitch and intensity trackers.
+pub(crate) fn check_input(
+    what: &str,
+    samples: &[f32],
+    sample_rate: f64,
+    time_step: f64,
+) -> Result<()> {
+    if !(sample_rate.is_finite() && sample_rate > 0.0) {
+        return Err(FeatureError::Config(format!(
+            "{what}: sample rate must be positive, got {sample_rate}"
+        )));
+    }
+    if !(time_step.is_finite() && time_step > 0.0) {
+        return Err(FeatureError::Config(format!(
+            "{what}: time step must be positive, got {time_step} s"
+        )));
+    }
+    if let Some(index) = samples.iter().position(|s| !s.is_finite()) {
+        return Err(FeatureError::Config(format!(
+            "{what}: input sample {index} is NaN or infinite"
+        )));
+    }
+    Ok(())
+}
+
 /// Tracks the pitch of `samples` (mono, in [-1, 1]) at `sample_rate` with frames every `time_step` s.
+///
+/// Frames are placed as Praat places them (see [`PitchTrack`]); their count is
+/// `floor((duration − 3/floor) / time_step) + 1`. Audio shorter than one analysis window
+/// (3 / floor seconds, 40 ms by default) is an error, [`FeatureError::TooShort`], as in Praat.
+/// A sample rate too low for the floor (a window of fewer than 6 samples) or invalid parameters
+/// give [`FeatureError::Config`].
 pub fn pitch_track(
-    _samples: &[f32],
-    _sample_rate: f64,
-    _time_step: f64,
-    _config: &PitchConfig,
+    samples: &[f32],
+    sample_rate: f64,
+    time_step: f64,
+    config: &PitchConfig,
 ) -> Result<PitchTrack> {
-    Err(FeatureError::Config("pitch tracking is not implemented yet".into()))
+    check_input("pitch", samples, sample_rate, time_step)?;
+    config.validate()?;
+    let dx = 1.0 / sample_rate;
+    let window = 3.0 / config.floor;
+    let Some((n_frames, t1)) = frame_grid(samples.len(), dx, window, time_step) else {
+        return Err(FeatureError::TooShort {
+            reason: format!(
+                "pitch analysis needs at least {:.4} s (3 periods of the {} Hz floor), got {:.4} s",
+                window,
+                config.floor,
+                samples.len() as f64 * dx
+            ),
+        });
+    };
+    let x: Vec<f64> = samples.iter().map(|&s| f64::from(s)).collect();
+    let mut analyser = FrameAnalyser::new(&x, sample_rate, config)?;
+    let mut candidates = Candidates::new(n_frames, config.max_candidates);
+    for i in 0..n_frames {
+        analyser.analyse(t1 + i as f64 * time_step, candidates.frame_mut(i))?;
+    }
+    let f0 = path::best_path(&candidates, time_step, config);
+    Ok(PitchTrack {
+        t1,
+        dt: time_step,
+        f0,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sine(freq: f64, rate: f64, seconds: f64, amplitude: f64) -> Vec<f32> {
+        let n = (rate * seconds) as usize;
+        (0..n)
+            .map(|i| {
+                (amplitude * (2.0 * std::f64::consts::PI * freq * i as f64 / rate).sin()) as f32
+            })
+            .collect()
+    }
+
+    #[test]
+    fn pure_sine_gives_its_frequency() {
+        for (freq, rate) in [(100.0, 16_000.0), (220.0, 44_100.0), (440.0, 48_000.0)] {
+            let x = sine(freq, rate, 1.0, 0.5);
+            let track = pitch_track(&x, rate, 0.005, &PitchConfig::default()).unwrap();
+            assert!(!track.f0.is_empty());
+            let mut worst: f64 = 0.0;
+            for &f in &track.f0 {
+                assert!(f > 0.0, "a frame of a {freq} Hz sine is unvoiced");
+                worst = worst.max((f - freq).abs() / freq);
+            }
+            println!("sine {freq} Hz at {rate} Hz: worst relative F0 error {worst:.2e}");
+            assert!(worst < 1e-3, "{freq} Hz sine: worst relative error {worst}");
+        }
+    }
+
+    #[test]
+    fn silence_is_unvoiced() {
+        let x = vec![0.0f32; 16_000];
+        let track = pitch_track(&x, 16_000.0, 0.005, &PitchConfig::default()).unwrap();
+        assert_eq!(track.f0.len(), 193);
+        assert!(track.f0.iter().all(|&f| f == 0.0));
+        assert_eq!(track.value_at(0.5), None);
+    }
+
+    #[test]
+    fn too_short_is_an_error() {
+        let x = vec![0.1f32; 600]; // 37.5 ms < 40 ms
+        match pitch_track(&x, 16_000.0, 0.005, &PitchConfig::default()) {
+            Err(FeatureError::TooShort { reason }) => assert!(reason.contains("0.04")),
+            other => panic!("expected TooShort, got {other:?}"),
+        }
+        // Exactly one window fits: one frame.
+        let x = sine(200.0, 16_000.0, 0.041, 0.5);
+        let track = pitch_track(&x, 16_000.0, 0.005, &PitchConfig::default()).unwrap();
+        assert_eq!(track.f0.len(), 1);
+    }
+
+    #[test]
+    fn bad_arguments_are_errors() {
+        let x = vec![0.0f32; 16_000];
+        let cfg = PitchConfig::default();
+        assert!(matches!(
+            pitch_track(&x, 0.0, 0.005, &cfg),
+            Err(FeatureError::Config(_))
+        ));
+        assert!(matches!(
+            pitch_track(&x, 16_000.0, -1.0, &cfg),
+            Err(FeatureError::Config(_))
+        ));
+        let bad = PitchConfig {
+            ceiling: 50.0,
+            ..cfg.clone()
+        };
+        assert!(matches!(
+            pitch_track(&x, 16_000.0, 0.005, &bad),
+            Err(FeatureError::Config(_))
+        ));
+        let mut nan = x.clone();
+        nan[5] = f32::NAN;
+        assert!(matches!(
+            pitch_track(&nan, 16_000.0, 0.005, &cfg),
+            Err(FeatureError::Config(_))
+        ));
+    }
+
+    #[test]
+    fn value_at_interpolates_like_praat() {
+        let track = PitchTrack {
+            t1: 0.02,
+            dt: 0.01,
+            f0: vec![100.0, 200.0, 0.0, 300.0],
+        };
+        // Before the first half step and after the last: undefined.
+        assert_eq!(track.value_at(0.0149), None);
+        assert_eq!(track.value_at(0.0551), None);
+        // First half step: the first frame's value.
+        assert_eq!(track.value_at(0.016), Some(100.0));
+        // Between two voiced frames: linear.
+        assert!((track.value_at(0.0225).unwrap() - 125.0).abs() < 1e-9);
+        // Near a voiced frame whose neighbour is unvoiced: the voiced value.
+        assert_eq!(track.value_at(0.0325), Some(200.0));
+        // Nearest frame unvoiced: undefined.
+        assert_eq!(track.value_at(0.0375), None);
+        assert_eq!(track.value_at(0.051), Some(300.0));
+    }
 }

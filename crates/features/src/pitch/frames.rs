@@ -1,0 +1,342 @@
+//! Per-frame analysis: windowed autocorrelation and its voiced candidates.
+//!
+//! [`FrameAnalyser`] holds everything planned once per call (the FFTs, the Hann window and its
+//! autocorrelation, the global peak) and the scratch buffers, so analysing a frame allocates
+//! nothing. [`Candidates`] stores every frame's candidate list in one flat buffer.
+
+use std::sync::Arc;
+
+use realfft::num_complex::Complex;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+
+use super::sinc;
+use super::PitchConfig;
+use crate::error::{FeatureError, Result};
+
+/// How far (in samples) the sinc kernel reaches when a candidate's lag is first estimated.
+const FIRST_ESTIMATE_DEPTH: usize = 30;
+/// How far the sinc kernel reaches when a candidate is refined (Praat's "sinc70").
+const REFINE_DEPTH: usize = 70;
+/// Relative precision of the refined lag.
+const REFINE_TOLERANCE: f64 = 1e-10;
+
+/// One pitch hypothesis of a frame: frequency 0 is the unvoiced hypothesis.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) struct Candidate {
+    /// Frequency in Hz (0 for unvoiced).
+    pub frequency: f64,
+    /// Normalised autocorrelation at the candidate's lag, in [0, 1].
+    pub strength: f64,
+}
+
+/// The candidates of every frame, `capacity` slots per frame (slot 0 is the unvoiced one).
+pub(super) struct Candidates {
+    capacity: usize,
+    slots: Vec<Candidate>,
+    counts: Vec<usize>,
+    intensities: Vec<f64>,
+}
+
+/// Mutable view of one frame's candidates, filled by [`FrameAnalyser::analyse`].
+pub(super) struct FrameSlot<'a> {
+    list: &'a mut [Candidate],
+    count: &'a mut usize,
+    intensity: &'a mut f64,
+}
+
+impl Candidates {
+    /// Room for `n_frames` frames of at most `capacity` candidates each.
+    pub fn new(n_frames: usize, capacity: usize) -> Self {
+        Self {
+            capacity,
+            slots: vec![Candidate::default(); n_frames * capacity],
+            counts: vec![1; n_frames],
+            intensities: vec![0.0; n_frames],
+        }
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.counts.len()
+    }
+
+    /// Frame `i`'s candidates, the unvoiced one first.
+    pub fn frame(&self, i: usize) -> &[Candidate] {
+        &self.slots[i * self.capacity..i * self.capacity + self.counts[i]]
+    }
+
+    /// Frame `i`'s local peak relative to the signal's global peak, in [0, 1].
+    pub fn intensity(&self, i: usize) -> f64 {
+        self.intensities[i]
+    }
+
+    /// The most candidates any frame can hold.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Writable view of frame `i`.
+    pub fn frame_mut(&mut self, i: usize) -> FrameSlot<'_> {
+        FrameSlot {
+            list: &mut self.slots[i * self.capacity..(i + 1) * self.capacity],
+            count: &mut self.counts[i],
+            intensity: &mut self.intensities[i],
+        }
+    }
+}
+
+/// Autocorrelation analysis of frames of one signal, planned once.
+pub(super) struct FrameAnalyser<'a> {
+    x: &'a [f64],
+    sample_rate: f64,
+    dx: f64,
+    floor: f64,
+    octave_cost: f64,
+    voicing_threshold: f64,
+    /// Window length in samples (even).
+    window_len: usize,
+    /// Samples per floor period: the local mean spans one period each side of the centre.
+    period_len: usize,
+    /// Half-width of the span searched for the local peak.
+    peak_half_width: usize,
+    /// Lags searched for maxima: `2..max_lag`.
+    max_lag: usize,
+    /// Largest lag at which the autocorrelation is kept.
+    r_max_lag: usize,
+    window: Vec<f64>,
+    /// Autocorrelation of the window, normalised to 1 at lag 0, lags `0..=r_max_lag`.
+    window_r: Vec<f64>,
+    global_peak: f64,
+    forward: Arc<dyn RealToComplex<f64>>,
+    inverse: Arc<dyn ComplexToReal<f64>>,
+    buffer: Vec<f64>,
+    spectrum: Vec<Complex<f64>>,
+    scratch_forward: Vec<Complex<f64>>,
+    scratch_inverse: Vec<Complex<f64>>,
+    /// Normalised autocorrelation at lags `−r_max_lag..=r_max_lag` (index `lag + r_max_lag`).
+    r: Vec<f64>,
+}
+
+fn fft_error(e: impl std::fmt::Display) -> FeatureError {
+    FeatureError::Config(format!("pitch: internal FFT error: {e}"))
+}
+
+impl<'a> FrameAnalyser<'a> {
+    /// Plans the analysis of `x` (mono) at `sample_rate` with `config`.
+    pub fn new(x: &'a [f64], sample_rate: f64, config: &PitchConfig) -> Result<Self> {
+        let dx = 1.0 / sample_rate;
+        let periods_per_window = 3.0;
+        let raw_len = (periods_per_window / config.floor / dx).floor() as usize;
+        let half = (raw_len / 2).saturating_sub(1);
+        if half < 2 {
+            return Err(FeatureError::Config(format!(
+                "pitch: a sample rate of {sample_rate} Hz is too low for a {} Hz floor",
+                config.floor
+            )));
+        }
+        let window_len = 2 * half;
+        let period_len = (1.0 / dx / config.floor).floor() as usize;
+        let peak_half_width = period_len / 2 + 1;
+        let max_lag =
+            ((window_len as f64 / periods_per_window).floor() as usize + 2).min(window_len);
+        let r_max_lag = window_len / 2;
+        let mut fft_len = 1usize;
+        while (fft_len as f64) < window_len as f64 * 1.5 {
+            fft_len *= 2;
+        }
+
+        // Hann window without zero end points: the n-th of N + 2 points of a zero-ended one.
+        let window: Vec<f64> = (1..=window_len)
+            .map(|i| {
+                0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (window_len + 1) as f64).cos()
+            })
+            .collect();
+
+        let mut planner = RealFftPlanner::<f64>::new();
+        let forward = planner.plan_fft_forward(fft_len);
+        let inverse = planner.plan_fft_inverse(fft_len);
+        let mut analyser = Self {
+            x,
+            sample_rate,
+            dx,
+            floor: config.floor,
+            octave_cost: config.octave_cost,
+            voicing_threshold: config.voicing_threshold,
+            window_len,
+            period_len,
+            peak_half_width,
+            max_lag,
+            r_max_lag,
+            window_r: vec![0.0; r_max_lag + 1],
+            global_peak: global_peak(x),
+            buffer: forward.make_input_vec(),
+            spectrum: forward.make_output_vec(),
+            scratch_forward: forward.make_scratch_vec(),
+            scratch_inverse: inverse.make_scratch_vec(),
+            forward,
+            inverse,
+            r: vec![0.0; 2 * r_max_lag + 1],
+            window,
+        };
+        analyser.buffer[..window_len].copy_from_slice(&analyser.window);
+        analyser.autocorrelate_buffer()?;
+        let r0 = analyser.buffer[0];
+        for lag in 0..=r_max_lag {
+            analyser.window_r[lag] = analyser.buffer[lag] / r0;
+        }
+        Ok(analyser)
+    }
+
+    /// Replaces the first `window_len` samples of the buffer (the rest must be zero on entry and
+    /// is zeroed here) by their autocorrelation (unnormalised, lags 0, 1, …).
+    fn autocorrelate_buffer(&mut self) -> Result<()> {
+        self.buffer[self.window_len..].fill(0.0);
+        self.forward
+            .process_with_scratch(
+                &mut self.buffer,
+                &mut self.spectrum,
+                &mut self.scratch_forward,
+            )
+            .map_err(fft_error)?;
+        for c in self.spectrum.iter_mut() {
+            *c = Complex::new(c.norm_sqr(), 0.0);
+        }
+        self.inverse
+            .process_with_scratch(
+                &mut self.spectrum,
+                &mut self.buffer,
+                &mut self.scratch_inverse,
+            )
+            .map_err(fft_error)
+    }
+
+    /// Analyses the frame centred at time `t` (seconds, first sample at `dx / 2`) into `slot`.
+    pub fn analyse(&mut self, t: f64, slot: FrameSlot<'_>) -> Result<()> {
+        let n = self.x.len() as isize;
+        let sample = |i: isize| {
+            if (0..n).contains(&i) {
+                self.x[i as usize]
+            } else {
+                0.0
+            }
+        };
+        let left = ((t - 0.5 * self.dx) / self.dx).floor() as isize;
+        let right = left + 1;
+
+        // Local mean over one floor period each side of the centre.
+        let period = self.period_len as isize;
+        let mean = (right - period..=left + period).map(sample).sum::<f64>() / (2 * period) as f64;
+
+        let start = right - (self.window_len / 2) as isize;
+        for j in 0..self.window_len {
+            self.buffer[j] = (sample(start + j as isize) - mean) * self.window[j];
+        }
+        let centre = self.window_len / 2;
+        // The local peak is sought over a span symmetric about the window's centre.
+        let lo = centre.saturating_sub(self.peak_half_width);
+        let hi = (centre + self.peak_half_width - 1).min(self.window_len - 1);
+        let local_peak = self.buffer[lo..=hi]
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+
+        slot.list[0] = Candidate::default();
+        *slot.count = 1;
+        *slot.intensity = if self.global_peak > 0.0 && local_peak < self.global_peak {
+            local_peak / self.global_peak
+        } else if self.global_peak > 0.0 {
+            1.0
+        } else {
+            0.0
+        };
+        if local_peak == 0.0 {
+            return Ok(());
+        }
+
+        self.autocorrelate_buffer()?;
+        let ac0 = self.buffer[0];
+        if ac0.is_nan() || ac0 <= 0.0 {
+            return Ok(());
+        }
+        let m = self.r_max_lag;
+        for lag in 0..=m {
+            let v = self.buffer[lag] / (ac0 * self.window_r[lag]);
+            self.r[m + lag] = v;
+            self.r[m - lag] = v;
+        }
+
+        let capacity = slot.list.len();
+        let threshold = 0.5 * self.voicing_threshold;
+        for lag in 2..self.max_lag {
+            let (prev, here, next) = (self.r[m + lag - 1], self.r[m + lag], self.r[m + lag + 1]);
+            if !(here > threshold && here > prev && here >= next) {
+                continue;
+            }
+            let slope = 0.5 * (next - prev);
+            let curvature = 2.0 * here - prev - next;
+            let best_lag = lag as f64 + slope / curvature;
+            let frequency = self.sample_rate / best_lag;
+            let mut strength =
+                sinc::interpolate(&self.r, best_lag + m as f64, FIRST_ESTIMATE_DEPTH);
+            if strength > 1.0 {
+                strength = 1.0 / strength;
+            }
+            let place = if *slot.count < capacity {
+                *slot.count += 1;
+                Some(*slot.count - 1)
+            } else {
+                // Replace the weakest voiced candidate if this one ranks higher.
+                let rank = |c: &Candidate| {
+                    c.strength - self.octave_cost * (self.floor / c.frequency).log2()
+                };
+                let mut weakest = (2.0, None);
+                for (k, c) in slot.list.iter().enumerate().take(*slot.count).skip(1) {
+                    let score = rank(c);
+                    if score < weakest.0 {
+                        weakest = (score, Some(k));
+                    }
+                }
+                let mine = rank(&Candidate {
+                    frequency,
+                    strength,
+                });
+                if mine <= weakest.0 {
+                    None
+                } else {
+                    weakest.1
+                }
+            };
+            if let Some(k) = place {
+                slot.list[k] = Candidate {
+                    frequency,
+                    strength,
+                };
+            }
+        }
+
+        // Refine every voiced candidate on the sinc-interpolated autocorrelation.
+        for c in slot.list[1..*slot.count].iter_mut() {
+            let lag = self.sample_rate / c.frequency;
+            // Brent's bracket: one sample either side of the nearest whole lag.
+            let start = lag.round() + m as f64;
+            let r = &self.r;
+            let (x, y) = sinc::maximise(
+                |x| sinc::interpolate(r, x, REFINE_DEPTH),
+                start - 1.0,
+                start + 1.0,
+                REFINE_TOLERANCE,
+            );
+            c.frequency = self.sample_rate / (x - m as f64);
+            c.strength = if y > 1.0 { 1.0 / y } else { y };
+        }
+        Ok(())
+    }
+}
+
+/// Largest absolute deviation of `x` from its mean.
+fn global_peak(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    x.iter().fold(0.0f64, |m, v| m.max((v - mean).abs()))
+}

@@ -1,0 +1,89 @@
+//! The path finder: the cheapest sequence of candidates through all frames (Viterbi).
+//!
+//! Each candidate scores its strength (voiced: minus an octave cost that favours high
+//! frequencies; unvoiced: a score that grows as the frame gets quieter). Moving between frames
+//! costs the octave jump between two voiced candidates or a fixed voiced/unvoiced cost; both are
+//! scaled by `0.01 / dt` so that the costs per second do not depend on the time step.
+
+use super::frames::Candidates;
+use super::PitchConfig;
+
+/// F0 per frame along the best path (0 where unvoiced or at or above the ceiling).
+pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) -> Vec<f64> {
+    let n = candidates.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let cap = candidates.capacity();
+    let ceiling = config.ceiling;
+    let voiced = |f: f64| f > 0.0 && f < ceiling;
+    let per_step = 0.01 / dt;
+    let jump_cost = config.octave_jump_cost * per_step;
+    let switch_cost = config.voiced_unvoiced_cost * per_step;
+
+    let local = |i: usize, out: &mut [f64]| {
+        let unvoiced = if config.silence_threshold <= 0.0 {
+            0.0
+        } else {
+            2.0 - candidates.intensity(i)
+                / (config.silence_threshold / (1.0 + config.voicing_threshold))
+        };
+        let unvoiced = config.voicing_threshold + unvoiced.max(0.0);
+        for (o, c) in out.iter_mut().zip(candidates.frame(i)) {
+            *o = if voiced(c.frequency) {
+                c.strength - config.octave_cost * (ceiling / c.frequency).log2()
+            } else {
+                unvoiced
+            };
+        }
+    };
+
+    let mut back = vec![0u32; n * cap];
+    let mut score = vec![0.0; cap];
+    let mut next_score = vec![0.0; cap];
+    let mut here = vec![0.0; cap];
+    local(0, &mut score);
+    for i in 1..n {
+        let prev = candidates.frame(i - 1);
+        let cur = candidates.frame(i);
+        local(i, &mut here);
+        for (k2, c2) in cur.iter().enumerate() {
+            let v2 = voiced(c2.frequency);
+            let mut best = f64::NEG_INFINITY;
+            let mut from = 0;
+            for (k1, c1) in prev.iter().enumerate() {
+                let v1 = voiced(c1.frequency);
+                let cost = match (v1, v2) {
+                    (false, false) => 0.0,
+                    (true, true) => jump_cost * (c1.frequency / c2.frequency).log2().abs(),
+                    _ => switch_cost,
+                };
+                let value = score[k1] - cost;
+                if value > best {
+                    best = value;
+                    from = k1;
+                }
+            }
+            next_score[k2] = best + here[k2];
+            back[i * cap + k2] = from as u32;
+        }
+        std::mem::swap(&mut score, &mut next_score);
+    }
+
+    let last = candidates.frame(n - 1).len();
+    let mut k = 0;
+    for j in 1..last {
+        if score[j] > score[k] {
+            k = j;
+        }
+    }
+    let mut f0 = vec![0.0; n];
+    for i in (0..n).rev() {
+        let f = candidates.frame(i)[k].frequency;
+        f0[i] = if voiced(f) { f } else { 0.0 };
+        if i > 0 {
+            k = back[i * cap + k] as usize;
+        }
+    }
+    f0
+}
