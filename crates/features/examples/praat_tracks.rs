@@ -7,7 +7,8 @@
 //! rounded once to f32 (the trackers' input type). The JSON holds the mono signal's sample rate
 //! and length, both tracks (`t1`, `dt`, per-frame values; unvoiced F0 = 0, silent intensity =
 //! −300) and both sampled with `value_at` on `t_i = i·dt` for `i < ceil((duration − dt) / dt)`
-//! (numpy's `arange(0, duration − dt, dt)`), `null` where undefined.
+//! (numpy's `arange(0, duration − dt, dt)`), `null` where undefined. A track the audio is too
+//! short for is `{"error": "..."}` with an all-`null` grid.
 
 use std::error::Error;
 use std::time::Instant;
@@ -62,32 +63,48 @@ fn main() -> Result<(), Box<dyn Error>> {
     let dt = parse_step(step)?;
     let (x, rate) = read_mono(wav)?;
     let started = Instant::now();
-    let pitch = pitch_track(&x, rate, dt, &PitchConfig::default())?;
+    let pitch = pitch_track(&x, rate, dt, &PitchConfig::default());
     let pitch_s = started.elapsed().as_secs_f64();
     let started = Instant::now();
-    let intensity = intensity_track(&x, rate, dt, &IntensityConfig::default())?;
+    let intensity = intensity_track(&x, rate, dt, &IntensityConfig::default());
     let intensity_s = started.elapsed().as_secs_f64();
 
     let duration = x.len() as f64 * (1.0 / rate);
     let n_grid = ((duration - dt) / dt).ceil().max(0.0) as usize;
     let grid: Vec<f64> = (0..n_grid).map(|i| i as f64 * dt).collect();
+    // A track that could not be computed (audio too short) is reported, not fatal.
+    let (pitch_json, pitch_grid) = match &pitch {
+        Ok(p) => (
+            serde_json::json!({ "t1": p.t1, "dt": p.dt, "f0": p.f0 }),
+            grid.iter().map(|&t| p.value_at(t)).collect::<Vec<_>>(),
+        ),
+        Err(e) => (
+            serde_json::json!({ "error": e.to_string() }),
+            vec![None; n_grid],
+        ),
+    };
+    let (intensity_json, intensity_grid) = match &intensity {
+        Ok(i) => (
+            serde_json::json!({ "t1": i.t1, "dt": i.dt, "db": i.db }),
+            grid.iter().map(|&t| i.value_at(t)).collect::<Vec<_>>(),
+        ),
+        Err(e) => (
+            serde_json::json!({ "error": e.to_string() }),
+            vec![None; n_grid],
+        ),
+    };
     let json = serde_json::json!({
         "sample_rate": rate,
         "n_samples": x.len(),
         "seconds": { "pitch": pitch_s, "intensity": intensity_s },
-        "pitch": { "t1": pitch.t1, "dt": pitch.dt, "f0": pitch.f0 },
-        "intensity": { "t1": intensity.t1, "dt": intensity.dt, "db": intensity.db },
-        "grid": {
-            "t": grid,
-            "pitch": grid.iter().map(|&t| pitch.value_at(t)).collect::<Vec<_>>(),
-            "intensity": grid.iter().map(|&t| intensity.value_at(t)).collect::<Vec<_>>(),
-        },
+        "pitch": pitch_json,
+        "intensity": intensity_json,
+        "grid": { "t": grid, "pitch": pitch_grid, "intensity": intensity_grid },
     });
     std::fs::write(out, serde_json::to_vec(&json)?).map_err(|e| format!("{out}: {e}"))?;
     eprintln!(
-        "{wav}: {} pitch frames in {pitch_s:.3} s, {} intensity frames in {intensity_s:.3} s",
-        pitch.f0.len(),
-        intensity.db.len()
+        "{wav}: pitch {pitch_s:.3} s, intensity {intensity_s:.3} s ({} samples at {rate} Hz)",
+        x.len()
     );
     Ok(())
 }
