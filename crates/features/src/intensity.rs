@@ -225,6 +225,30 @@ mod tests {
     }
 
     #[test]
+    fn subtract_mean_removes_a_dc_offset() {
+        let rate = 16_000.0;
+        let tone: Vec<f64> = (0..8_000)
+            .map(|i| 0.05 * (2.0 * std::f64::consts::PI * 300.0 * i as f64 / rate).sin())
+            .collect();
+        let plain: Vec<f32> = tone.iter().map(|&v| v as f32).collect();
+        let offset: Vec<f32> = tone.iter().map(|&v| (v + 0.2) as f32).collect();
+        let on = IntensityConfig::default();
+        let off = IntensityConfig {
+            subtract_mean: false,
+            ..on.clone()
+        };
+        let a = intensity_track(&plain, rate, 0.01, &on).unwrap();
+        let b = intensity_track(&offset, rate, 0.01, &on).unwrap();
+        let c = intensity_track(&offset, rate, 0.01, &off).unwrap();
+        for ((a, b), c) in a.db.iter().zip(&b.db).zip(&c.db) {
+            assert!((a - b).abs() < 1e-3, "DC left in: {a} vs {b}");
+            // Without subtraction the offset's power (0.04 + 0.00125) dominates: ≈ 80.1 dB.
+            let expected = 10.0 * ((0.04 + 0.05f64.powi(2) / 2.0) / 4e-10).log10();
+            assert!((c - expected).abs() < 0.05, "{c} vs {expected}");
+        }
+    }
+
+    #[test]
     fn silence_is_finite() {
         let x = vec![0.0f32; 16_000];
         let track = intensity_track(&x, 16_000.0, 0.005, &IntensityConfig::default()).unwrap();

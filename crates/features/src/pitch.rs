@@ -23,7 +23,8 @@ pub struct PitchConfig {
     pub floor: f64,
     /// Pitch ceiling in Hz (default 600).
     pub ceiling: f64,
-    /// Maximum number of candidates per frame (default 15).
+    /// Maximum number of candidates per frame, the unvoiced one included as in Praat
+    /// (default 15).
     pub max_candidates: usize,
     /// Silence threshold (default 0.03).
     pub silence_threshold: f64,
