@@ -258,6 +258,24 @@ mod tests {
     }
 
     #[test]
+    fn unusual_settings_do_not_panic() {
+        let x: Vec<f32> = (0..8_000)
+            .map(|i| ((i % 37) as f32 - 18.0) / 40.0)
+            .collect();
+        for min_pitch in [1.0, 50.0, 1_000.0, 1e6] {
+            let config = IntensityConfig {
+                min_pitch,
+                ..IntensityConfig::default()
+            };
+            match intensity_track(&x, 16_000.0, 0.003, &config) {
+                Ok(track) => assert!(track.db.iter().all(|v| v.is_finite())),
+                Err(FeatureError::TooShort { .. }) => assert!(min_pitch < 10.0),
+                Err(e) => panic!("unexpected error {e}"),
+            }
+        }
+    }
+
+    #[test]
     fn too_short_is_an_error() {
         let x = vec![0.1f32; 1000]; // 62.5 ms < 64 ms
         match intensity_track(&x, 16_000.0, 0.005, &IntensityConfig::default()) {

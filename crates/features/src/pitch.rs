@@ -301,6 +301,25 @@ mod tests {
     }
 
     #[test]
+    fn unusual_settings_do_not_panic() {
+        for rate in [500.0, 1_000.0, 8_000.0, 16_000.0] {
+            for floor in [10.0, 75.0, 500.0, 2_000.0, 5_000.0] {
+                let x = sine(150.0, rate, 0.5, 0.5);
+                let config = PitchConfig {
+                    floor,
+                    ceiling: floor * 8.0,
+                    ..PitchConfig::default()
+                };
+                match pitch_track(&x, rate, 0.01, &config) {
+                    Ok(track) => assert!(track.f0.iter().all(|f| f.is_finite() && *f >= 0.0)),
+                    Err(FeatureError::Config(_) | FeatureError::TooShort { .. }) => {}
+                    Err(e) => panic!("unexpected error {e}"),
+                }
+            }
+        }
+    }
+
+    #[test]
     fn value_at_interpolates_like_praat() {
         let track = PitchTrack {
             t1: 0.02,

@@ -140,6 +140,8 @@ impl<'a> FrameAnalyser<'a> {
         let max_lag =
             ((window_len as f64 / periods_per_window).floor() as usize + 2).min(window_len);
         let r_max_lag = window_len / 2;
+        // The maxima search reads one lag beyond the last one tried.
+        let max_lag = max_lag.min(r_max_lag);
         let mut fft_len = 1usize;
         while (fft_len as f64) < window_len as f64 * 1.5 {
             fft_len *= 2;
