@@ -37,35 +37,62 @@ pub(super) fn interpolate(y: &[f64], x: f64, depth: usize) -> f64 {
     }
     let first = mr - depth; // farthest sample on the left
     let last = ml + depth; // farthest sample on the right
-    let mut sum = 0.0;
 
-    // Left side: samples ml, ml − 1, …, first at distances x − ml, x − ml + 1, …
-    let dist0 = x - left_mid;
-    sum += side_sum(y[first..=ml].iter().rev(), dist0, x - first as f64 + 1.0);
-    // Right side: samples mr, mr + 1, …, last at distances mr − x, mr − x + 1, …
-    let dist0 = mr as f64 - x;
-    sum += side_sum(y[mr..=last].iter(), dist0, last as f64 - x + 1.0);
-    sum
+    // Both sides hold `depth` samples: the left ones ml, ml − 1, … at distances x − ml + k, the
+    // right ones mr, mr + 1, … at mr − x + k. The two sums run side by side (independent
+    // recurrences), with sines and cosines stepped by rotation instead of evaluated per sample.
+    let mut l = Side::new(x - left_mid, x - first as f64 + 1.0);
+    let mut r = Side::new(mr as f64 - x, last as f64 - x + 1.0);
+    let mut sum_left = 0.0;
+    let mut sum_right = 0.0;
+    for (&vl, &vr) in y[first..=ml].iter().rev().zip(&y[mr..=last]) {
+        sum_left += vl * l.weight();
+        sum_right += vr * r.weight();
+        l.advance();
+        r.advance();
+    }
+    sum_left + sum_right
 }
 
-/// Sum of `v_k · kernel(dist0 + k)` over the samples of one side, `width` being the taper's
-/// half-length; sines and cosines are stepped by rotation instead of evaluated per sample.
-fn side_sum<'a>(values: impl Iterator<Item = &'a f64>, dist0: f64, width: f64) -> f64 {
-    let mut a = PI * dist0;
-    let mut half_sin_a = 0.5 * a.sin();
-    let step = PI / width;
-    let (step_sin, step_cos) = step.sin_cos();
-    let (mut taper_sin, mut taper_cos) = (a / width).sin_cos();
-    let mut sum = 0.0;
-    for &v in values {
-        sum += v * half_sin_a / a * (1.0 + taper_cos);
-        a += PI;
-        half_sin_a = -half_sin_a;
-        let c = taper_cos * step_cos - taper_sin * step_sin;
-        taper_sin = taper_sin * step_cos + taper_cos * step_sin;
-        taper_cos = c;
+/// The kernel's state along one side: distance `a = π d`, `½ sin a`, and the taper's phase.
+struct Side {
+    a: f64,
+    half_sin_a: f64,
+    taper_sin: f64,
+    taper_cos: f64,
+    step_sin: f64,
+    step_cos: f64,
+}
+
+impl Side {
+    /// Starts at distance `dist0` with a taper of half-length `width`.
+    fn new(dist0: f64, width: f64) -> Self {
+        let a = PI * dist0;
+        let (taper_sin, taper_cos) = (a / width).sin_cos();
+        let (step_sin, step_cos) = (PI / width).sin_cos();
+        Self {
+            a,
+            half_sin_a: 0.5 * a.sin(),
+            taper_sin,
+            taper_cos,
+            step_sin,
+            step_cos,
+        }
     }
-    sum
+
+    /// Kernel value at the current distance: `sinc(a) · ½ (1 + cos(a / width))`.
+    fn weight(&self) -> f64 {
+        self.half_sin_a / self.a * (1.0 + self.taper_cos)
+    }
+
+    /// Moves one sample farther out.
+    fn advance(&mut self) {
+        self.a += PI;
+        self.half_sin_a = -self.half_sin_a;
+        let c = self.taper_cos * self.step_cos - self.taper_sin * self.step_sin;
+        self.taper_sin = self.taper_sin * self.step_cos + self.taper_cos * self.step_sin;
+        self.taper_cos = c;
+    }
 }
 
 /// Maximises `f` on `[a, b]` with Brent's method (golden sections and parabolic steps) until the
