@@ -1,0 +1,2 @@
+//! Evaluation benchmark (filled in below).
+fn main() {}

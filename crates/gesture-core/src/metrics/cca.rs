@@ -1,0 +1,167 @@
+//! First canonical correlation between a predicted and a real position sequence (GENEA's CCA).
+//!
+//! What is computed, exactly: each sequence (`[frames, dims]`) is centred per column and reduced
+//! to its leading `components` principal components (eigenvectors of `XᵀX` with the largest
+//! eigenvalues; components with eigenvalue ≤ `rank_tolerance` × the largest are dropped). The
+//! scores are whitened (`W = X V Λ^{-1/2}`, orthonormal columns), and the first canonical
+//! correlation is the largest singular value of `W_xᵀ W_y`. With all components kept this is the
+//! exact first canonical correlation of the two sequences; reducing to a few components keeps it
+//! from saturating at 1 when dims (225 for 75 joints) approach the frame count. GENEA's scripts
+//! fit scikit-learn's iterative `CCA(n_components=1)` instead; this is the closed form.
+
+use super::{MetricsError, Result};
+use ndarray::{Array2, ArrayView2, Axis};
+
+/// How the sequences are reduced before CCA.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CcaOptions {
+    /// Principal components kept per sequence; 0 keeps all. Default 10.
+    pub components: usize,
+    /// Components whose eigenvalue is at most this fraction of the largest are dropped as
+    /// numerically absent. Default 1e-10.
+    pub rank_tolerance: f64,
+}
+
+impl Default for CcaOptions {
+    fn default() -> Self {
+        CcaOptions {
+            components: 10,
+            rank_tolerance: 1e-10,
+        }
+    }
+}
+
+/// A sequence reduced to whitened principal-component scores, ready to be correlated with
+/// another; build it once per reference sequence and reuse it for every system.
+#[derive(Debug, Clone)]
+pub struct PrincipalBasis {
+    scores: Array2<f64>,
+}
+
+impl PrincipalBasis {
+    /// Centres `x` (`[frames, dims]`), keeps its leading principal components and whitens them.
+    pub fn new(x: ArrayView2<'_, f64>, options: &CcaOptions) -> Result<Self> {
+        let (frames, dims) = x.dim();
+        if frames < 2 {
+            return Err(MetricsError::TooFewFrames {
+                what: "canonical correlation",
+                needed: 2,
+                got: frames,
+            });
+        }
+        let mean = x.mean_axis(Axis(0)).unwrap_or_else(|| ndarray::Array1::zeros(dims));
+        let centred = &x - &mean;
+        let cov = centred.t().dot(&centred);
+        let eig = nalgebra::DMatrix::from_fn(dims, dims, |i, j| cov[(i, j)]).symmetric_eigen();
+        let mut order: Vec<usize> = (0..dims).collect();
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let largest = order.first().map_or(0.0, |&i| eig.eigenvalues[i]);
+        // Per-column variance below (1e-8 cm)^2 everywhere: the sequence does not move.
+        if largest / frames as f64 <= 1e-16 {
+            return Err(MetricsError::Degenerate(
+                "the sequence does not move (all coordinates constant)".into(),
+            ));
+        }
+        let limit = if options.components == 0 {
+            dims
+        } else {
+            options.components.min(dims)
+        };
+        let kept: Vec<usize> = order
+            .into_iter()
+            .take(limit)
+            .take_while(|&i| eig.eigenvalues[i] > options.rank_tolerance * largest)
+            .collect();
+        let basis = Array2::from_shape_fn((dims, kept.len()), |(r, c)| {
+            eig.eigenvectors[(r, kept[c])] / eig.eigenvalues[kept[c]].sqrt()
+        });
+        Ok(PrincipalBasis {
+            scores: centred.dot(&basis),
+        })
+    }
+
+    /// Number of components kept.
+    pub fn components(&self) -> usize {
+        self.scores.ncols()
+    }
+
+    /// First canonical correlation with `other` (same frame count), in [0, 1].
+    pub fn canonical_correlation(&self, other: &PrincipalBasis) -> Result<f64> {
+        if self.scores.nrows() != other.scores.nrows() {
+            return Err(MetricsError::ShapeMismatch {
+                left: self.scores.dim(),
+                right: other.scores.dim(),
+            });
+        }
+        let m = self.scores.t().dot(&other.scores);
+        let (r, c) = m.dim();
+        let sv = nalgebra::DMatrix::from_fn(r, c, |i, j| m[(i, j)]).singular_values();
+        let top = sv.iter().copied().fold(0.0f64, f64::max);
+        Ok(top.min(1.0))
+    }
+}
+
+/// First canonical correlation of `x` and `y` (`[frames, dims]` each, same frames).
+pub fn first_canonical_correlation(
+    x: ArrayView2<'_, f64>,
+    y: ArrayView2<'_, f64>,
+    options: &CcaOptions,
+) -> Result<f64> {
+    PrincipalBasis::new(x, options)?.canonical_correlation(&PrincipalBasis::new(y, options)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn signals(frames: usize) -> Array2<f64> {
+        // Three smooth, independent-looking channels.
+        Array2::from_shape_fn((frames, 3), |(t, c)| {
+            let t = t as f64 * 0.05;
+            match c {
+                0 => (1.3 * t).sin(),
+                1 => (0.7 * t + 0.4).cos() * 2.0,
+                _ => (2.9 * t).sin() * (0.3 * t).cos(),
+            }
+        })
+    }
+
+    #[test]
+    fn linear_transform_of_a_sequence_correlates_perfectly() {
+        let x = signals(400);
+        // y = x A + b with an invertible A: same column space, correlation 1.
+        let a = ndarray::arr2(&[[2.0, 0.5, 0.0], [0.0, -1.0, 0.3], [0.1, 0.0, 4.0]]);
+        let y = x.dot(&a) + 7.0;
+        let opts = CcaOptions::default();
+        let r = first_canonical_correlation(x.view(), y.view(), &opts).expect("cca");
+        assert!((r - 1.0).abs() < 1e-9, "r {r}");
+    }
+
+    #[test]
+    fn single_channels_give_the_absolute_pearson_correlation() {
+        let x = signals(500);
+        let a = x.column(0).to_owned().insert_axis(Axis(1));
+        let b = x.column(2).to_owned().insert_axis(Axis(1));
+        let r = first_canonical_correlation(a.view(), b.view(), &CcaOptions::default())
+            .expect("cca");
+        let (ma, mb) = (a.mean().unwrap_or(0.0), b.mean().unwrap_or(0.0));
+        let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+        for (u, v) in a.iter().zip(b.iter()) {
+            sab += (u - ma) * (v - mb);
+            saa += (u - ma) * (u - ma);
+            sbb += (v - mb) * (v - mb);
+        }
+        let pearson = (sab / (saa * sbb).sqrt()).abs();
+        assert!((r - pearson).abs() < 1e-10, "{r} vs {pearson}");
+    }
+
+    #[test]
+    fn static_sequence_is_degenerate() {
+        let x = signals(50);
+        let still = Array2::from_elem((50, 3), 4.0);
+        assert!(matches!(
+            first_canonical_correlation(x.view(), still.view(), &CcaOptions::default()),
+            Err(MetricsError::Degenerate(_))
+        ));
+    }
+}
