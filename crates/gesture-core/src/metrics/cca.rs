@@ -49,7 +49,9 @@ impl PrincipalBasis {
                 got: frames,
             });
         }
-        let mean = x.mean_axis(Axis(0)).unwrap_or_else(|| ndarray::Array1::zeros(dims));
+        let mean = x
+            .mean_axis(Axis(0))
+            .unwrap_or_else(|| ndarray::Array1::zeros(dims));
         let centred = &x - &mean;
         let cov = centred.t().dot(&centred);
         let eig = nalgebra::DMatrix::from_fn(dims, dims, |i, j| cov[(i, j)]).symmetric_eigen();
@@ -142,8 +144,8 @@ mod tests {
         let x = signals(500);
         let a = x.column(0).to_owned().insert_axis(Axis(1));
         let b = x.column(2).to_owned().insert_axis(Axis(1));
-        let r = first_canonical_correlation(a.view(), b.view(), &CcaOptions::default())
-            .expect("cca");
+        let r =
+            first_canonical_correlation(a.view(), b.view(), &CcaOptions::default()).expect("cca");
         let (ma, mb) = (a.mean().unwrap_or(0.0), b.mean().unwrap_or(0.0));
         let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
         for (u, v) in a.iter().zip(b.iter()) {

@@ -164,7 +164,10 @@ impl Histogram {
 
     /// Hellinger distance to `other` (same bins), each normalised first.
     pub fn hellinger(&self, other: &Histogram) -> Result<f64> {
-        hellinger(&self.relative_frequencies()?, &other.relative_frequencies()?)
+        hellinger(
+            &self.relative_frequencies()?,
+            &other.relative_frequencies()?,
+        )
     }
 }
 
@@ -205,7 +208,11 @@ pub fn percentile(values: &mut [f64], q: f64) -> Result<f64> {
     let (a, b) = (values[lo], values[hi]);
     let d = b - a;
     // NumPy's lerp: from the nearer end, so t = 1 gives b exactly.
-    Ok(if t >= 0.5 { b - d * (1.0 - t) } else { a + d * t })
+    Ok(if t >= 0.5 {
+        b - d * (1.0 - t)
+    } else {
+        a + d * t
+    })
 }
 
 #[cfg(test)]

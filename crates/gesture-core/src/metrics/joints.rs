@@ -104,13 +104,30 @@ mod tests {
 
     #[test]
     fn resolves_sets_by_name() {
-        let n = names(&["Hips", "RightHand", "mixamorig:LeftHand", "LeftForeArm", "RightForeArm"]);
-        assert_eq!(JointSet::Wrists.resolve(Some(&n), 5).expect("w"), vec![2, 1]);
-        assert_eq!(JointSet::Elbows.resolve(Some(&n), 5).expect("e"), vec![3, 4]);
+        let n = names(&[
+            "Hips",
+            "RightHand",
+            "mixamorig:LeftHand",
+            "LeftForeArm",
+            "RightForeArm",
+        ]);
+        assert_eq!(
+            JointSet::Wrists.resolve(Some(&n), 5).expect("w"),
+            vec![2, 1]
+        );
+        assert_eq!(
+            JointSet::Elbows.resolve(Some(&n), 5).expect("e"),
+            vec![3, 4]
+        );
         assert_eq!(JointSet::All.resolve(None, 3).expect("a"), vec![0, 1, 2]);
-        assert_eq!(JointSet::parse("Hips, RightHand"), JointSet::Named(names(&["Hips", "RightHand"])));
+        assert_eq!(
+            JointSet::parse("Hips, RightHand"),
+            JointSet::Named(names(&["Hips", "RightHand"]))
+        );
         let err = JointSet::parse("Hips,Tail").resolve(Some(&n), 5);
-        assert!(matches!(err, Err(MetricsError::UnknownJoints { missing, .. }) if missing == ["Tail"]));
+        assert!(
+            matches!(err, Err(MetricsError::UnknownJoints { missing, .. }) if missing == ["Tail"])
+        );
         assert!(matches!(
             JointSet::Elbows.resolve(None, 5),
             Err(MetricsError::UnnamedJoints { .. })

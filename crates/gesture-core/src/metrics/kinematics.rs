@@ -88,14 +88,17 @@ mod tests {
     fn constant_acceleration_and_cubic_jerk() {
         // p = a t²/2 along x with a = 2 cm/frame²: second difference is exactly a.
         let p = trajectory(30, |t| t * t, [1.0, 0.0, 0.0]);
-        let (acc, unit) =
-            mean_derivative_norm(p.view(), Derivative::Acceleration, TimeBase::PerSecond, 10.0)
-                .expect("acc");
+        let (acc, unit) = mean_derivative_norm(
+            p.view(),
+            Derivative::Acceleration,
+            TimeBase::PerSecond,
+            10.0,
+        )
+        .expect("acc");
         assert_eq!(unit, Unit::CmPerSecond2);
         assert!((acc - 2.0 * 100.0).abs() < 1e-9, "acc {acc}");
-        let (jerk, _) =
-            mean_derivative_norm(p.view(), Derivative::Jerk, TimeBase::PerFrame, 10.0)
-                .expect("jerk");
+        let (jerk, _) = mean_derivative_norm(p.view(), Derivative::Jerk, TimeBase::PerFrame, 10.0)
+            .expect("jerk");
         assert!(jerk.abs() < 1e-9);
         // p = t³ along z: third difference is 6.
         let p = trajectory(30, |t| t * t * t, [0.0, 0.0, 1.0]);
@@ -128,7 +131,11 @@ mod tests {
         let p = Array2::<f64>::zeros((3, 3));
         assert!(matches!(
             difference_norms(p.view(), 3),
-            Err(MetricsError::TooFewFrames { needed: 4, got: 3, .. })
+            Err(MetricsError::TooFewFrames {
+                needed: 4,
+                got: 3,
+                ..
+            })
         ));
     }
 }

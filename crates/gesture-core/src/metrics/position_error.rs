@@ -74,7 +74,10 @@ mod tests {
         for (m, e) in mae.iter().zip([1.0, 2.0, 2.0]) {
             assert!((m - e).abs() < 1e-12);
         }
-        assert_eq!(average_position_error(r.view(), r.view()).expect("ape"), 0.0);
+        assert_eq!(
+            average_position_error(r.view(), r.view()).expect("ape"),
+            0.0
+        );
     }
 
     #[test]

@@ -1,0 +1,244 @@
+//! Loading position sequences for evaluation: `.npy` arrays with an optional JSON sidecar.
+
+use super::EvalError;
+use ndarray::{Array2, ArrayD, Ix2};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// One motion sequence as joint positions in centimetres.
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    /// Base name (file stem) used to pair reference and predicted sequences.
+    pub name: String,
+    /// Positions `[frames, joints * 3]` in cm (x, y, z per joint).
+    pub positions: Array2<f64>,
+    /// Joint names, when a sidecar gave them; without them only the "all" set exists.
+    pub joint_names: Option<Vec<String>>,
+    /// Frames per second.
+    pub fps: f64,
+    /// Where it was read from (for messages).
+    pub source: PathBuf,
+}
+
+impl Sequence {
+    /// Number of joints.
+    pub fn joint_count(&self) -> usize {
+        self.positions.ncols() / 3
+    }
+
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        self.positions.nrows()
+    }
+}
+
+/// The JSON sidecar `X.json` beside `X.npy`; keys other than these are ignored.
+#[derive(Debug, Deserialize)]
+struct Sidecar {
+    joints: Vec<SidecarJoint>,
+    #[serde(default)]
+    fps: Option<f64>,
+    /// Unit of the positions: "cm" (default), "m" or "mm"; converted to cm on load.
+    #[serde(default)]
+    units: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+struct SidecarJoint {
+    name: String,
+}
+
+/// Loads one sequence. `.npy` (float32 or float64, `[frames, joints*3]` or `[frames, joints, 3]`)
+/// with an optional `X.json` sidecar; `default_fps` applies when no sidecar gives the rate.
+pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("npy") => load_npy(path, default_fps),
+        Some("bvh") => Err(EvalError::BvhNeedsMotionModule {
+            path: path.to_path_buf(),
+        }),
+        _ => Err(EvalError::UnsupportedFormat {
+            path: path.to_path_buf(),
+        }),
+    }
+}
+
+fn load_npy(path: &Path, default_fps: f64) -> Result<Sequence, EvalError> {
+    let raw = read_float_array(path)?;
+    let shape = raw.shape().to_vec();
+    let bad_shape = |reason: &str| EvalError::BadShape {
+        path: path.to_path_buf(),
+        shape: shape.clone(),
+        reason: reason.to_string(),
+    };
+    let positions: Array2<f64> = match shape.as_slice() {
+        [_, c] if c % 3 == 0 && *c > 0 => raw
+            .into_dimensionality::<Ix2>()
+            .map_err(|_| bad_shape("expected 2 dimensions"))?,
+        [_, _] => return Err(bad_shape("columns must be joints x 3 (x, y, z per joint)")),
+        [f, j, 3] if *j > 0 => {
+            let flat: Vec<f64> = raw.iter().copied().collect();
+            Array2::from_shape_vec((*f, j * 3), flat)
+                .map_err(|_| bad_shape("cannot flatten [frames, joints, 3]"))?
+        }
+        _ => {
+            return Err(bad_shape(
+                "expected [frames, joints*3] or [frames, joints, 3]",
+            ))
+        }
+    };
+    if let Some((i, _)) = positions.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(EvalError::NonFinite {
+            path: path.to_path_buf(),
+            frame: i / positions.ncols(),
+            column: i % positions.ncols(),
+        });
+    }
+    let mut seq = Sequence {
+        name: base_name(path),
+        positions,
+        joint_names: None,
+        fps: default_fps,
+        source: path.to_path_buf(),
+    };
+    let sidecar_path = path.with_extension("json");
+    if sidecar_path.is_file() {
+        apply_sidecar(&mut seq, &sidecar_path)?;
+    }
+    if !(seq.fps.is_finite() && seq.fps > 0.0) {
+        return Err(EvalError::BadFps {
+            path: path.to_path_buf(),
+            fps: seq.fps,
+        });
+    }
+    Ok(seq)
+}
+
+fn read_float_array(path: &Path) -> Result<ArrayD<f64>, EvalError> {
+    use ndarray_npy::ReadNpyError;
+    match ndarray_npy::read_npy::<_, ArrayD<f64>>(path) {
+        Ok(a) => Ok(a),
+        Err(ReadNpyError::Io(source)) => Err(EvalError::Io {
+            path: path.to_path_buf(),
+            source,
+        }),
+        Err(first) => match ndarray_npy::read_npy::<_, ArrayD<f32>>(path) {
+            Ok(a) => Ok(a.mapv(f64::from)),
+            Err(_) => Err(EvalError::Npy {
+                path: path.to_path_buf(),
+                reason: format!("not a float32/float64 .npy array ({first})"),
+            }),
+        },
+    }
+}
+
+fn apply_sidecar(seq: &mut Sequence, sidecar_path: &Path) -> Result<(), EvalError> {
+    let text = std::fs::read_to_string(sidecar_path).map_err(|source| EvalError::Io {
+        path: sidecar_path.to_path_buf(),
+        source,
+    })?;
+    let sidecar: Sidecar = serde_json::from_str(&text).map_err(|e| EvalError::Sidecar {
+        path: sidecar_path.to_path_buf(),
+        line: e.line(),
+        reason: e.to_string(),
+    })?;
+    if sidecar.joints.len() != seq.joint_count() {
+        return Err(EvalError::SidecarJoints {
+            path: sidecar_path.to_path_buf(),
+            named: sidecar.joints.len(),
+            columns: seq.positions.ncols(),
+        });
+    }
+    let scale = match sidecar.units.as_deref() {
+        None | Some("cm") => 1.0,
+        Some("m") => 100.0,
+        Some("mm") => 0.1,
+        Some(other) => {
+            return Err(EvalError::Sidecar {
+                path: sidecar_path.to_path_buf(),
+                line: 0,
+                reason: format!("unknown \"units\" {other:?}: expected \"cm\", \"m\" or \"mm\""),
+            })
+        }
+    };
+    if scale != 1.0 {
+        seq.positions.mapv_inplace(|v| v * scale);
+    }
+    if let Some(fps) = sidecar.fps {
+        seq.fps = fps;
+    }
+    seq.joint_names = Some(sidecar.joints.into_iter().map(|j| j.name).collect());
+    Ok(())
+}
+
+/// The pairing key of a file: its name without the extension.
+pub fn base_name(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Expands directories into their `.npy` / `.bvh` files (sorted); files are kept as given.
+pub fn collect_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let entries = std::fs::read_dir(p).map_err(|source| EvalError::Io {
+                path: p.clone(),
+                source,
+            })?;
+            let mut found = Vec::new();
+            for entry in entries {
+                let entry = entry.map_err(|source| EvalError::Io {
+                    path: p.clone(),
+                    source,
+                })?;
+                let path = entry.path();
+                let ext = path
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .map(str::to_ascii_lowercase);
+                if path.is_file() && matches!(ext.as_deref(), Some("npy") | Some("bvh")) {
+                    found.push(path);
+                }
+            }
+            if found.is_empty() {
+                return Err(EvalError::NoInputs { path: p.clone() });
+            }
+            found.sort();
+            out.extend(found);
+        } else if p.is_file() {
+            out.push(p.clone());
+        } else {
+            return Err(EvalError::Io {
+                path: p.clone(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "no such file or directory",
+                ),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Loads every sequence of a set (directories expanded); two files with one base name are an error.
+pub fn load_set(paths: &[PathBuf], default_fps: f64) -> Result<Vec<Sequence>, EvalError> {
+    let files = collect_inputs(paths)?;
+    let mut seqs: Vec<Sequence> = Vec::with_capacity(files.len());
+    for f in &files {
+        let seq = load_sequence(f, default_fps)?;
+        if let Some(prev) = seqs.iter().find(|s| s.name == seq.name) {
+            return Err(EvalError::DuplicateName {
+                name: seq.name,
+                first: prev.source.clone(),
+                second: f.clone(),
+            });
+        }
+        seqs.push(seq);
+    }
+    Ok(seqs)
+}
