@@ -18,6 +18,11 @@ fi
 .venv/bin/python -m pip install -q --disable-pip-version-check -r scripts/requirements-test.txt
 .venv/bin/python -m pip install -q --disable-pip-version-check -e python/train
 
+# `gesture-cli eval --plot` draws its labels with a TrueType font read at run time (DejaVu Sans).
+if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && [ -z "${GESTURE_FONT:-}" ]; then
+  apt-get update -q && apt-get install -y -q fonts-dejavu-core
+fi
+
 # Rust: build the CLI the Python tests drive, then the Rust tests.
 cargo build -p gesture-cli
 export GESTURE_CLI="$root/target/debug/gesture-cli"

@@ -506,11 +506,11 @@ pub fn evaluate(
                 })
         })
         .collect::<Result<_, _>>()?;
-    let ref_kin: Vec<Kinematics> = refs
-        .iter()
-        .enumerate()
-        .map(|(i, r)| kinematics(ref_pos[i].view(), &ref_main[i], tb, fps, &r.name))
-        .collect::<Result<_, _>>()?;
+    let ref_kin: Vec<Kinematics> = par_map(&refs, |i, r| {
+        kinematics(ref_pos[i].view(), &ref_main[i], tb, fps, &r.name)
+    })
+    .into_iter()
+    .collect::<Result<_, _>>()?;
 
     // Histogram sets: resolve on the reference, choose bins, bin the reference.
     let mut set_list: Vec<JointSet> = options.histogram_sets.clone();
@@ -523,11 +523,9 @@ pub fn evaluate(
         .collect();
 
     // CCA bases of the reference, once per sequence.
-    let ref_bases: Vec<Result<PrincipalBasis, MetricsError>> = ref_pos
-        .iter()
-        .zip(&ref_main)
-        .map(|(p, m)| PrincipalBasis::new(select_joints(p.view(), m).view(), &options.cca))
-        .collect();
+    let ref_bases: Vec<Result<PrincipalBasis, MetricsError>> = par_map(&ref_pos, |i, p| {
+        PrincipalBasis::new(select_joints(p.view(), &ref_main[i]).view(), &options.cca)
+    });
 
     let ctx = Context {
         refs: &refs,
@@ -775,19 +773,9 @@ impl Context<'_> {
             path: seq.source.clone(),
             reason,
         };
-        let mut per_sequence = Vec::with_capacity(seqs.len());
-        // Per plan: pooled histogram, per-sequence distances, or why unavailable.
-        let mut pooled: Vec<Result<Histogram, String>> = self
-            .plans
-            .iter()
-            .map(|p| match p.bins {
-                Some(b) => Ok(Histogram::new(b)),
-                None => Err(p.note.clone().unwrap_or_default()),
-            })
-            .collect();
-        let mut distances: Vec<Vec<f64>> = vec![Vec::new(); self.plans.len()];
-        let mut undefined = vec![0usize; self.plans.len()];
-        for (i, (r, pred)) in self.refs.iter().zip(seqs).enumerate() {
+        // Per sequence (in parallel): figures, and per plan its histogram or why there is none.
+        let results = par_map(seqs, |i, pred| {
+            let r = self.refs[i];
             let f = self.frames[i];
             let pos = pred.positions.slice(s![..f, ..]);
             let main = map_joints(r, &self.ref_main[i], pred).map_err(|e| mismatch(pred, e))?;
@@ -808,26 +796,25 @@ impl Context<'_> {
             };
             let mut hellinger = BTreeMap::new();
             let mut outside = BTreeMap::new();
-            for (j, p) in self.plans.iter().enumerate() {
-                let Ok(pool) = &mut pooled[j] else { continue };
+            let mut hists = Vec::with_capacity(self.plans.len());
+            for p in self.plans {
+                let Some(bins) = p.bins else {
+                    hists.push(Err(p.note.clone().unwrap_or_default()));
+                    continue;
+                };
                 let idx = match map_joints(r, &p.ref_idx[i], pred) {
                     Ok(idx) => idx,
                     Err(e) => {
-                        pooled[j] = Err(format!("{}: {e}", pred.source.display()));
+                        hists.push(Err(format!("{}: {e}", pred.source.display())));
                         continue;
                     }
                 };
-                let h = Histogram::of(pool.bins, speed_values(&k, &idx));
-                let _ = pool.merge(&h);
-                let d = p.ref_hists[i].hellinger(&h).ok();
-                match d {
-                    Some(d) => distances[j].push(d),
-                    None => undefined[j] += 1,
-                }
-                hellinger.insert(p.label.clone(), d);
+                let h = Histogram::of(bins, speed_values(&k, &idx));
+                hellinger.insert(p.label.clone(), p.ref_hists[i].hellinger(&h).ok());
                 outside.insert(p.label.clone(), h.outside_fraction());
+                hists.push(Ok(h));
             }
-            per_sequence.push(SequenceFigures {
+            let figures = SequenceFigures {
                 name: pred.name.clone(),
                 frames: f,
                 ape: Some(ape),
@@ -838,7 +825,42 @@ impl Context<'_> {
                 cca,
                 hellinger,
                 outside_fraction: outside,
-            });
+            };
+            Ok::<_, EvalError>((figures, hists))
+        });
+        // Pool in sequence order: per plan the summed histogram, distances, undefined count.
+        let mut pooled: Vec<Result<Histogram, String>> = self
+            .plans
+            .iter()
+            .map(|p| match p.bins {
+                Some(b) => Ok(Histogram::new(b)),
+                None => Err(p.note.clone().unwrap_or_default()),
+            })
+            .collect();
+        let mut distances: Vec<Vec<f64>> = vec![Vec::new(); self.plans.len()];
+        let mut undefined = vec![0usize; self.plans.len()];
+        let mut per_sequence = Vec::with_capacity(seqs.len());
+        for result in results {
+            let (figures, hists) = result?;
+            for (j, h) in hists.into_iter().enumerate() {
+                match (h, &mut pooled[j]) {
+                    (Ok(h), Ok(pool)) => {
+                        let _ = pool.merge(&h);
+                        match figures
+                            .hellinger
+                            .get(&self.plans[j].label)
+                            .copied()
+                            .flatten()
+                        {
+                            Some(d) => distances[j].push(d),
+                            None => undefined[j] += 1,
+                        }
+                    }
+                    (Err(note), slot @ Ok(_)) => *slot = Err(note),
+                    _ => {}
+                }
+            }
+            per_sequence.push(figures);
         }
         let hellinger = self
             .plans
@@ -869,6 +891,36 @@ impl Context<'_> {
             true,
         ))
     }
+}
+
+/// Maps `f` over `items` on up to `available_parallelism` scoped threads, keeping the order.
+fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(usize, &T) -> R + Sync) -> Vec<R> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(items.len());
+    if threads <= 1 {
+        return items.iter().enumerate().map(|(i, t)| f(i, t)).collect();
+    }
+    let chunk = items.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let f = &f;
+        let handles: Vec<_> = items
+            .chunks(chunk)
+            .enumerate()
+            .map(|(c, part)| {
+                scope.spawn(move || {
+                    part.iter()
+                        .enumerate()
+                        .map(|(i, t)| f(c * chunk + i, t))
+                        .collect::<Vec<R>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
 }
 
 fn unavailable(label: &str, note: Option<String>) -> HellingerReport {

@@ -75,7 +75,7 @@ fn load_npy(path: &Path, default_fps: f64) -> Result<Sequence, EvalError> {
         reason: reason.to_string(),
     };
     let positions: Array2<f64> = match shape.as_slice() {
-        [_, c] if c % 3 == 0 && *c > 0 => raw
+        [_, c] if c.is_multiple_of(3) && *c > 0 => raw
             .into_dimensionality::<Ix2>()
             .map_err(|_| bad_shape("expected 2 dimensions"))?,
         [_, _] => return Err(bad_shape("columns must be joints x 3 (x, y, z per joint)")),

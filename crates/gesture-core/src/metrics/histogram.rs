@@ -194,18 +194,18 @@ pub fn hellinger(p: &[f64], q: &[f64]) -> Result<f64> {
 }
 
 /// The `q`-th percentile (0..=100) with linear interpolation between order statistics, as
-/// `numpy.percentile`'s default method; sorts `values` in place.
+/// `numpy.percentile`'s default method; reorders `values` in place (partial selection, O(n)).
 pub fn percentile(values: &mut [f64], q: f64) -> Result<f64> {
     let n = values.len();
     if n == 0 || !(0.0..=100.0).contains(&q) || values.iter().any(|v| v.is_nan()) {
         return Err(MetricsError::Percentile { q, n });
     }
-    values.sort_by(f64::total_cmp);
     let index = (q / 100.0) * (n - 1) as f64;
-    let lo = index.floor() as usize;
-    let hi = (lo + 1).min(n - 1);
+    let lo = (index.floor() as usize).min(n - 1);
     let t = index - lo as f64;
-    let (a, b) = (values[lo], values[hi]);
+    let (_, &mut a, above) = values.select_nth_unstable_by(lo, f64::total_cmp);
+    // The next order statistic is the smallest value above position `lo`.
+    let b = above.iter().copied().min_by(f64::total_cmp).unwrap_or(a);
     let d = b - a;
     // NumPy's lerp: from the nearer end, so t = 1 gives b exactly.
     Ok(if t >= 0.5 {

@@ -7,7 +7,7 @@ use ndarray::{s, Array2, ArrayView2};
 /// Number of joints in a `[frames, joints * 3]` array.
 pub fn joint_count(positions: ArrayView2<'_, f64>) -> Result<usize> {
     let columns = positions.ncols();
-    if columns % 3 != 0 {
+    if !columns.is_multiple_of(3) {
         return Err(MetricsError::NotXyz { columns });
     }
     Ok(columns / 3)
