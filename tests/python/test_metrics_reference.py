@@ -211,8 +211,11 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
     )
 
 
-def cut_sets(data: dict) -> dict[str, dict[str, np.ndarray]]:
-    sets = data["sets"]
+def cut_sets(
+    data: dict, only: tuple[str, ...] = ("reference", "delayed", "smoothed")
+) -> dict[str, dict[str, np.ndarray]]:
+    """Every set cut, per name, to the common length of the sets compared in one run."""
+    sets = {s: data["sets"][s] for s in only}
     out: dict[str, dict[str, np.ndarray]] = {s: {} for s in sets}
     for k in data["keys"]:
         t = min(len(sets[s][k]) for s in sets)
@@ -443,3 +446,49 @@ def test_bad_input_names_the_file(dataset, tmp_path: Path) -> None:
     res = run_cli("--reference", str(dataset["tmp"] / "reference"), "--predicted", str(bad))
     assert res.returncode == 1
     assert "seq0.npy" in res.stderr and "joints x 3" in res.stderr, res.stderr
+
+
+def test_named_joint_set_and_fixed_bins(dataset) -> None:
+    tmp = dataset["tmp"]
+    out = tmp / "wrists.json"
+    res = run_cli(
+        "--reference", str(tmp / "reference"), "--predicted", str(tmp / "smoothed"),
+        "--joints", "LeftHand,RightHand,Head", "--bins", "0:150:30", "--json", str(out),
+    )
+    assert res.returncode == 0, res.stderr
+    rep = json.loads(out.read_text())
+    names = dataset["names"]
+    idx = [names.index(n) for n in ("LeftHand", "RightHand", "Head")]
+    assert rep["joints"] == "LeftHand,RightHand,Head" and rep["joint_count"] == 3
+    cut = cut_sets(dataset, ("reference", "smoothed"))
+    apes = [np.linalg.norm(cut["smoothed"][k][:, idx] - cut["reference"][k][:, idx], axis=2)
+            .mean() for k in dataset["keys"]]
+    close(rep["systems"][0]["ape"]["mean"], float(np.mean(apes)), what="ape over the set")
+    jerks = [diff_norms(p[:, idx], 3).mean() * FPS**3 for p in cut["smoothed"].values()]
+    close(rep["systems"][0]["jerk"]["mean"], float(np.mean(jerks)), what="jerk over the set")
+    # the named set is histogrammed too, with the fixed bins
+    labels = [h["set"] for h in rep["histogram_sets"]]
+    assert labels == ["all", "elbows", "wrists", "LeftHand,RightHand,Head"]
+    np.testing.assert_allclose(rep["histogram_sets"][3]["edges"], np.linspace(0, 150, 31))
+
+
+def test_unknown_joint_is_a_usage_error(dataset) -> None:
+    tmp = dataset["tmp"]
+    res = run_cli("--reference", str(tmp / "reference"), "--predicted", str(tmp / "delayed"),
+                  "--joints", "LeftHand,Tail")
+    assert res.returncode == 2
+    assert "Tail" in res.stderr and "seq0.npy" in res.stderr, res.stderr
+
+
+def test_bvh_and_malformed_sidecar_are_input_errors(dataset, tmp_path: Path) -> None:
+    tmp = dataset["tmp"]
+    res = run_cli("--reference", str(BVH), "--predicted", str(BVH))
+    assert res.returncode == 1
+    assert "BVH input needs the motion module" in res.stderr and BVH.name in res.stderr
+    bad = tmp_path / "sidecar"
+    write_set(bad, {k: dataset["sets"]["delayed"][k] for k in dataset["keys"]},
+              dataset["names"], np.float64)
+    (bad / "seq2.json").write_text('{\n  "joints": [\n    {"name": "Hips"},\n  ]\n}\n')
+    res = run_cli("--reference", str(tmp / "reference"), "--predicted", str(bad))
+    assert res.returncode == 1
+    assert "seq2.json line 4" in res.stderr, res.stderr
