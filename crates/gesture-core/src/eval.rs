@@ -119,6 +119,12 @@ pub enum EvalError {
         /// The file.
         path: PathBuf,
     },
+    /// An input path that does not exist.
+    #[error("{}: no such file or directory", path.display())]
+    MissingPath {
+        /// The path given.
+        path: PathBuf,
+    },
     /// A directory without `.npy` / `.bvh` files, or an empty set.
     #[error("{}: no .npy or .bvh sequences found", path.display())]
     NoInputs {
@@ -208,6 +214,7 @@ impl EvalError {
         matches!(
             self,
             EvalError::NoInputs { .. }
+                | EvalError::MissingPath { .. }
                 | EvalError::DuplicateName { .. }
                 | EvalError::UnmatchedNames { .. }
                 | EvalError::UnsupportedFormat { .. }

@@ -213,13 +213,7 @@ pub fn collect_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
         } else if p.is_file() {
             out.push(p.clone());
         } else {
-            return Err(EvalError::Io {
-                path: p.clone(),
-                source: std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    "no such file or directory",
-                ),
-            });
+            return Err(EvalError::MissingPath { path: p.clone() });
         }
     }
     Ok(out)
