@@ -289,7 +289,7 @@ def test_position_errors_and_kinematics(report, dataset) -> None:
                 continue
             close(sys[key]["mean"], float(np.mean(values)), what=f"{name} {key} mean")
             close(sys[key]["std"], float(np.std(values)), rel=1e-7, what=f"{name} {key} std")
-            assert sys[key]["unit"] == units[key]
+            assert sys[key]["unit"] == units[key] == report["units"][key]
             print(f"{sys['name']:>12} {key:>12}: {np.mean(values):9.3f} ± {np.std(values):.3f}"
                   f" {units[key]}")
 
@@ -390,7 +390,7 @@ def test_per_frame_units_and_paper_bins(dataset) -> None:
     for key, order in (("speed", 1), ("acceleration", 2), ("jerk", 3)):
         vals = [diff_norms(p, order).mean() for p in cut["reference"].values()]
         close(rep["reference"][key]["mean"], float(np.mean(vals)), what=key)
-        assert rep["reference"][key]["unit"] == units[key]
+        assert rep["reference"][key]["unit"] == units[key] == rep["units"][key]
     # the original's bins: 0..1 cm/frame, step 0.05
     check_histograms(rep, dataset, 1.0, lambda _: np.linspace(0.0, 1.0, 21))
     outside = next(h for h in rep["reference"]["hellinger"] if h["set"] == "all")

@@ -553,9 +553,23 @@ pub fn evaluate(
         .map(|(sys, seqs)| ctx.system_report(&sys.name, seqs))
         .collect::<Result<Vec<_>, _>>()?;
 
+    let units = BTreeMap::from([
+        ("ape", Unit::Cm),
+        ("mae", Unit::Cm),
+        ("mae_xyz", Unit::Cm),
+        ("speed", tb.unit(Derivative::Speed)),
+        ("acceleration", tb.unit(Derivative::Acceleration)),
+        ("jerk", tb.unit(Derivative::Jerk)),
+        ("bins", tb.unit(Derivative::Speed)),
+        ("hellinger", Unit::Dimensionless),
+        ("histogram", Unit::Dimensionless),
+        ("cca", Unit::Dimensionless),
+        ("outside_fraction", Unit::Dimensionless),
+    ]);
     Ok(EvalReport {
         fps,
         time_base: tb,
+        units,
         joints: options.joints.label(),
         joint_count: ref_main.first().map_or(0, Vec::len),
         sequences: refs

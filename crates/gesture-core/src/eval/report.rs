@@ -11,6 +11,9 @@ pub struct EvalReport {
     pub fps: f64,
     /// Time base of speed / acceleration / jerk and of the histogram bins.
     pub time_base: TimeBase,
+    /// Unit of every figure by field name (`ape`, `mae`, `speed`, ..., `hellinger`, `cca`,
+    /// `outside_fraction`), so bare per-sequence numbers are labelled too.
+    pub units: BTreeMap<&'static str, Unit>,
     /// Label of the joint set APE, MAE, kinematics and CCA were computed over.
     pub joints: String,
     /// Number of joints in that set (in the reference).
