@@ -20,6 +20,10 @@ fi
 
 # Blender (Debian's package) for the test that imports our BVH into a real client.
 command -v blender >/dev/null || (apt-get update && apt-get install -y --no-install-recommends blender)
+# `gesture-cli eval --plot` draws its labels with a TrueType font read at run time (DejaVu Sans).
+if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && [ -z "${GESTURE_FONT:-}" ]; then
+  apt-get update -q && apt-get install -y -q fonts-dejavu-core
+fi
 
 # Rust: build the CLI the Python tests drive, then the Rust tests.
 cargo build -p gesture-cli

@@ -4,6 +4,8 @@
 //! error.
 
 mod default_model;
+mod eval_cmd;
+mod eval_plot;
 mod features_cmd;
 mod generate_cmd;
 mod motion_cmd;
@@ -12,18 +14,19 @@ mod postprocess_opts;
 mod progress;
 mod usage;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 
-/// Speech-driven 3D co-speech gesture generation (Aud2Repr2Pose and baselines).
-#[derive(Parser)]
+/// Speech-driven 3D co-speech gesture generation (Aud2Repr2Pose and baselines) and its
+/// evaluation.
+#[derive(Parser, Debug)]
 #[command(name = "gesture-cli", version, about)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
 
-#[derive(Subcommand)]
+#[derive(Subcommand, Debug)]
 enum Command {
     /// Speech → gestures (BVH, or joint positions as npy / csv / json).
     Generate(generate_cmd::GenerateArgs),
@@ -31,10 +34,14 @@ enum Command {
     Features(features_cmd::FeaturesArgs),
     /// BVH motion capture to joint positions (.npy + JSON sidecar).
     Motion(motion_cmd::MotionArgs),
+    /// Compare predicted motion with a reference: APE, speed/acc/jerk, speed-histogram
+    /// Hellinger distances, CCA (the paper's Tables 1–3).
+    Eval(eval_cmd::EvalArgs),
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     // Batch commands report per-file failures themselves (exit 1); their errors are setup errors.
     let batch = |r: anyhow::Result<i32>| match r {
         Ok(code) => ExitCode::from(code as u8),
@@ -53,5 +60,17 @@ fn main() -> ExitCode {
                 ExitCode::from(usage::exit_code(&e))
             }
         },
+        Command::Eval(mut args) => {
+            if let Some(m) = matches.subcommand_matches("eval") {
+                args.group_predicted(m);
+            }
+            match eval_cmd::run(args) {
+                Ok(code) => ExitCode::from(code),
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::from(eval_cmd::exit_code(&e))
+                }
+            }
+        }
     }
 }

@@ -23,8 +23,10 @@
 
 pub mod bundle;
 pub mod bvh;
+pub mod eval;
 pub mod fk;
 pub mod generate;
+pub mod metrics;
 pub mod motion;
 pub mod network;
 pub mod onnx_split;
