@@ -20,7 +20,9 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     for name in ["mfcc", "spectrogram", "prosody", "mfcc+prosody"] {
         let cfg = preset(name).expect("a known preset");
-        g.bench_function(name, |b| b.iter(|| extract(&audio, &cfg).expect("features")));
+        g.bench_function(name, |b| {
+            b.iter(|| extract(&audio, &cfg).expect("features"))
+        });
     }
     g.finish();
 }

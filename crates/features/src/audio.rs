@@ -14,7 +14,11 @@ pub struct Audio {
 impl Audio {
     /// Wraps mono samples.
     pub fn new(samples: Vec<f32>, sample_rate: u32) -> Self {
-        Self { samples, sample_rate, source_channels: 1 }
+        Self {
+            samples,
+            sample_rate,
+            source_channels: 1,
+        }
     }
 
     /// Duration in seconds (`samples / rate`, as Praat and librosa count it).

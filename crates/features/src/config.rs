@@ -84,14 +84,23 @@ pub enum PoolMode {
 
 impl Pooling {
     /// No pooling: the block's native rate is the output rate.
-    pub const NONE: Pooling = Pooling { mode: PoolMode::Decimate, factor: 1 };
+    pub const NONE: Pooling = Pooling {
+        mode: PoolMode::Decimate,
+        factor: 1,
+    };
     /// Block means of `factor` frames.
     pub fn mean(factor: usize) -> Self {
-        Pooling { mode: PoolMode::Mean, factor }
+        Pooling {
+            mode: PoolMode::Mean,
+            factor,
+        }
     }
     /// Decimation by `factor`.
     pub fn decimate(factor: usize) -> Self {
-        Pooling { mode: PoolMode::Decimate, factor }
+        Pooling {
+            mode: PoolMode::Decimate,
+            factor,
+        }
     }
 }
 
@@ -237,7 +246,8 @@ fn default_log_offset() -> f64 {
 impl FeatureBlock {
     /// Number of columns this block contributes.
     pub fn dims(&self) -> usize {
-        let with_deltas = |base: usize, d: &Option<DeltaConfig>| base * (1 + d.map_or(0, |d| d.order));
+        let with_deltas =
+            |base: usize, d: &Option<DeltaConfig>| base * (1 + d.map_or(0, |d| d.order));
         match self {
             FeatureBlock::Mfcc(c) => with_deltas(c.numcep, &c.deltas),
             FeatureBlock::MelSpectrogram(c) => with_deltas(c.n_mels, &c.deltas),
@@ -251,7 +261,9 @@ impl FeatureBlock {
         match self {
             FeatureBlock::Mfcc(c) => c.pool,
             FeatureBlock::MelSpectrogram(c) => c.pool,
-            FeatureBlock::Prosody(c) | FeatureBlock::Pitch(c) | FeatureBlock::Intensity(c) => c.pool,
+            FeatureBlock::Prosody(c) | FeatureBlock::Pitch(c) | FeatureBlock::Intensity(c) => {
+                c.pool
+            }
         }
     }
 

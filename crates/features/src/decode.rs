@@ -19,11 +19,16 @@ use symphonia::core::probe::Hint;
 /// Decodes the audio file at `path` to mono.
 pub fn decode_file(path: impl AsRef<Path>) -> Result<Audio> {
     let path = path.as_ref();
-    let io = |source| FeatureError::Io { path: path.to_path_buf(), source };
+    let io = |source| FeatureError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let mut head = [0u8; 12];
     let got = read_prefix(path, &mut head).map_err(io)?;
     if got == 0 {
-        return Err(FeatureError::EmptyFile { path: path.to_path_buf() });
+        return Err(FeatureError::EmptyFile {
+            path: path.to_path_buf(),
+        });
     }
     let audio = if got == 12 && &head[0..4] == b"RIFF" && &head[8..12] == b"WAVE" {
         match decode_wav(path)? {
@@ -43,10 +48,15 @@ pub fn decode_file(path: impl AsRef<Path>) -> Result<Audio> {
         decode_symphonia(path)?
     };
     if audio.samples.is_empty() {
-        return Err(FeatureError::NoSamples { path: path.to_path_buf() });
+        return Err(FeatureError::NoSamples {
+            path: path.to_path_buf(),
+        });
     }
     if let Some(index) = audio.samples.iter().position(|s| !s.is_finite()) {
-        return Err(FeatureError::NonFinite { path: path.to_path_buf(), index });
+        return Err(FeatureError::NonFinite {
+            path: path.to_path_buf(),
+            index,
+        });
     }
     Ok(audio)
 }
@@ -81,8 +91,14 @@ fn read_prefix(path: &Path, buf: &mut [u8]) -> std::io::Result<usize> {
 
 /// Decodes a RIFF/WAVE file with hound; `Ok(None)` when hound does not support its layout.
 fn decode_wav(path: &Path) -> Result<Option<Audio>> {
-    let file = File::open(path).map_err(|source| FeatureError::Io { path: path.into(), source })?;
-    let malformed = |reason: String| FeatureError::Malformed { path: path.into(), reason };
+    let file = File::open(path).map_err(|source| FeatureError::Io {
+        path: path.into(),
+        source,
+    })?;
+    let malformed = |reason: String| FeatureError::Malformed {
+        path: path.into(),
+        reason,
+    };
     let reader = match hound::WavReader::new(BufReader::new(file)) {
         Ok(r) => r,
         // Layouts hound does not read (64-bit float, A-law, …) go to Symphonia.
@@ -99,7 +115,9 @@ fn decode_wav(path: &Path) -> Result<Option<Audio>> {
         return Err(malformed("the header declares zero channels".into()));
     }
     if spec.sample_rate == 0 {
-        return Err(malformed("the header declares a sample rate of 0 Hz".into()));
+        return Err(malformed(
+            "the header declares a sample rate of 0 Hz".into(),
+        ));
     }
     let frames = reader.duration() as usize;
     let mut mono = MonoMixer::new(channels, frames);
@@ -131,18 +149,33 @@ fn decode_wav(path: &Path) -> Result<Option<Audio>> {
         }
     }
     if !mono.is_whole_frames() {
-        return Err(malformed("the data chunk ends in the middle of a frame".into()));
+        return Err(malformed(
+            "the data chunk ends in the middle of a frame".into(),
+        ));
     }
-    Ok(Some(Audio { samples: mono.finish(), sample_rate: spec.sample_rate, source_channels: channels }))
+    Ok(Some(Audio {
+        samples: mono.finish(),
+        sample_rate: spec.sample_rate,
+        source_channels: channels,
+    }))
 }
 
 /// Decodes any container/codec Symphonia knows (WAV, FLAC, MP3, Ogg Vorbis, MP4/AAC, MKV, …).
 fn decode_symphonia(path: &Path) -> Result<Audio> {
-    let file = File::open(path).map_err(|source| FeatureError::Io { path: path.into(), source })?;
-    let malformed = |reason: String| FeatureError::Malformed { path: path.into(), reason };
+    let file = File::open(path).map_err(|source| FeatureError::Io {
+        path: path.into(),
+        source,
+    })?;
+    let malformed = |reason: String| FeatureError::Malformed {
+        path: path.into(),
+        reason,
+    };
     let mss = MediaSourceStream::new(Box::new(file), Default::default());
     // Gapless: trim encoder delay and padding (MP3, AAC) so sample 0 is the recording's first.
-    let format_opts = FormatOptions { enable_gapless: true, ..Default::default() };
+    let format_opts = FormatOptions {
+        enable_gapless: true,
+        ..Default::default()
+    };
     let probed = symphonia::default::get_probe()
         .format(&Hint::new(), mss, &format_opts, &MetadataOptions::default())
         .map_err(|e| match e {
@@ -205,7 +238,9 @@ fn decode_symphonia(path: &Path) -> Result<Audio> {
             sample_rate = spec.rate;
             mono = Some(MonoMixer::new(ch, params.n_frames.unwrap_or(0) as usize));
         } else if ch != channels || spec.rate != sample_rate {
-            return Err(malformed("the channel layout or rate changes mid-stream".into()));
+            return Err(malformed(
+                "the channel layout or rate changes mid-stream".into(),
+            ));
         }
         let needed = decoded.capacity();
         if buf.as_ref().is_none_or(|b| b.capacity() < needed) {
@@ -226,12 +261,21 @@ fn decode_symphonia(path: &Path) -> Result<Audio> {
         });
     };
     if bad > good {
-        return Err(malformed(format!("{bad} of {} packets could not be decoded", bad + good)));
+        return Err(malformed(format!(
+            "{bad} of {} packets could not be decoded",
+            bad + good
+        )));
     }
     if sample_rate == 0 {
-        return Err(malformed("the stream declares a sample rate of 0 Hz".into()));
+        return Err(malformed(
+            "the stream declares a sample rate of 0 Hz".into(),
+        ));
     }
-    Ok(Audio { samples: mono.finish(), sample_rate, source_channels: channels })
+    Ok(Audio {
+        samples: mono.finish(),
+        sample_rate,
+        source_channels: channels,
+    })
 }
 
 fn codec_name(codec: symphonia::core::codecs::CodecType) -> String {
@@ -250,7 +294,12 @@ struct MonoMixer {
 
 impl MonoMixer {
     fn new(channels: usize, frames_hint: usize) -> Self {
-        Self { channels, acc: 0.0, k: 0, out: Vec::with_capacity(frames_hint) }
+        Self {
+            channels,
+            acc: 0.0,
+            k: 0,
+            out: Vec::with_capacity(frames_hint),
+        }
     }
     #[inline]
     fn push(&mut self, s: f64) {

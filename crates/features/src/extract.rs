@@ -46,7 +46,9 @@ pub fn extract(audio: &Audio, config: &FeatureConfig) -> Result<Features> {
         _ => audio,
     };
     if audio.samples.is_empty() {
-        return Err(FeatureError::TooShort { reason: "the audio has no samples".into() });
+        return Err(FeatureError::TooShort {
+            reason: "the audio has no samples".into(),
+        });
     }
     let mut blocks = Vec::with_capacity(config.blocks.len());
     let mut columns = Vec::new();
@@ -67,8 +69,14 @@ pub fn extract(audio: &Audio, config: &FeatureConfig) -> Result<Features> {
         });
     }
     let views: Vec<_> = blocks.iter().map(|b| b.slice(s![..frames, ..])).collect();
-    let data = concatenate(Axis(1), &views).expect("blocks share the frame count").mapv(|v| v as f32);
-    Ok(Features { data, fps: config.fps, columns })
+    let data = concatenate(Axis(1), &views)
+        .expect("blocks share the frame count")
+        .mapv(|v| v as f32);
+    Ok(Features {
+        data,
+        fps: config.fps,
+        columns,
+    })
 }
 
 /// The feature vector of silence: what `config` computes on an all-zero signal. Models pad their
@@ -95,12 +103,14 @@ fn native_frames(block: &FeatureBlock, audio: &Audio) -> Result<Array2<f64>> {
 /// Appends the block's deltas (if configured) and names every column.
 fn with_deltas(block: &FeatureBlock, native: Array2<f64>) -> (Array2<f64>, Vec<String>) {
     let base: Vec<String> = match block {
-        FeatureBlock::Prosody(_) => {
-            ["intensity", "d_intensity", "pitch", "d_pitch"].map(String::from).to_vec()
-        }
+        FeatureBlock::Prosody(_) => ["intensity", "d_intensity", "pitch", "d_pitch"]
+            .map(String::from)
+            .to_vec(),
         FeatureBlock::Pitch(_) => vec!["f0_hz".into()],
         FeatureBlock::Intensity(_) => vec!["intensity_db".into()],
-        _ => (0..native.ncols()).map(|i| format!("{}_{i}", block.label())).collect(),
+        _ => (0..native.ncols())
+            .map(|i| format!("{}_{i}", block.label()))
+            .collect(),
     };
     let deltas = match block {
         FeatureBlock::Mfcc(c) => c.deltas,
@@ -119,5 +129,8 @@ fn with_deltas(block: &FeatureBlock, native: Array2<f64>) -> (Array2<f64>, Vec<S
         parts.push(next);
     }
     let views: Vec<_> = parts.iter().map(|p| p.view()).collect();
-    (concatenate(Axis(1), &views).expect("same frame count"), names)
+    (
+        concatenate(Axis(1), &views).expect("same frame count"),
+        names,
+    )
 }

@@ -34,7 +34,13 @@ fn mel_to_hz(mel: f64) -> f64 {
 }
 
 /// librosa's `filters.mel(sr, n_fft, n_mels, fmin, fmax, htk=False, norm="slaney")` as sparse rows.
-fn mel_filters(sr: f64, n_fft: usize, n_mels: usize, fmin: f64, fmax: f64) -> Vec<(usize, Vec<f64>)> {
+fn mel_filters(
+    sr: f64,
+    n_fft: usize,
+    n_mels: usize,
+    fmin: f64,
+    fmax: f64,
+) -> Vec<(usize, Vec<f64>)> {
     let nbins = n_fft / 2 + 1;
     let d = 1.0 / (n_fft as f64 * (1.0 / sr));
     let fftfreqs: Vec<f64> = (0..nbins).map(|i| i as f64 * d).collect();
@@ -124,7 +130,11 @@ impl MelPlan {
 
     /// Number of frames for `n` samples.
     pub fn frame_count(&self, n: usize) -> usize {
-        let padded = if self.center { n + 2 * (self.n_fft / 2) } else { n };
+        let padded = if self.center {
+            n + 2 * (self.n_fft / 2)
+        } else {
+            n
+        };
         if padded < self.n_fft {
             0
         } else {
@@ -157,13 +167,21 @@ impl MelPlan {
 
     /// Log mel spectrogram of `samples` as a `[frames, n_mels]` matrix.
     pub fn compute(&self, samples: &[f32]) -> Array2<f64> {
-        let frames = if samples.is_empty() { 0 } else { self.frame_count(samples.len()) };
+        let frames = if samples.is_empty() {
+            0
+        } else {
+            self.frame_count(samples.len())
+        };
         let mut out = Array2::<f64>::zeros((frames, self.filters.len()));
         let mut input = self.fft.make_input_vec();
         let mut spectrum = self.fft.make_output_vec();
         let mut scratch = self.fft.make_scratch_vec();
         let mut mag = vec![0.0f64; spectrum.len()];
-        let offset = if self.center { (self.n_fft / 2) as isize } else { 0 };
+        let offset = if self.center {
+            (self.n_fft / 2) as isize
+        } else {
+            0
+        };
         let n = samples.len() as isize;
         for (f, mut row) in out.rows_mut().into_iter().enumerate() {
             let start = (f * self.hop) as isize - offset;
@@ -182,7 +200,11 @@ impl MelPlan {
                 .expect("buffers come from the plan");
             for (m, c) in mag.iter_mut().zip(&spectrum) {
                 let p = c.norm_sqr();
-                *m = if self.power == 2.0 { p } else { p.sqrt().powf(self.power) };
+                *m = if self.power == 2.0 {
+                    p
+                } else {
+                    p.sqrt().powf(self.power)
+                };
             }
             for (v, (start, w)) in row.iter_mut().zip(&self.filters) {
                 let s: f64 = w.iter().zip(&mag[*start..]).map(|(a, b)| a * b).sum();
@@ -225,6 +247,9 @@ mod tests {
         let x = [1.0f32, 2.0, 3.0];
         let got: Vec<f64> = (-4..7).map(|i| p.padded(&x, i)).collect();
         // numpy.pad([1,2,3], 4, mode="reflect")[0:11] = [1,2,3,2,1,2,3,2,1,2,3]
-        assert_eq!(got, vec![1.0, 2.0, 3.0, 2.0, 1.0, 2.0, 3.0, 2.0, 1.0, 2.0, 3.0]);
+        assert_eq!(
+            got,
+            vec![1.0, 2.0, 3.0, 2.0, 1.0, 2.0, 3.0, 2.0, 1.0, 2.0, 3.0]
+        );
     }
 }

@@ -84,7 +84,11 @@ impl MfccPlan {
         let step = (highmel - lowmel) / div;
         let bins: Vec<f64> = (0..nfilt + 2)
             .map(|i| {
-                let mel = if i == nfilt + 1 { highmel } else { lowmel + step * i as f64 };
+                let mel = if i == nfilt + 1 {
+                    highmel
+                } else {
+                    lowmel + step * i as f64
+                };
                 ((nfft as f64 + 1.0) * mel2hz(mel) / fs).floor()
             })
             .collect();
@@ -112,7 +116,11 @@ impl MfccPlan {
         let l = config.ceplifter as f64;
         let mut dct = vec![0.0; numcep * nfilt];
         for k in 0..numcep {
-            let norm = if k == 0 { (1.0 / n).sqrt() } else { (2.0 / n).sqrt() };
+            let norm = if k == 0 {
+                (1.0 / n).sqrt()
+            } else {
+                (2.0 / n).sqrt()
+            };
             let lift = if config.ceplifter > 0 {
                 1.0 + (l / 2.0) * (std::f64::consts::PI * k as f64 / l).sin()
             } else {

@@ -115,15 +115,27 @@ pub fn preset(name: &str) -> Result<FeatureConfig> {
         _ => {
             return Err(FeatureError::UnknownPreset {
                 name: name.to_string(),
-                known: PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+                known: PRESETS
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
             })
         }
     };
     // Every preset analyses its input at the rate of the data its models were trained on, so a
     // model sees the same band whatever the file's rate and every frame step is a whole number
     // of samples: the paper's Japanese recordings were 16 kHz, the Trinity data 44.1 kHz.
-    let sample_rate = Some(if name == "trinity-demo" { 44_100 } else { 16_000 });
-    Ok(FeatureConfig { sample_rate, fps: 20.0, blocks })
+    let sample_rate = Some(if name == "trinity-demo" {
+        44_100
+    } else {
+        16_000
+    });
+    Ok(FeatureConfig {
+        sample_rate,
+        fps: 20.0,
+        blocks,
+    })
 }
 
 #[cfg(test)]

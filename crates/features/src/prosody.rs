@@ -41,7 +41,9 @@ pub fn raw_pitch(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> R
     let fs = sample_rate as f64;
     let track = pitch_track(samples, fs, config.time_step, &config.pitch)?;
     let times = sample_times(samples.len() as f64 / fs, config.time_step);
-    Ok(Array2::from_shape_fn((times.len(), 1), |(i, _)| track.value_at(times[i]).unwrap_or(0.0)))
+    Ok(Array2::from_shape_fn((times.len(), 1), |(i, _)| {
+        track.value_at(times[i]).unwrap_or(0.0)
+    }))
 }
 
 /// Raw intensity in dB (0 where undefined) on the sampling grid, as a `[n, 1]` matrix.
@@ -54,7 +56,10 @@ pub fn raw_intensity(
     let track = intensity_track(samples, fs, config.time_step, &config.intensity)?;
     let times = sample_times(samples.len() as f64 / fs, config.time_step);
     Ok(Array2::from_shape_fn((times.len(), 1), |(i, _)| {
-        track.value_at(times[i]).filter(|v| v.is_finite()).unwrap_or(0.0)
+        track
+            .value_at(times[i])
+            .filter(|v| v.is_finite())
+            .unwrap_or(0.0)
     }))
 }
 
@@ -66,8 +71,16 @@ pub fn prosody(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Res
     let mut out = Array2::<f64>::zeros((times.len(), 4));
     let (mut prev_i, mut prev_p) = (0.0, 0.0);
     for (k, &time) in times.iter().enumerate() {
-        let db = t.intensity.value_at(time).filter(|v| v.is_finite()).unwrap_or(0.0);
-        let f0 = t.pitch.value_at(time).filter(|v| v.is_finite()).unwrap_or(0.0);
+        let db = t
+            .intensity
+            .value_at(time)
+            .filter(|v| v.is_finite())
+            .unwrap_or(0.0);
+        let f0 = t
+            .pitch
+            .value_at(time)
+            .filter(|v| v.is_finite())
+            .unwrap_or(0.0);
         let int_n = (db.max(f64::EPSILON).ln() - 3.0).max(0.0);
         let pitch_n = ((f0 + 1.0).ln() - 4.0).max(0.0);
         out[[k, 0]] = int_n;

@@ -43,7 +43,11 @@ pub fn resample(audio: &Audio, to: u32) -> Result<Audio> {
     }
     out.drain(..delay);
     out.truncate(expected);
-    Ok(Audio { samples: out, sample_rate: to, source_channels: audio.source_channels })
+    Ok(Audio {
+        samples: out,
+        sample_rate: to,
+        source_channels: audio.source_channels,
+    })
 }
 
 #[cfg(test)]
@@ -53,13 +57,20 @@ mod tests {
     fn sine(freq: f64, rate: u32, secs: f64) -> Vec<f32> {
         let n = (secs * rate as f64) as usize;
         (0..n)
-            .map(|i| (2.0 * std::f64::consts::PI * freq * i as f64 / rate as f64).sin() as f32 * 0.5)
+            .map(|i| {
+                (2.0 * std::f64::consts::PI * freq * i as f64 / rate as f64).sin() as f32 * 0.5
+            })
             .collect()
     }
 
     #[test]
     fn resampling_keeps_duration_and_phase() {
-        for (from, to) in [(16000, 44100), (44100, 16000), (48000, 44100), (22050, 16000)] {
+        for (from, to) in [
+            (16000, 44100),
+            (44100, 16000),
+            (48000, 44100),
+            (22050, 16000),
+        ] {
             let a = Audio::new(sine(440.0, from, 1.3), from);
             let b = resample(&a, to).unwrap();
             let expect = (a.samples.len() as f64 * to as f64 / from as f64).round() as usize;

@@ -5,8 +5,14 @@ use gesture_features::{decode_file, extract, preset, silence_vector, Audio, Feat
 use std::path::PathBuf;
 
 fn data(rel: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel);
-    assert!(p.exists(), "{} is missing: tests run on the real data in ../shared/data", p.display());
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel);
+    assert!(
+        p.exists(),
+        "{} is missing: tests run on the real data in ../shared/data",
+        p.display()
+    );
     p
 }
 
@@ -32,8 +38,16 @@ fn silence_gives_finite_features_equal_to_the_padding() {
     let f = extract(&silent, &cfg).unwrap();
     assert!(f.data.iter().all(|v| v.is_finite()));
     let pad = silence_vector(&cfg).unwrap();
-    assert!((pad[0] as f64 - f64::EPSILON.ln()).abs() < 1e-4, "c0 of silence {}", pad[0]);
-    assert!((pad[26] as f64 - 1e-10f64.ln()).abs() < 1e-4, "log mel of silence {}", pad[26]);
+    assert!(
+        (pad[0] as f64 - f64::EPSILON.ln()).abs() < 1e-4,
+        "c0 of silence {}",
+        pad[0]
+    );
+    assert!(
+        (pad[26] as f64 - 1e-10f64.ln()).abs() < 1e-4,
+        "log mel of silence {}",
+        pad[26]
+    );
     for row in f.data.rows() {
         for (a, b) in row.iter().zip(&pad) {
             assert!((a - b).abs() < 1e-4);

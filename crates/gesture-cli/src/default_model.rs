@@ -6,7 +6,14 @@ use gesture_core::Bundle;
 
 macro_rules! model_file {
     ($name:literal) => {
-        ($name, include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default/", $name)) as &[u8])
+        (
+            $name,
+            include_bytes!(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../models/default/",
+                $name
+            )) as &[u8],
+        )
     };
 }
 

@@ -97,11 +97,18 @@ pub fn run(args: FeaturesArgs) -> Result<i32> {
         vec![output.clone()]
     } else {
         if !output.is_dir() {
-            bail!("{} must be a directory for several inputs", output.display());
+            bail!(
+                "{} must be a directory for several inputs",
+                output.display()
+            );
         }
         args.inputs
             .iter()
-            .map(|i| output.join(Path::new(i.file_stem().unwrap_or_default())).with_extension(args.format.extension()))
+            .map(|i| {
+                output
+                    .join(Path::new(i.file_stem().unwrap_or_default()))
+                    .with_extension(args.format.extension())
+            })
             .collect()
     };
     let mut failed = Vec::new();
@@ -112,7 +119,12 @@ pub fn run(args: FeaturesArgs) -> Result<i32> {
         }
     }
     if !failed.is_empty() {
-        eprintln!("{} of {} inputs failed: {}", failed.len(), args.inputs.len(), failed.join(", "));
+        eprintln!(
+            "{} of {} inputs failed: {}",
+            failed.len(),
+            args.inputs.len(),
+            failed.join(", ")
+        );
         return Ok(1);
     }
     Ok(0)

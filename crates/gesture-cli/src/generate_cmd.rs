@@ -97,7 +97,9 @@ pub enum Smooth {
     Savgol,
 }
 
-const AUDIO_EXTENSIONS: &[&str] = &["wav", "flac", "mp3", "ogg", "oga", "m4a", "mp4", "aac", "mkv", "webm", "aif", "aiff"];
+const AUDIO_EXTENSIONS: &[&str] = &[
+    "wav", "flac", "mp3", "ogg", "oga", "m4a", "mp4", "aac", "mkv", "webm", "aif", "aiff",
+];
 
 /// Expands directories into their audio (or `.npy`) files, sorted.
 fn expand(inputs: &[PathBuf], from_features: bool) -> Result<(Vec<PathBuf>, bool)> {
@@ -136,7 +138,9 @@ fn expand(inputs: &[PathBuf], from_features: bool) -> Result<(Vec<PathBuf>, bool
 /// Loads the model: a bundle directory, or the built-in one.
 pub fn load_model(model: Option<&Path>) -> Result<Bundle> {
     match model {
-        Some(dir) => Bundle::load(dir).with_context(|| format!("cannot load the model {}", dir.display())),
+        Some(dir) => {
+            Bundle::load(dir).with_context(|| format!("cannot load the model {}", dir.display()))
+        }
         None => crate::default_model::load(),
     }
 }
@@ -147,24 +151,41 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
     let (files, any_dir) = expand(&args.inputs, args.from_features)?;
     let format = args
         .format
-        .or_else(|| args.output.as_deref().and_then(Format::from_path).filter(|_| files.len() == 1 && !any_dir))
+        .or_else(|| {
+            args.output
+                .as_deref()
+                .and_then(Format::from_path)
+                .filter(|_| files.len() == 1 && !any_dir)
+        })
         .unwrap_or(Format::Bvh);
     let outputs: Vec<PathBuf> = match &args.output {
         Some(o) if files.len() == 1 && !any_dir && !o.is_dir() => vec![o.clone()],
         Some(o) => {
             std::fs::create_dir_all(o).with_context(|| format!("cannot create {}", o.display()))?;
-            files.iter().map(|f| o.join(stem(f)).with_extension(format.extension())).collect()
+            files
+                .iter()
+                .map(|f| o.join(stem(f)).with_extension(format.extension()))
+                .collect()
         }
-        None => files.iter().map(|f| f.with_extension(format.extension())).collect(),
+        None => files
+            .iter()
+            .map(|f| f.with_extension(format.extension()))
+            .collect(),
     };
     for (f, o) in files.iter().zip(&outputs) {
         if f == o {
-            bail!("{} would overwrite its own input: choose another -o or --format", o.display());
+            bail!(
+                "{} would overwrite its own input: choose another -o or --format",
+                o.display()
+            );
         }
     }
     let generator = Generator::new(bundle);
     let failures = Mutex::new(Vec::<String>::new());
-    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
     let progress = (files.len() > 1).then(|| crate::progress::bar(files.len() as u64));
     let next = AtomicUsize::new(0);
     std::thread::scope(|scope| {
@@ -181,7 +202,10 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
                         Some(p) => p.println(format!("error: {msg}")),
                         None => eprintln!("error: {msg}"),
                     }
-                    failures.lock().expect("no panics while held").push(files[i].display().to_string());
+                    failures
+                        .lock()
+                        .expect("no panics while held")
+                        .push(files[i].display().to_string());
                 }
                 if let Some(p) = &progress {
                     p.inc(1);
@@ -199,7 +223,12 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
         }
         Ok(0)
     } else {
-        eprintln!("{} of {} inputs failed: {}", failures.len(), files.len(), failures.join(", "));
+        eprintln!(
+            "{} of {} inputs failed: {}",
+            failures.len(),
+            files.len(),
+            failures.join(", ")
+        );
         Ok(1)
     }
 }
@@ -208,21 +237,42 @@ fn stem(p: &Path) -> PathBuf {
     PathBuf::from(p.file_stem().unwrap_or_default())
 }
 
-fn one(gen: &Generator, input: &Path, output: &Path, format: Format, args: &GenerateArgs) -> Result<()> {
+fn one(
+    gen: &Generator,
+    input: &Path,
+    output: &Path,
+    format: Format,
+    args: &GenerateArgs,
+) -> Result<()> {
     check_overwrite(output, args.force)?;
     let m = &gen.bundle().manifest;
     let positions = if args.from_features {
-        let feats: Array2<f32> = ndarray_npy::read_npy(input)
-            .with_context(|| format!("{}: cannot read a [frames, dims] float32 .npy", input.display()))?;
+        let feats: Array2<f32> = ndarray_npy::read_npy(input).with_context(|| {
+            format!(
+                "{}: cannot read a [frames, dims] float32 .npy",
+                input.display()
+            )
+        })?;
         if feats.ncols() != m.features.dims() {
-            bail!("{}: {} feature columns, the model takes {}", input.display(), feats.ncols(), m.features.dims());
+            bail!(
+                "{}: {} feature columns, the model takes {}",
+                input.display(),
+                feats.ncols(),
+                m.features.dims()
+            );
         }
-        gen.positions_from_features(&feats).with_context(|| format!("{}", input.display()))?
+        gen.positions_from_features(&feats)
+            .with_context(|| format!("{}", input.display()))?
     } else {
         let audio = decode_file(input)?;
-        gen.positions(&audio).with_context(|| format!("{}", input.display()))?
+        gen.positions(&audio)
+            .with_context(|| format!("{}", input.display()))?
     };
-    let positions = if args.raw { positions } else { crate::postprocess_opts::apply(gen, positions, args)? };
+    let positions = if args.raw {
+        positions
+    } else {
+        crate::postprocess_opts::apply(gen, positions, args)?
+    };
     let joints = &m.motion.joints;
     match format {
         Format::Npy => write_npy(output, &positions, args.force),

@@ -23,7 +23,10 @@ pub fn choose(default: &PostProcess, args: &GenerateArgs) -> PostProcess {
             Smooth::None => Smoothing::None,
             Smooth::Ma5 => Smoothing::MovingAverage { window: 5 },
             Smooth::Euro => Smoothing::OneEuro(Default::default()),
-            Smooth::Savgol => Smoothing::Savgol { window: 9, order: 3 },
+            Smooth::Savgol => Smoothing::Savgol {
+                window: 9,
+                order: 3,
+            },
         };
     }
     p
@@ -36,7 +39,12 @@ pub fn apply(gen: &Generator, positions: Array2<f32>, args: &GenerateArgs) -> Re
 }
 
 /// Writes positions as a BVH on the model's skeleton.
-pub fn write_bvh(gen: &Generator, positions: &Array2<f32>, output: &Path, force: bool) -> Result<()> {
+pub fn write_bvh(
+    gen: &Generator,
+    positions: &Array2<f32>,
+    output: &Path,
+    force: bool,
+) -> Result<()> {
     let bvh = gen.to_bvh(positions)?;
     let text = gesture_core::bvh::to_string(&bvh)?;
     write_atomic(output, force, |w| Ok(w.write_all(text.as_bytes())?))

@@ -61,14 +61,21 @@ impl Generator {
     }
 
     /// Joint positions from features already computed with the bundle's configuration.
-    pub fn positions_from_features(&self, feats: &Array2<f32>) -> Result<Array2<f32>, GenerateError> {
+    pub fn positions_from_features(
+        &self,
+        feats: &Array2<f32>,
+    ) -> Result<Array2<f32>, GenerateError> {
         let raw = self.network_output(feats, false)?;
         Ok(self.denormalise(raw))
     }
 
     /// The networks' normalised output for `feats`; `naive` recomputes every window from
     /// scratch (the reference the shared computation must equal).
-    pub fn network_output(&self, feats: &Array2<f32>, naive: bool) -> Result<Array2<f32>, GenerateError> {
+    pub fn network_output(
+        &self,
+        feats: &Array2<f32>,
+        naive: bool,
+    ) -> Result<Array2<f32>, GenerateError> {
         let m = &self.bundle.manifest;
         let mut x = feats.clone();
         if let Some(n) = &m.input_norm {
@@ -111,14 +118,19 @@ impl Generator {
         let mut p = Array2::<f32>::zeros((t + 2 * c, d));
         for i in 0..c {
             p.row_mut(i).assign(&ndarray::ArrayView1::from(&pad));
-            p.row_mut(t + c + i).assign(&ndarray::ArrayView1::from(&pad));
+            p.row_mut(t + c + i)
+                .assign(&ndarray::ArrayView1::from(&pad));
         }
         p.slice_mut(s![c..c + t, ..]).assign(x);
         p
     }
 
     /// Applies `post` (hip-centring about the root, then smoothing) to positions.
-    pub fn postprocess(&self, positions: &Array2<f32>, post: &PostProcess) -> Result<Array2<f32>, GenerateError> {
+    pub fn postprocess(
+        &self,
+        positions: &Array2<f32>,
+        post: &PostProcess,
+    ) -> Result<Array2<f32>, GenerateError> {
         let mut data = positions.mapv(f64::from);
         post.apply(&mut data, 0)?;
         Ok(data.mapv(|v| v as f32))
@@ -129,7 +141,7 @@ impl Generator {
         let m = &self.bundle.manifest;
         let skeleton = m.motion.skeleton()?;
         // Order the position columns as the BVH skeleton orders its joints.
-        let names = skeleton.joint_names();
+        let names = skeleton.names();
         let mut data = Array2::<f64>::zeros((positions.nrows(), names.len() * 3));
         for (k, name) in names.iter().enumerate() {
             let src = m.motion.joints.iter().position(|j| &j.name == name);
@@ -146,7 +158,9 @@ impl Generator {
         for (k, joint) in skeleton.joints().iter().enumerate() {
             if joint.end_site {
                 let p = joint.parent.expect("end sites have parents");
-                let gp = skeleton.joints()[p].parent.expect("leaf joints have parents");
+                let gp = skeleton.joints()[p]
+                    .parent
+                    .expect("leaf joints have parents");
                 for t in 0..positions.nrows() {
                     for a in 0..3 {
                         let (pp, gpp) = (data[[t, 3 * p + a]], data[[t, 3 * gp + a]]);
@@ -155,7 +169,11 @@ impl Generator {
                 }
             }
         }
-        let pos = Positions { fps: m.fps, joint_names: names, data };
+        let pos = Positions {
+            fps: m.fps,
+            joint_names: names,
+            data,
+        };
         Ok(positions_to_bvh(&skeleton, &pos)?)
     }
 

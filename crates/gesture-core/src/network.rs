@@ -31,7 +31,9 @@ type Plan = Arc<TypedRunnableModel>;
 
 /// Loads `proto` with its single input given `shape` (symbolic axes as `None`).
 fn plan(proto: &ModelProto, shape: &[Option<usize>]) -> Result<Plan, NetworkError> {
-    let mut model = tract_onnx::onnx().model_for_proto_model(proto).map_err(tract_err)?;
+    let mut model = tract_onnx::onnx()
+        .model_for_proto_model(proto)
+        .map_err(tract_err)?;
     let dims: TVec<TDim> = shape
         .iter()
         .enumerate()
@@ -40,8 +42,14 @@ fn plan(proto: &ModelProto, shape: &[Option<usize>]) -> Result<Plan, NetworkErro
             None => model.symbols.sym(&format!("n{i}")).to_dim(),
         })
         .collect();
-    model = model.with_input_fact(0, f32::fact(dims).into()).map_err(tract_err)?;
-    model.into_optimized().map_err(tract_err)?.into_runnable().map_err(tract_err)
+    model = model
+        .with_input_fact(0, f32::fact(dims).into())
+        .map_err(tract_err)?;
+    model
+        .into_optimized()
+        .map_err(tract_err)?
+        .into_runnable()
+        .map_err(tract_err)
 }
 
 /// Runs a plan on one f32 tensor, returning the output's shape and values.
@@ -49,7 +57,8 @@ fn run(plan: &Plan, shape: &[usize], data: &[f32]) -> Result<(Vec<usize>, Vec<f3
     let input = Tensor::from_shape(shape, data).map_err(tract_err)?;
     let out = plan.run(tvec!(input.into())).map_err(tract_err)?;
     let t = out[0].clone().into_tensor();
-    let values = t.as_slice::<f32>().map_err(tract_err)?.to_vec();
+    let view = t.try_as_plain_ram().map_err(tract_err)?;
+    let values = view.as_slice::<f32>().map_err(tract_err)?.to_vec();
     Ok((t.shape().to_vec(), values))
 }
 
@@ -63,16 +72,28 @@ pub struct Dense {
 impl Dense {
     /// Prepares `proto` for `[batch, input]` inputs.
     pub fn new(proto: &ModelProto, input: usize, output: usize) -> Result<Self, NetworkError> {
-        Ok(Self { plan: plan(proto, &[None, Some(input)])?, input, output })
+        Ok(Self {
+            plan: plan(proto, &[None, Some(input)])?,
+            input,
+            output,
+        })
     }
 
     /// Runs the graph on every row of `x`.
     pub fn run(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         if x.ncols() != self.input {
-            return Err(NetworkError::Shape(format!("input has {} columns, not {}", x.ncols(), self.input)));
+            return Err(NetworkError::Shape(format!(
+                "input has {} columns, not {}",
+                x.ncols(),
+                self.input
+            )));
         }
         let x = x.as_standard_layout();
-        let (shape, v) = run(&self.plan, &[x.nrows(), self.input], x.as_slice().expect("standard"))?;
+        let (shape, v) = run(
+            &self.plan,
+            &[x.nrows(), self.input],
+            x.as_slice().expect("standard"),
+        )?;
         if shape != [x.nrows(), self.output] {
             return Err(NetworkError::Shape(format!(
                 "output shape {shape:?}, expected [{}, {}]",
@@ -103,7 +124,9 @@ impl SpeechNet {
     pub fn new(proto: &ModelProto, input: usize, output: usize) -> Result<Self, NetworkError> {
         let sg = split(proto)?;
         if sg.batch_first {
-            return Err(NetworkError::Shape("GRU layout = 1 (batch first) is not supported".into()));
+            return Err(NetworkError::Shape(
+                "GRU layout = 1 (batch first) is not supported".into(),
+            ));
         }
         let pre = if sg.pre.graph.as_ref().is_some_and(|g| g.node.is_empty()) {
             None
@@ -116,7 +139,14 @@ impl SpeechNet {
             GruOutput::Sequence => vec![None, Some(dirs), Some(1), Some(sg.gru.hidden())],
         };
         let post = plan(&sg.post, &post_shape)?;
-        Ok(Self { pre, input, gru: sg.gru, post, post_input: sg.post_input, output })
+        Ok(Self {
+            pre,
+            input,
+            gru: sg.gru,
+            post,
+            post_input: sg.post_input,
+            output,
+        })
     }
 
     /// Which GRU output the head reads: windows (`Final`) or whole sequences (`Sequence`).
@@ -127,7 +157,9 @@ impl SpeechNet {
     /// The frame-wise part on `x` (`[T, input]`): the GRU input of every frame, `[T, F]`.
     fn frames(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         let x = x.as_standard_layout();
-        let Some(pre) = &self.pre else { return Ok(x.to_owned()) };
+        let Some(pre) = &self.pre else {
+            return Ok(x.to_owned());
+        };
         let t = x.nrows();
         let (shape, v) = run(pre, &[1, t, self.input], x.as_slice().expect("standard"))?;
         let f = self.gru.input();
@@ -153,7 +185,11 @@ impl SpeechNet {
 
     /// Outputs for every window of `len` frames of `padded` (`[T + len − 1, input]`), sharing
     /// the frame-wise work: window `i` covers padded frames `i .. i + len`.
-    pub fn windows(&self, padded: ArrayView2<f32>, len: usize) -> Result<Array2<f32>, NetworkError> {
+    pub fn windows(
+        &self,
+        padded: ArrayView2<f32>,
+        len: usize,
+    ) -> Result<Array2<f32>, NetworkError> {
         let n = padded.nrows().saturating_sub(len - 1);
         let mut out = Array2::<f32>::zeros((n, self.output));
         let mut start = 0;
@@ -173,7 +209,11 @@ impl SpeechNet {
 
     /// The same outputs computed window by window, each from scratch: the reference that the
     /// shared computation must equal.
-    pub fn windows_naive(&self, padded: ArrayView2<f32>, len: usize) -> Result<Array2<f32>, NetworkError> {
+    pub fn windows_naive(
+        &self,
+        padded: ArrayView2<f32>,
+        len: usize,
+    ) -> Result<Array2<f32>, NetworkError> {
         let n = padded.nrows().saturating_sub(len - 1);
         let mut out = Array2::<f32>::zeros((n, self.output));
         for i in 0..n {
@@ -192,7 +232,11 @@ impl SpeechNet {
         let gx = self.gru.project(frames.view());
         let y = self.gru.sequence(&gx);
         let (t, dirs, h) = (y.nrows(), self.gru.directions.len(), self.gru.hidden());
-        let states = y.as_standard_layout().as_slice().expect("standard").to_vec();
+        let states = y
+            .as_standard_layout()
+            .as_slice()
+            .expect("standard")
+            .to_vec();
         self.head(states, &[t, dirs, 1, h])
     }
 }

@@ -48,6 +48,28 @@ pub struct SplitGraph {
     pub post_input: GruOutput,
 }
 
+/// A float32 graph input of `rank` symbolic axes (the runtime fixes the shape when loading).
+fn float_input(name: &str, rank: usize) -> ValueInfoProto {
+    use pb::tensor_shape_proto::{dimension::Value, Dimension};
+    let dim = (0..rank)
+        .map(|i| Dimension {
+            value: Some(Value::DimParam(format!("d{i}"))),
+            ..Default::default()
+        })
+        .collect();
+    ValueInfoProto {
+        name: name.to_string(),
+        r#type: Some(pb::TypeProto {
+            value: Some(pb::type_proto::Value::TensorType(pb::type_proto::Tensor {
+                elem_type: 1,
+                shape: Some(pb::TensorShapeProto { dim }),
+            })),
+            ..Default::default()
+        }),
+        ..Default::default()
+    }
+}
+
 /// Decodes ONNX bytes.
 pub fn parse(bytes: &[u8]) -> Result<ModelProto, SplitError> {
     use tract_onnx::prelude::Framework;
@@ -67,7 +89,10 @@ fn tensor_f32(t: &pb::TensorProto) -> Result<(Vec<usize>, Vec<f32>), SplitError>
     let dims: Vec<usize> = t.dims.iter().map(|&d| d.max(0) as usize).collect();
     let n: usize = dims.iter().product();
     let data: Vec<f32> = if !t.raw_data.is_empty() {
-        t.raw_data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+        t.raw_data
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
     } else {
         t.float_data.clone()
     };
@@ -87,29 +112,51 @@ fn attr<'a>(node: &'a NodeProto, name: &str) -> Option<&'a pb::AttributeProto> {
 
 /// Splits `model` at its single GRU node.
 pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
-    let graph = model.graph.as_ref().ok_or_else(|| SplitError::Parse("no graph".into()))?;
-    let grus: Vec<usize> =
-        graph.node.iter().enumerate().filter(|(_, n)| n.op_type == "GRU").map(|(i, _)| i).collect();
+    let graph = model
+        .graph
+        .as_ref()
+        .ok_or_else(|| SplitError::Parse("no graph".into()))?;
+    let grus: Vec<usize> = graph
+        .node
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.op_type == "GRU")
+        .map(|(i, _)| i)
+        .collect();
     if grus.len() != 1 {
         return Err(SplitError::GruCount(grus.len()));
     }
     let gi = grus[0];
     let gru_node = &graph.node[gi];
-    if graph.input.iter().filter(|i| !graph.initializer.iter().any(|t| t.name == i.name)).count()
+    if graph
+        .input
+        .iter()
+        .filter(|i| !graph.initializer.iter().any(|t| t.name == i.name))
+        .count()
         != 1
     {
-        return Err(SplitError::Unsupported("the speech network must have exactly one input".into()));
+        return Err(SplitError::Unsupported(
+            "the speech network must have exactly one input".into(),
+        ));
     }
     if graph.output.len() != 1 {
-        return Err(SplitError::Unsupported("the speech network must have exactly one output".into()));
+        return Err(SplitError::Unsupported(
+            "the speech network must have exactly one output".into(),
+        ));
     }
 
     // Constants: initializers and Constant nodes, by name.
-    let mut consts: HashMap<&str, &pb::TensorProto> =
-        graph.initializer.iter().map(|t| (t.name.as_str(), t)).collect();
+    let mut consts: HashMap<&str, &pb::TensorProto> = graph
+        .initializer
+        .iter()
+        .map(|t| (t.name.as_str(), t))
+        .collect();
     for n in &graph.node {
         if n.op_type == "Constant" {
-            if let (Some(out), Some(t)) = (n.output.first(), attr(n, "value").and_then(|a| a.t.as_ref())) {
+            if let (Some(out), Some(t)) = (
+                n.output.first(),
+                attr(n, "value").and_then(|a| a.t.as_ref()),
+            ) {
                 consts.insert(out.as_str(), t);
             }
         }
@@ -129,7 +176,9 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
         ));
     }
     if attr(gru_node, "clip").is_some() {
-        return Err(SplitError::Unsupported("the GRU 'clip' attribute is not supported".into()));
+        return Err(SplitError::Unsupported(
+            "the GRU 'clip' attribute is not supported".into(),
+        ));
     }
     let hidden = attr(gru_node, "hidden_size").map(|a| a.i as usize);
     let direction = attr(gru_node, "direction")
@@ -140,7 +189,9 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     let (wd, w) = weight(1, "W")?;
     let (rd, r) = weight(2, "R")?;
     if wd.len() != 3 || rd.len() != 3 || wd[1] % 3 != 0 {
-        return Err(SplitError::Unsupported(format!("GRU W {wd:?} / R {rd:?} have unexpected shapes")));
+        return Err(SplitError::Unsupported(format!(
+            "GRU W {wd:?} / R {rd:?} have unexpected shapes"
+        )));
     }
     let (dirs, h3, inp) = (wd[0], wd[1], wd[2]);
     let h = h3 / 3;
@@ -170,10 +221,19 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
         )));
     }
     let names: Vec<String> = attr(gru_node, "activations")
-        .map(|a| a.strings.iter().map(|s| String::from_utf8_lossy(s).into_owned()).collect())
+        .map(|a| {
+            a.strings
+                .iter()
+                .map(|s| String::from_utf8_lossy(s).into_owned())
+                .collect()
+        })
         .unwrap_or_default();
-    let alphas = attr(gru_node, "activation_alpha").map(|a| a.floats.clone()).unwrap_or_default();
-    let betas = attr(gru_node, "activation_beta").map(|a| a.floats.clone()).unwrap_or_default();
+    let alphas = attr(gru_node, "activation_alpha")
+        .map(|a| a.floats.clone())
+        .unwrap_or_default();
+    let betas = attr(gru_node, "activation_beta")
+        .map(|a| a.floats.clone())
+        .unwrap_or_default();
     let (mut ai, mut bi) = (0usize, 0usize);
     let mut acts = Vec::new();
     for d in 0..dirs {
@@ -213,7 +273,10 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             reverse,
         ));
     }
-    let gru = Gru { directions, linear_before_reset: lbr };
+    let gru = Gru {
+        directions,
+        linear_before_reset: lbr,
+    };
 
     // Pre: ancestors of X. Post: ancestors of the output, stopping at the GRU's outputs.
     let producer: HashMap<&str, usize> = graph
@@ -242,28 +305,47 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     };
     let pre_nodes = ancestors(&[x_name.as_str()], &HashSet::new());
     if pre_nodes.contains(&gi) {
-        return Err(SplitError::Unsupported("the GRU feeds its own input".into()));
+        return Err(SplitError::Unsupported(
+            "the GRU feeds its own input".into(),
+        ));
     }
-    let y = gru_node.output.first().filter(|s| !s.is_empty()).map(String::as_str);
-    let y_h = gru_node.output.get(1).filter(|s| !s.is_empty()).map(String::as_str);
+    let y = gru_node
+        .output
+        .first()
+        .filter(|s| !s.is_empty())
+        .map(String::as_str);
+    let y_h = gru_node
+        .output
+        .get(1)
+        .filter(|s| !s.is_empty())
+        .map(String::as_str);
     let stop: HashSet<&str> = y.into_iter().chain(y_h).collect();
     let out_name = graph.output[0].name.as_str();
     let post_nodes = ancestors(&[out_name], &stop);
     if post_nodes.contains(&gi) {
-        return Err(SplitError::Unsupported("the output depends on the GRU's weights".into()));
+        return Err(SplitError::Unsupported(
+            "the output depends on the GRU's weights".into(),
+        ));
     }
     let reads = |name: Option<&str>| {
-        name.is_some_and(|n| post_nodes.iter().any(|&i| graph.node[i].input.iter().any(|s| s == n)))
-            || name == Some(out_name)
+        name.is_some_and(|n| {
+            post_nodes
+                .iter()
+                .any(|&i| graph.node[i].input.iter().any(|s| s == n))
+        }) || name == Some(out_name)
     };
     let post_input = match (reads(y), reads(y_h)) {
         (false, true) => GruOutput::Final,
         (true, false) => GruOutput::Sequence,
         (true, true) => {
-            return Err(SplitError::Unsupported("the network reads both Y and Y_h of the GRU".into()))
+            return Err(SplitError::Unsupported(
+                "the network reads both Y and Y_h of the GRU".into(),
+            ))
         }
         (false, false) => {
-            return Err(SplitError::Unsupported("the output does not depend on the GRU".into()))
+            return Err(SplitError::Unsupported(
+                "the output does not depend on the GRU".into(),
+            ))
         }
     };
     let graph_input = graph
@@ -283,8 +365,10 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
         GruOutput::Sequence => y.expect("read above"),
     };
     let subgraph = |nodes: &[usize], inputs: Vec<ValueInfoProto>, outputs: Vec<ValueInfoProto>| {
-        let used: HashSet<&str> =
-            nodes.iter().flat_map(|&i| graph.node[i].input.iter().map(String::as_str)).collect();
+        let used: HashSet<&str> = nodes
+            .iter()
+            .flat_map(|&i| graph.node[i].input.iter().map(String::as_str))
+            .collect();
         let mut g = graph.clone();
         g.node = nodes.iter().map(|&i| graph.node[i].clone()).collect();
         g.initializer.retain(|t| used.contains(t.name.as_str()));
@@ -298,12 +382,29 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     let pre = subgraph(
         &pre_nodes,
         vec![graph_input.clone()],
-        vec![ValueInfoProto { name: x_name.clone(), ..Default::default() }],
+        vec![ValueInfoProto {
+            name: x_name.clone(),
+            ..Default::default()
+        }],
     );
+    let post_rank = match post_input {
+        GruOutput::Final => 3,
+        GruOutput::Sequence => 4,
+    };
     let post = subgraph(
         &post_nodes,
-        vec![ValueInfoProto { name: gru_out_name.to_string(), ..Default::default() }],
-        vec![ValueInfoProto { name: out_name.to_string(), ..Default::default() }],
+        vec![float_input(gru_out_name, post_rank)],
+        vec![ValueInfoProto {
+            name: out_name.to_string(),
+            ..Default::default()
+        }],
     );
-    Ok(SplitGraph { pre, pre_output: x_name.clone(), gru, batch_first, post, post_input })
+    Ok(SplitGraph {
+        pre,
+        pre_output: x_name.clone(),
+        gru,
+        batch_first,
+        post,
+        post_input,
+    })
 }

@@ -87,7 +87,18 @@ impl GruDirection {
         let rzr_t = r.slice(s![..2 * h, ..]).t().as_standard_layout().to_owned();
         let rh_t = r.slice(s![2 * h.., ..]).t().as_standard_layout().to_owned();
         let w_t = w.t().as_standard_layout().to_owned();
-        Self { w, r, wb, rb, f, g, reverse, rzr_t, rh_t, w_t }
+        Self {
+            w,
+            r,
+            wb,
+            rb,
+            f,
+            g,
+            reverse,
+            rzr_t,
+            rh_t,
+            w_t,
+        }
     }
 
     /// Hidden size H.
@@ -160,14 +171,22 @@ impl Gru {
             for k in 0..t {
                 let step = if d.reverse { t - 1 - k } else { k };
                 self.step(d, gxd, &[0], step, &mut scratch);
-                y.slice_mut(s![step, di * hid..(di + 1) * hid]).assign(&scratch.h.row(0));
+                y.slice_mut(s![step, di * hid..(di + 1) * hid])
+                    .assign(&scratch.h.row(0));
             }
         }
         y
     }
 
     /// One time step for every window of the batch.
-    fn step(&self, d: &GruDirection, gx: &Array2<f32>, starts: &[usize], k: usize, sc: &mut Scratch) {
+    fn step(
+        &self,
+        d: &GruDirection,
+        gx: &Array2<f32>,
+        starts: &[usize],
+        k: usize,
+        sc: &mut Scratch,
+    ) {
         let hid = d.hidden();
         general_mat_mul(1.0, &sc.h, &d.rzr_t, 0.0, &mut sc.zr);
         for (bi, &s0) in starts.iter().enumerate() {
@@ -181,8 +200,11 @@ impl Gru {
             general_mat_mul(1.0, &sc.h, &d.rh_t, 0.0, &mut sc.hh);
         } else {
             // (r ⊙ h) · R_hᵀ
-            for ((mut rh, h), zr) in
-                sc.rh.axis_iter_mut(Axis(0)).zip(sc.h.axis_iter(Axis(0))).zip(sc.zr.axis_iter(Axis(0)))
+            for ((mut rh, h), zr) in sc
+                .rh
+                .axis_iter_mut(Axis(0))
+                .zip(sc.h.axis_iter(Axis(0)))
+                .zip(sc.zr.axis_iter(Axis(0)))
             {
                 for j in 0..hid {
                     rh[j] = zr[hid + j] * h[j];
@@ -250,9 +272,11 @@ mod tests {
             let cand: Vec<f32> = (0..hid)
                 .map(|j| {
                     let row = 2 * hid + j;
-                    let wx: f32 = (0..xt.len()).map(|i| d.w[[row, i]] * xt[i]).sum::<f32>() + d.wb[row];
+                    let wx: f32 =
+                        (0..xt.len()).map(|i| d.w[[row, i]] * xt[i]).sum::<f32>() + d.wb[row];
                     if lbr {
-                        let rh: f32 = (0..hid).map(|i| d.r[[row, i]] * h[i]).sum::<f32>() + d.rb[row];
+                        let rh: f32 =
+                            (0..hid).map(|i| d.r[[row, i]] * h[i]).sum::<f32>() + d.rb[row];
                         d.g.apply(wx + r[j] * rh)
                     } else {
                         let rh: f32 = (0..hid).map(|i| d.r[[row, i]] * r[i] * h[i]).sum::<f32>();
@@ -279,7 +303,14 @@ mod tests {
     fn batched_windows_equal_the_equations_window_by_window() {
         let (inp, hid, t, len) = (7, 5, 30, 9);
         for (lbr, f, reverse) in [
-            (false, Activation::HardSigmoid { alpha: 0.2, beta: 0.5 }, false),
+            (
+                false,
+                Activation::HardSigmoid {
+                    alpha: 0.2,
+                    beta: 0.5,
+                },
+                false,
+            ),
             (true, Activation::Sigmoid, false),
             (false, Activation::Sigmoid, true),
         ] {
@@ -292,7 +323,10 @@ mod tests {
                 Activation::Tanh,
                 reverse,
             );
-            let gru = Gru { directions: vec![d.clone()], linear_before_reset: lbr };
+            let gru = Gru {
+                directions: vec![d.clone()],
+                linear_before_reset: lbr,
+            };
             let x = pseudo(t, inp, 5);
             let gx = gru.project(x.view());
             let starts: Vec<usize> = (0..=t - len).collect();
@@ -301,7 +335,11 @@ mod tests {
                 let want = naive(&d, lbr, x.slice(s![s0..s0 + len, ..]));
                 for j in 0..hid {
                     let g = got[b * hid + j];
-                    assert!((g - want[j]).abs() < 1e-5, "lbr {lbr} window {b}: {g} vs {}", want[j]);
+                    assert!(
+                        (g - want[j]).abs() < 1e-5,
+                        "lbr {lbr} window {b}: {g} vs {}",
+                        want[j]
+                    );
                 }
             }
             // The whole-sequence mode ends in the same state as one window over all frames.
@@ -316,7 +354,10 @@ mod tests {
 
     #[test]
     fn hard_sigmoid_is_not_sigmoid() {
-        let hs = Activation::HardSigmoid { alpha: 0.2, beta: 0.5 };
+        let hs = Activation::HardSigmoid {
+            alpha: 0.2,
+            beta: 0.5,
+        };
         assert_eq!(hs.apply(3.0), 1.0);
         assert!((Activation::Sigmoid.apply(3.0) - 0.952_574_1).abs() < 1e-6);
         assert_eq!(hs.apply(0.5), 0.6);

@@ -222,7 +222,10 @@ fn order_depth_first(joints: Vec<Joint>) -> Vec<Joint> {
         }
     }
     let mut order = Vec::with_capacity(n);
-    let mut stack: Vec<usize> = (0..n).filter(|&i| joints[i].parent.is_none()).rev().collect();
+    let mut stack: Vec<usize> = (0..n)
+        .filter(|&i| joints[i].parent.is_none())
+        .rev()
+        .collect();
     while let Some(i) = stack.pop() {
         order.push(i);
         stack.extend(children[i].iter().rev());

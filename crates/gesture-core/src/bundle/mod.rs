@@ -40,7 +40,11 @@ pub enum BundleError {
         reason: String,
     },
     /// The manifest declares another format or version.
-    #[error("{path}: unsupported bundle {what} (this runtime reads format '{}' version {})", manifest::FORMAT, manifest::VERSION)]
+    #[error(
+        "{path}: unsupported bundle {what} (this runtime reads format '{}' version {})",
+        manifest::FORMAT,
+        manifest::VERSION
+    )]
     Version {
         /// The manifest.
         path: PathBuf,
@@ -110,7 +114,11 @@ impl Source {
                     Err(source) => return Err(BundleError::Io { path, source }),
                 };
                 if meta.len() > limit {
-                    return Err(BundleError::TooLarge { path, size: meta.len(), limit });
+                    return Err(BundleError::TooLarge {
+                        path,
+                        size: meta.len(),
+                        limit,
+                    });
                 }
                 // Symbolic links must not lead outside the bundle either.
                 let (real, root) = (full.canonicalize(), d.canonicalize());
@@ -147,7 +155,10 @@ pub struct Bundle {
 
 impl std::fmt::Debug for Bundle {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Bundle").field("name", &self.manifest.name).field("origin", &self.origin).finish()
+        f.debug_struct("Bundle")
+            .field("name", &self.manifest.name)
+            .field("origin", &self.origin)
+            .finish()
     }
 }
 
@@ -159,7 +170,9 @@ impl Bundle {
     }
 
     /// Loads a bundle whose files are compiled into the program (name → bytes).
-    pub fn from_embedded(files: &'static [(&'static str, &'static [u8])]) -> Result<Self, BundleError> {
+    pub fn from_embedded(
+        files: &'static [(&'static str, &'static [u8])],
+    ) -> Result<Self, BundleError> {
         Self::from_source(Source::Embedded(files), "built-in model".into())
     }
 
@@ -172,8 +185,11 @@ impl Bundle {
         let spath = src.describe(&speech_spec.file);
         let d = manifest.features.dims();
         let k_speech = last_fixed(&speech_spec.output_shape, &spath)?;
-        let speech = SpeechNet::new(&speech_proto, d, k_speech)
-            .map_err(|source| BundleError::Network { path: spath.clone(), source })?;
+        let speech =
+            SpeechNet::new(&speech_proto, d, k_speech).map_err(|source| BundleError::Network {
+                path: spath.clone(),
+                source,
+            })?;
         let wants = match manifest.system {
             System::Aud2motion => GruOutput::Sequence,
             _ => GruOutput::Final,
@@ -184,7 +200,11 @@ impl Bundle {
                 reason: format!(
                     "a {:?} network must read the GRU's {}",
                     manifest.system,
-                    if wants == GruOutput::Final { "final state Y_h" } else { "sequence Y" }
+                    if wants == GruOutput::Final {
+                        "final state Y_h"
+                    } else {
+                        "sequence Y"
+                    }
                 ),
             });
         }
@@ -192,7 +212,10 @@ impl Bundle {
             Some(spec) => {
                 let proto = load_graph(&src, &mpath, spec)?;
                 let p = src.describe(&spec.file);
-                let (i, o) = (last_fixed(&spec.input_shape, &p)?, last_fixed(&spec.output_shape, &p)?);
+                let (i, o) = (
+                    last_fixed(&spec.input_shape, &p)?,
+                    last_fixed(&spec.output_shape, &p)?,
+                );
                 Some(
                     Dense::new(&proto, i, o)
                         .map_err(|source| BundleError::Network { path: p, source })?,
@@ -200,42 +223,70 @@ impl Bundle {
             }
             None => None,
         };
-        Ok(Self { manifest, speech, decoder, origin })
+        Ok(Self {
+            manifest,
+            speech,
+            decoder,
+            origin,
+        })
     }
 }
 
 fn last_fixed(shape: &[Dim], path: &Path) -> Result<usize, BundleError> {
-    shape.last().and_then(Dim::fixed).ok_or_else(|| BundleError::Mismatch {
-        path: path.to_path_buf(),
-        reason: "the last axis of a declared shape must be a fixed size".into(),
-    })
+    shape
+        .last()
+        .and_then(Dim::fixed)
+        .ok_or_else(|| BundleError::Mismatch {
+            path: path.to_path_buf(),
+            reason: "the last axis of a declared shape must be a fixed size".into(),
+        })
 }
 
 /// Parses and checks the manifest on its own (everything that needs no graph).
 pub fn parse_manifest(text: &[u8], path: &Path) -> Result<Manifest, BundleError> {
-    let value: serde_json::Value = serde_json::from_slice(text)
-        .map_err(|e| BundleError::Manifest { path: path.into(), reason: e.to_string() })?;
+    let value: serde_json::Value =
+        serde_json::from_slice(text).map_err(|e| BundleError::Manifest {
+            path: path.into(),
+            reason: e.to_string(),
+        })?;
     let format = value.get("format").and_then(|v| v.as_str()).unwrap_or("");
     let version = value.get("version").and_then(|v| v.as_u64());
     if format != manifest::FORMAT {
-        return Err(BundleError::Version { path: path.into(), what: format!("format '{format}'") });
+        return Err(BundleError::Version {
+            path: path.into(),
+            what: format!("format '{format}'"),
+        });
     }
     if version != Some(manifest::VERSION as u64) {
         return Err(BundleError::Version {
             path: path.into(),
-            what: format!("version {}", version.map_or("(none)".into(), |v| v.to_string())),
+            what: format!(
+                "version {}",
+                version.map_or("(none)".into(), |v| v.to_string())
+            ),
         });
     }
-    let m: Manifest = serde_json::from_value(value)
-        .map_err(|e| BundleError::Manifest { path: path.into(), reason: e.to_string() })?;
-    let bad = |reason: String| BundleError::Mismatch { path: path.into(), reason };
+    let m: Manifest = serde_json::from_value(value).map_err(|e| BundleError::Manifest {
+        path: path.into(),
+        reason: e.to_string(),
+    })?;
+    let bad = |reason: String| BundleError::Mismatch {
+        path: path.into(),
+        reason,
+    };
     m.features.validate().map_err(|e| bad(e.to_string()))?;
     let d = m.features.dims();
     if (m.fps - m.features.fps).abs() > 1e-9 {
-        return Err(bad(format!("fps {} differs from the features' fps {}", m.fps, m.features.fps)));
+        return Err(bad(format!(
+            "fps {} differs from the features' fps {}",
+            m.fps, m.features.fps
+        )));
     }
     if m.padding.len() != d {
-        return Err(bad(format!("padding has {} values, the features have {d} dims", m.padding.len())));
+        return Err(bad(format!(
+            "padding has {} values, the features have {d} dims",
+            m.padding.len()
+        )));
     }
     if let Some(n) = &m.input_norm {
         if n.mean.len() != d || n.scale.len() != d {
@@ -254,7 +305,9 @@ pub fn parse_manifest(text: &[u8], path: &Path) -> Result<Manifest, BundleError>
     match m.system {
         System::Aud2motion => {
             if speech.input_shape.len() != 3 || speech.input_shape[2].fixed() != Some(d) {
-                return Err(bad(format!("aud2motion speech input must be [batch, time, {d}]")));
+                return Err(bad(format!(
+                    "aud2motion speech input must be [batch, time, {d}]"
+                )));
             }
             if m.networks.motion_decoder.is_some() {
                 return Err(bad("aud2motion has no motion decoder".into()));
@@ -262,7 +315,8 @@ pub fn parse_manifest(text: &[u8], path: &Path) -> Result<Manifest, BundleError>
         }
         System::Aud2pose | System::Aud2repr2pose => {
             let want = [Some(window), Some(d)];
-            let got: Vec<Option<usize>> = speech.input_shape.iter().skip(1).map(Dim::fixed).collect();
+            let got: Vec<Option<usize>> =
+                speech.input_shape.iter().skip(1).map(Dim::fixed).collect();
             if speech.input_shape.len() != 3 || got != want {
                 return Err(bad(format!(
                     "speech input_shape [{}] should be [batch, {window}, {d}] for context {} and {d} feature dims",
@@ -291,7 +345,9 @@ pub fn parse_manifest(text: &[u8], path: &Path) -> Result<Manifest, BundleError>
                 )));
             }
         }
-        (System::Aud2repr2pose, None) => return Err(bad("aud2repr2pose needs a motion_decoder".into())),
+        (System::Aud2repr2pose, None) => {
+            return Err(bad("aud2repr2pose needs a motion_decoder".into()))
+        }
         (_, Some(_)) => return Err(bad(format!("{:?} has no motion decoder", m.system))),
         (_, None) => {
             if speech_k != Some(k_out) {
@@ -303,7 +359,9 @@ pub fn parse_manifest(text: &[u8], path: &Path) -> Result<Manifest, BundleError>
         }
     }
     if m.output_norm.mean.len() != k_out || m.output_norm.scale.len() != k_out {
-        return Err(bad(format!("output_norm must have {k_out} means and scales")));
+        return Err(bad(format!(
+            "output_norm must have {k_out} means and scales"
+        )));
     }
     check_layout(&m.motion).map_err(bad)?;
     Ok(m)
@@ -314,7 +372,10 @@ fn opt(v: Option<usize>) -> String {
 }
 
 fn join(dims: &[Dim]) -> String {
-    dims.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")
+    dims.iter()
+        .map(|d| d.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A bundle file name must be relative and stay inside the directory.
@@ -331,7 +392,10 @@ fn check_layout(m: &MotionLayout) -> Result<(), String> {
         return Err(format!("motion units '{}' (only cm is supported)", m.units));
     }
     if m.columns != "positions" && m.columns != "positions+velocities" {
-        return Err(format!("motion columns '{}' (positions or positions+velocities)", m.columns));
+        return Err(format!(
+            "motion columns '{}' (positions or positions+velocities)",
+            m.columns
+        ));
     }
     if m.layout != "joint-xyz" {
         return Err(format!("motion layout '{}' (only joint-xyz)", m.layout));
@@ -345,9 +409,17 @@ fn check_layout(m: &MotionLayout) -> Result<(), String> {
             return Err(format!("joint name '{}' appears twice", j.name));
         }
         match j.parent {
-            None if i != 0 => return Err(format!("joint {i} '{}' has no parent but is not first", j.name)),
+            None if i != 0 => {
+                return Err(format!(
+                    "joint {i} '{}' has no parent but is not first",
+                    j.name
+                ))
+            }
             Some(p) if p >= i => {
-                return Err(format!("joint {i} '{}' has parent {p}, which does not come before it", j.name))
+                return Err(format!(
+                    "joint {i} '{}' has parent {p}, which does not come before it",
+                    j.name
+                ))
             }
             _ => {}
         }
@@ -359,7 +431,11 @@ fn check_layout(m: &MotionLayout) -> Result<(), String> {
 }
 
 /// Reads one graph and checks its declared input and output against the manifest.
-fn load_graph(src: &Source, manifest: &Path, spec: &NetworkSpec) -> Result<ModelProto, BundleError> {
+fn load_graph(
+    src: &Source,
+    manifest: &Path,
+    spec: &NetworkSpec,
+) -> Result<ModelProto, BundleError> {
     let path = src.describe(&spec.file);
     let bytes = src.read(&spec.file, MAX_ONNX_BYTES)?;
     let proto = onnx_split::parse(&bytes).map_err(|e| BundleError::Mismatch {
@@ -370,30 +446,50 @@ fn load_graph(src: &Source, manifest: &Path, spec: &NetworkSpec) -> Result<Model
         path: path.clone(),
         reason: "the ONNX file holds no graph".into(),
     })?;
-    let bad = |reason: String| BundleError::Mismatch { path: path.clone(), reason };
+    let bad = |reason: String| BundleError::Mismatch {
+        path: path.clone(),
+        reason,
+    };
     let inputs: Vec<&pb::ValueInfoProto> = graph
         .input
         .iter()
         .filter(|i| !graph.initializer.iter().any(|t| t.name == i.name))
         .collect();
-    let input = inputs.iter().find(|i| i.name == spec.input).ok_or_else(|| {
-        bad(format!(
-            "no input named '{}' (the graph's inputs: {}; named by {})",
-            spec.input,
-            inputs.iter().map(|i| i.name.as_str()).collect::<Vec<_>>().join(", "),
-            manifest.display()
-        ))
-    })?;
-    let output = graph.output.iter().find(|o| o.name == spec.output).ok_or_else(|| {
-        bad(format!(
-            "no output named '{}' (the graph's outputs: {})",
-            spec.output,
-            graph.output.iter().map(|o| o.name.as_str()).collect::<Vec<_>>().join(", ")
-        ))
-    })?;
-    for (what, vi, declared) in
-        [("input", input, &spec.input_shape), ("output", output, &spec.output_shape)]
-    {
+    let input = inputs
+        .iter()
+        .find(|i| i.name == spec.input)
+        .ok_or_else(|| {
+            bad(format!(
+                "no input named '{}' (the graph's inputs: {}; named by {})",
+                spec.input,
+                inputs
+                    .iter()
+                    .map(|i| i.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                manifest.display()
+            ))
+        })?;
+    let output = graph
+        .output
+        .iter()
+        .find(|o| o.name == spec.output)
+        .ok_or_else(|| {
+            bad(format!(
+                "no output named '{}' (the graph's outputs: {})",
+                spec.output,
+                graph
+                    .output
+                    .iter()
+                    .map(|o| o.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?;
+    for (what, vi, declared) in [
+        ("input", *input, &spec.input_shape),
+        ("output", output, &spec.output_shape),
+    ] {
         if let Some(dims) = declared_dims(vi) {
             if dims.len() != declared.len() {
                 return Err(bad(format!(
@@ -416,7 +512,10 @@ fn load_graph(src: &Source, manifest: &Path, spec: &NetworkSpec) -> Result<Model
             // Refuse absurd declared sizes before anything is allocated from them.
             let total: u128 = dims.iter().map(|d| d.unwrap_or(1) as u128).product();
             if total > (1u128 << 31) {
-                return Err(bad(format!("{what} '{}' declares {total} elements", vi.name)));
+                return Err(bad(format!(
+                    "{what} '{}' declares {total} elements",
+                    vi.name
+                )));
             }
         }
     }
@@ -426,9 +525,7 @@ fn load_graph(src: &Source, manifest: &Path, spec: &NetworkSpec) -> Result<Model
 /// Fixed sizes (None for symbolic axes) of a value's declared tensor shape.
 fn declared_dims(vi: &pb::ValueInfoProto) -> Option<Vec<Option<usize>>> {
     use pb::tensor_shape_proto::dimension::Value;
-    let pb::type_proto::Value::TensorType(t) = vi.r#type.as_ref()?.value.as_ref()? else {
-        return None;
-    };
+    let pb::type_proto::Value::TensorType(t) = vi.r#type.as_ref()?.value.as_ref()?;
     let shape = t.shape.as_ref()?;
     Some(
         shape
