@@ -480,11 +480,29 @@ def test_unknown_joint_is_a_usage_error(dataset) -> None:
     assert "Tail" in res.stderr and "seq0.npy" in res.stderr, res.stderr
 
 
-def test_bvh_and_malformed_sidecar_are_input_errors(dataset, tmp_path: Path) -> None:
+def test_bvh_input_equals_its_positions(motion, tmp_path: Path) -> None:
+    """A .bvh reference evaluates like its FK positions (resampled to 20 fps, end sites out)."""
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    names, positions = motion
+    np.save(pred / f"{BVH.stem}.npy", positions.astype(np.float32))
+    (pred / f"{BVH.stem}.json").write_text(json.dumps({"joints": names, "fps": 20}))
+    out = tmp_path / "r.json"
+    res = run_cli("--reference", str(BVH), "--predicted", str(pred), "--json", str(out))
+    assert res.returncode == 0, res.stderr
+    rep = json.loads(out.read_text())
+    print(f"BVH vs its own positions: APE {rep['systems'][0]['ape']['mean']:.2e} cm")
+    assert rep["systems"][0]["ape"]["mean"] < 1e-3
+    assert abs(rep["reference"]["speed"]["mean"] - rep["systems"][0]["speed"]["mean"]) < 1e-3
+
+
+def test_malformed_bvh_and_sidecar_are_input_errors(dataset, tmp_path: Path) -> None:
     tmp = dataset["tmp"]
-    res = run_cli("--reference", str(BVH), "--predicted", str(BVH))
+    broken = tmp_path / "broken.bvh"
+    broken.write_text(BVH.read_text()[:5000])
+    res = run_cli("--reference", str(broken), "--predicted", str(broken))
     assert res.returncode == 1
-    assert "BVH input needs the motion module" in res.stderr and BVH.name in res.stderr
+    assert "broken.bvh" in res.stderr, res.stderr
     bad = tmp_path / "sidecar"
     write_set(bad, {k: dataset["sets"]["delayed"][k] for k in dataset["keys"]},
               dataset["names"], np.float64)

@@ -377,7 +377,7 @@ impl FeatureConfig {
                     if c.fmin < 0.0 || c.fmax.is_some_and(|f| f <= c.fmin) {
                         return bad(format!("{name}: need 0 ≤ fmin < fmax"));
                     }
-                    if !(c.log_offset > 0.0) {
+                    if c.log_offset.is_nan() || c.log_offset <= 0.0 {
                         return bad(format!("{name}: log_offset must be positive"));
                     }
                 }
@@ -388,7 +388,7 @@ impl FeatureConfig {
                             "{name}: need 0 < pitch floor < ceiling and at least 2 candidates"
                         ));
                     }
-                    if !(c.intensity.min_pitch > 0.0) {
+                    if c.intensity.min_pitch.is_nan() || c.intensity.min_pitch <= 0.0 {
                         return bad(format!("{name}: intensity min_pitch must be positive"));
                     }
                 }

@@ -21,7 +21,7 @@ pub fn resample(audio: &Audio, to: u32) -> Result<Audio> {
     let expected = ((n as f64) * to as f64 / from as f64).round() as usize;
     let delay = r.output_delay();
     let mut out: Vec<f32> = Vec::with_capacity(expected + delay + r.output_frames_max());
-    let mut inbuf = vec![vec![0f64; r.input_frames_max()]];
+    let mut inbuf = [vec![0f64; r.input_frames_max()]];
     let mut outbuf = r.output_buffer_allocate(true);
     let mut pos = 0;
     while out.len() < expected + delay {

@@ -107,11 +107,13 @@ pub enum EvalError {
         /// The rate.
         fps: f64,
     },
-    /// BVH input is read through the motion module (FK), not available in this build.
-    #[error("{}: BVH input needs the motion module (BVH reading and forward kinematics); convert to .npy positions with a JSON sidecar", path.display())]
-    BvhNeedsMotionModule {
+    /// A BVH input could not be read or turned into positions.
+    #[error("{}: {reason}", path.display())]
+    Bvh {
         /// The file.
         path: PathBuf,
+        /// What went wrong (the BVH reader's messages carry line numbers).
+        reason: String,
     },
     /// A file that is neither `.npy` nor `.bvh`.
     #[error("{}: unsupported input (expected .npy positions or .bvh)", path.display())]

@@ -43,9 +43,20 @@ struct Sidecar {
     units: Option<String>,
 }
 
+/// A joint of the sidecar: `{"name": …}` or just its name (as `gesture-cli motion` writes).
 #[derive(Debug, Deserialize)]
-struct SidecarJoint {
-    name: String,
+#[serde(untagged)]
+enum SidecarJoint {
+    Named { name: String },
+    Name(String),
+}
+
+impl SidecarJoint {
+    fn name(&self) -> &str {
+        match self {
+            SidecarJoint::Named { name } | SidecarJoint::Name(name) => name,
+        }
+    }
 }
 
 /// Loads one sequence. `.npy` (float32 or float64, `[frames, joints*3]` or `[frames, joints, 3]`)
@@ -57,13 +68,48 @@ pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalErro
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("npy") => load_npy(path, default_fps),
-        Some("bvh") => Err(EvalError::BvhNeedsMotionModule {
-            path: path.to_path_buf(),
-        }),
+        Some("bvh") => load_bvh(path, default_fps),
         _ => Err(EvalError::UnsupportedFormat {
             path: path.to_path_buf(),
         }),
     }
+}
+
+/// A BVH take: forward kinematics (file units, taken as cm), resampled to `fps`.
+fn load_bvh(path: &Path, fps: f64) -> Result<Sequence, EvalError> {
+    let bad = |reason: String| EvalError::Bvh {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let take = crate::bvh::read_file(path).map_err(|e| bad(e.to_string()))?;
+    let positions = crate::fk::forward_kinematics(&take).map_err(|e| bad(e.to_string()))?;
+    let positions = crate::resample::resample(&positions, fps).map_err(|e| bad(e.to_string()))?;
+    // Real joints only, as `gesture-cli motion` writes them: end sites are not evaluated.
+    let keep: Vec<usize> = (0..positions.joint_names.len())
+        .filter(|&j| {
+            take.skeleton
+                .index_of(&positions.joint_names[j])
+                .is_some_and(|k| !take.skeleton.joints()[k].end_site)
+        })
+        .collect();
+    let cols: Vec<usize> = keep
+        .iter()
+        .flat_map(|&j| [3 * j, 3 * j + 1, 3 * j + 2])
+        .collect();
+    Ok(Sequence {
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        positions: positions.data.select(ndarray::Axis(1), &cols),
+        joint_names: Some(
+            keep.iter()
+                .map(|&j| positions.joint_names[j].clone())
+                .collect(),
+        ),
+        fps,
+        source: path.to_path_buf(),
+    })
 }
 
 fn load_npy(path: &Path, default_fps: f64) -> Result<Sequence, EvalError> {
@@ -170,7 +216,13 @@ fn apply_sidecar(seq: &mut Sequence, sidecar_path: &Path) -> Result<(), EvalErro
     if let Some(fps) = sidecar.fps {
         seq.fps = fps;
     }
-    seq.joint_names = Some(sidecar.joints.into_iter().map(|j| j.name).collect());
+    seq.joint_names = Some(
+        sidecar
+            .joints
+            .into_iter()
+            .map(|j| j.name().to_string())
+            .collect(),
+    );
     Ok(())
 }
 
