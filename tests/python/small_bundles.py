@@ -29,6 +29,7 @@ def speech_network(
     linear_before_reset: int,
     sequence: bool,
     seed: int,
+    recurrent_scale: float = 0.4,
 ) -> None:
     """Frame-wise Dense+ReLU → GRU → (final state | every step) → Dense, as one ONNX graph."""
     rng = np.random.default_rng(seed)
@@ -37,7 +38,7 @@ def speech_network(
         _init("w1", rng.normal(0, 0.3, (D, FRAME))),
         _init("b1", rng.normal(0, 0.1, (FRAME,))),
         _init("W", rng.normal(0, 0.4, (dirs, 3 * HIDDEN, FRAME))),
-        _init("R", rng.normal(0, 0.4, (dirs, 3 * HIDDEN, HIDDEN))),
+        _init("R", rng.normal(0, recurrent_scale, (dirs, 3 * HIDDEN, HIDDEN))),
         _init("B", rng.normal(0, 0.2, (dirs, 6 * HIDDEN))),
         _init("w2", rng.normal(0, 0.3, (dirs * HIDDEN, out_dims))),
         _init("b2", rng.normal(0, 0.1, (out_dims,))),

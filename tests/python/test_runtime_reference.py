@@ -14,12 +14,15 @@ import pytest
 from conftest import data_dir, run_cli
 from small_bundles import windows, write_bundle
 
+# name: (direction, activations, linear_before_reset, scale of the recurrent weights); a ReLU
+# candidate is unbounded, so its recurrent weights are kept small enough not to explode.
 CASES = {
-    "hardsigmoid-forward": ("forward", ["HardSigmoid", "Tanh"], 0),
+    "hardsigmoid-forward": ("forward", ["HardSigmoid", "Tanh"], 0, 0.4),
     "hardsigmoid-bidirectional": (
-        "bidirectional", ["HardSigmoid", "Tanh", "HardSigmoid", "Tanh"], 0),
-    "sigmoid-lbr1": ("forward", ["Sigmoid", "Tanh"], 1),
-    "sigmoid-relu-bidirectional-lbr1": ("bidirectional", ["Sigmoid", "Relu", "Sigmoid", "Relu"], 1),
+        "bidirectional", ["HardSigmoid", "Tanh", "HardSigmoid", "Tanh"], 0, 0.4),
+    "sigmoid-lbr1": ("forward", ["Sigmoid", "Tanh"], 1, 0.4),
+    "sigmoid-relu-bidirectional-lbr1": (
+        "bidirectional", ["Sigmoid", "Relu", "Sigmoid", "Relu"], 1, 0.05),
 }
 
 
@@ -47,11 +50,11 @@ PARAMS = [("aud2pose", c) for c in sorted(CASES)] + [
 
 @pytest.mark.parametrize(("system", "case"), PARAMS)
 def test_runtime_matches_onnxruntime(system: str, case: str, tmp_path: Path) -> None:
-    direction, activations, lbr = CASES[case]
+    direction, activations, lbr, rscale = CASES[case]
     config, padding, feats = mfcc_features(tmp_path)
     bundle = write_bundle(tmp_path / "bundle", config, padding.tolist(), system=system, joints=4,
                           direction=direction, activations=activations,
-                          linear_before_reset=lbr, seed=7)
+                          linear_before_reset=lbr, seed=7, recurrent_scale=rscale)
     feats_path = tmp_path / "feats.npy"
     got = ours(bundle, feats_path, tmp_path)
     sess = ort.InferenceSession(str(bundle / "speech.onnx"), providers=["CPUExecutionProvider"])
