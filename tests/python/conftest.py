@@ -51,7 +51,7 @@ def run_cli(*args: str | Path, check: bool = True) -> subprocess.CompletedProces
     exe = cli_path()
     assert exe.exists(), f"{exe} is not built (scripts/test.sh builds it)"
     proc = subprocess.run(
-        [str(exe), *map(str, args)], capture_output=True, text=True, timeout=600
+        [str(exe), *map(str, args)], check=False, capture_output=True, text=True, timeout=600
     )
     if check and proc.returncode != 0:
         pytest.fail(f"gesture-cli {' '.join(map(str, args))} failed:\n{proc.stderr}")
