@@ -18,10 +18,10 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-import parselmouth  # noqa: E402
-import soundfile  # noqa: E402
-from python_speech_features import mfcc  # noqa: E402
+import numpy as np
+import parselmouth
+import soundfile
+from python_speech_features import mfcc
 
 REPO = Path(__file__).resolve().parents[1]
 WAV = REPO.parent / "shared/data/paired/zeggs/067_Speech_2_x_1_0.wav"

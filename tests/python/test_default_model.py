@@ -105,3 +105,35 @@ def test_default_model_moves_like_a_person(tmp_path: Path) -> None:
                     f"ZEGGS ground truth {np.round(np.percentile(ref, q), 1)} (mean {ref.mean():.1f})")
         assert 0.5 < ours.mean() < 200.0, label  # moves, but not wildly
     print("\n".join(rows))
+
+
+def test_band_limited_input_changes_the_motion_and_is_warned_about(tmp_path: Path) -> None:
+    """The same Trinity speech at 44.1 kHz and after a 16 kHz round trip: the figures for the
+    model card, and the warning `generate` prints for input below the training rate."""
+    import soundfile
+    from scipy.signal import resample_poly
+
+    src = data_dir() / TRINITY
+    x, fs = soundfile.read(str(src), dtype="float64", always_2d=True)
+    x16 = resample_poly(x.mean(axis=1), 160, 441)
+    wav16 = tmp_path / "trinity16k.wav"
+    soundfile.write(str(wav16), x16, 16000, subtype="PCM_16")
+    names = [j["name"] for j in manifest()["motion"]["joints"]]
+    out = {}
+    for label, audio in [("44.1k", src), ("16k", wav16)]:
+        path = tmp_path / f"{label}.npy"
+        proc = run_cli("generate", audio, "-o", path, "--format", "npy", "--force")
+        out[label] = (np.load(path), proc.stderr)
+    assert "warning" not in out["44.1k"][1]
+    assert "16000 Hz but the model was trained on 44100 Hz" in out["16k"][1], out["16k"][1]
+    ref = speeds(out["44.1k"][0], ["LeftHand", "RightHand"], names, 20.0)
+    low = speeds(out["16k"][0], ["LeftHand", "RightHand"], names, 20.0)
+    edges = np.linspace(0, np.percentile(ref, 99.5), 41)
+    h1 = np.histogram(ref, edges)[0] / len(ref)
+    h2 = np.histogram(low, edges)[0] / len(low)
+    hellinger = float(np.sqrt(max(0.0, 1 - np.sum(np.sqrt(h1 * h2)))))
+    n = min(len(out["44.1k"][0]), len(out["16k"][0]))
+    ape = np.linalg.norm((out["44.1k"][0][:n] - out["16k"][0][:n]).reshape(n, -1, 3), axis=2).mean()
+    print(f"wrist speed 44.1 kHz: mean {ref.mean():.1f} cm/s; after 16 kHz: mean {low.mean():.1f}"
+          f" cm/s; Hellinger {hellinger:.3f}; APE between the two {ape:.2f} cm")
+    assert np.all(np.isfinite(out["16k"][0]))

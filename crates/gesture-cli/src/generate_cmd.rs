@@ -265,6 +265,9 @@ fn one(
             .with_context(|| format!("{}", input.display()))?
     } else {
         let audio = decode_file(input)?;
+        for w in gen.input_warnings(&audio) {
+            eprintln!("warning: {}: {w}", input.display());
+        }
         gen.positions(&audio)
             .with_context(|| format!("{}", input.display()))?
     };

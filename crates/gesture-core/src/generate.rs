@@ -48,6 +48,22 @@ impl Generator {
         &self.bundle
     }
 
+    /// Warnings about `audio` being unlike the model's training audio (empty for a match).
+    pub fn input_warnings(&self, audio: &Audio) -> Vec<String> {
+        let mut w = Vec::new();
+        if let Some(sr) = self.bundle.manifest.features.sample_rate {
+            if audio.sample_rate < sr {
+                w.push(format!(
+                    "the audio is {} Hz but the model was trained on {sr} Hz speech: its features \
+                     see an empty band above {} Hz, which changes the motion (see the model card)",
+                    audio.sample_rate,
+                    audio.sample_rate / 2
+                ));
+            }
+        }
+        w
+    }
+
     /// The bundle's features of `audio`.
     pub fn features(&self, audio: &Audio) -> Result<Features, GenerateError> {
         Ok(extract(audio, &self.bundle.manifest.features)?)
