@@ -114,7 +114,7 @@ def test_band_limited_input_changes_the_motion_and_is_warned_about(tmp_path: Pat
     from scipy.signal import resample_poly
 
     src = data_dir() / TRINITY
-    x, fs = soundfile.read(str(src), dtype="float64", always_2d=True)
+    x, _ = soundfile.read(str(src), dtype="float64", always_2d=True)
     x16 = resample_poly(x.mean(axis=1), 160, 441)
     wav16 = tmp_path / "trinity16k.wav"
     soundfile.write(str(wav16), x16, 16000, subtype="PCM_16")
