@@ -253,6 +253,21 @@ For contrast, the same reference with sigmoid instead of hard-sigmoid gates is
   (SPEC.md §8). The two differ slightly because the decoder is non-linear.
 - The authors padded with the MFCCs of a `silence.wav` file; this bundle uses the MFCCs of an
   all-zero signal (SPEC.md §3.4).
+
+## On the gesture runtime
+- `gesture-cli` runs this bundle with its own GRU kernel (tract alone would run sigmoid gates,
+  sonos/tract issue 2751). Checked by `tests/python/test_default_model.py`: a NumPy forward pass
+  written from the stored weights matches `gesture-cli generate` within 2.4e-6 (normalised
+  units; 2.7e-4 cm) on 399 windows of Trinity speech, and the `trinity-demo` features of the Rust
+  crate match python_speech_features 0.6 + parselmouth within 1.9e-6 (MFCC) and 1.2e-6
+  (prosody).
+- **Input that is not like the training audio.** The MFCCs see the whole band up to 22 kHz.
+  Measured on the Trinity clip: after a round trip through 16 kHz (the rate of most recordings
+  people have), the wrists' mean speed goes from 25.4 to 29.4 cm/s, the Hellinger distance
+  between the two wrist-speed histograms is 0.20 and the poses differ by 34 cm on average (APE),
+  although the speech is the same. The runtime resamples such input to 44.1 kHz but cannot put
+  back the missing band, so `gesture-cli generate` warns whenever the input rate is below
+  44.1 kHz. Use full-band recordings where you can.
 """
 
 
