@@ -33,6 +33,28 @@ pub enum GenerateError {
 }
 
 /// Runs a bundle on speech. Holds no per-call state: share one across threads.
+///
+/// ```
+/// use gesture_core::{Bundle, Generator};
+/// use gesture_features::Audio;
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let bundle = Bundle::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default"))?;
+/// let generator = Generator::new(bundle);
+/// // Two seconds of a 44.1 kHz tone with a pitch glide stand in for speech here.
+/// let samples: Vec<f32> = (0..88_200)
+///     .map(|i| {
+///         let t = i as f32 / 44_100.0;
+///         0.3 * (2.0 * std::f32::consts::PI * (120.0 + 40.0 * t) * t).sin()
+///     })
+///     .collect();
+/// let positions = generator.positions(&Audio::new(samples, 44_100))?;
+/// assert_eq!(positions.ncols(), 46 * 3); // 46 joints, x y z, cm
+/// assert!((positions.nrows() as i64 - 40).abs() <= 1); // 20 frames per second
+/// let smooth = generator.postprocess(&positions, &generator.bundle().manifest.postprocess)?;
+/// let bvh = gesture_core::bvh::to_string(&generator.to_bvh(&smooth)?)?;
+/// assert!(bvh.starts_with("HIERARCHY"));
+/// # Ok(()) }
+/// ```
 pub struct Generator {
     bundle: Bundle,
 }
