@@ -243,29 +243,7 @@ fn parent_dir(path: &Path) -> PathBuf {
     }
 }
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it into place (refusing to
-/// replace an existing file unless `force`).
+/// Writes `bytes` atomically (see [`crate::output::write_atomic`]).
 fn write_atomic(path: &Path, bytes: &[u8], force: bool) -> Result<()> {
-    let dir = parent_dir(path);
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".gesture-tmp-")
-        .tempfile_in(&dir)
-        .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
-    tmp.write_all(bytes)
-        .and_then(|_| tmp.as_file().sync_all())
-        .with_context(|| format!("writing {}", path.display()))?;
-    if force {
-        tmp.persist(path)
-            .map_err(|e| anyhow::Error::new(e.error))
-            .with_context(|| format!("renaming into {}", path.display()))?;
-    } else {
-        tmp.persist_noclobber(path).map_err(|e| {
-            usage(format!(
-                "{} appeared while writing ({}); use --force to overwrite",
-                path.display(),
-                e.error
-            ))
-        })?;
-    }
-    Ok(())
+    crate::output::write_atomic(path, force, |w| Ok(w.write_all(bytes)?))
 }

@@ -1,7 +1,7 @@
 //! Output files written atomically: into a temporary file in the target directory, renamed into
 //! place only when complete, so an error or an interrupt never leaves a partial file.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -9,44 +9,54 @@ use std::path::{Path, PathBuf};
 /// Refuses to overwrite `path` unless `force`.
 pub fn check_overwrite(path: &Path, force: bool) -> Result<()> {
     if path.exists() && !force {
-        bail!(
+        return Err(crate::usage::usage(format!(
             "{} already exists (use --force to overwrite)",
             path.display()
-        );
+        )));
     }
     Ok(())
 }
 
-/// Writes `path` through `fill`, atomically; refuses to overwrite unless `force`.
+/// Writes `path` through `fill`, atomically: into a temporary file in the same directory
+/// (removed on any error, even a panic), synced, then renamed into place. Without `force` the
+/// rename refuses to replace a file that appeared meanwhile.
 pub fn write_atomic(
     path: &Path,
     force: bool,
-    fill: impl FnOnce(&mut BufWriter<File>) -> Result<()>,
+    fill: impl FnOnce(&mut BufWriter<&mut File>) -> Result<()>,
 ) -> Result<()> {
     check_overwrite(path, force)?;
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.partial-{}", std::process::id()));
-    let result = (|| -> Result<()> {
-        let file =
-            File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-        let mut w = BufWriter::new(file);
-        fill(&mut w)?;
-        w.flush()?;
-        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("cannot move the finished file to {}", path.display()))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".gesture-partial-")
+        .tempfile_in(&dir)
+        .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
+    {
+        let mut w = BufWriter::new(tmp.as_file_mut());
+        fill(&mut w).with_context(|| format!("writing {}", path.display()))?;
+        w.flush()
+            .with_context(|| format!("writing {}", path.display()))?;
     }
-    result.with_context(|| format!("writing {}", path.display()))
+    tmp.as_file()
+        .sync_all()
+        .with_context(|| format!("writing {}", path.display()))?;
+    if force {
+        tmp.persist(path)
+            .map_err(|e| anyhow::Error::new(e.error))
+            .with_context(|| format!("cannot move the finished file to {}", path.display()))?;
+    } else {
+        tmp.persist_noclobber(path).map_err(|e| {
+            crate::usage::usage(format!(
+                "{} appeared while writing ({}); use --force to overwrite",
+                path.display(),
+                e.error
+            ))
+        })?;
+    }
+    Ok(())
 }
 
 /// Writes a float32 `.npy` file.
