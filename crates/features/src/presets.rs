@@ -22,12 +22,12 @@ pub const PRESETS: &[(&str, &str)] = &[
     ),
 ];
 
-/// The paper's MFCC block: python_speech_features on int16-scale samples, as the original code
-/// fed it `scipy.io.wavfile` data.
-pub fn paper_mfcc() -> FeatureBlock {
+/// A python_speech_features MFCC block (26 cepstra, 26 filters, nfft 512) on int16-scale
+/// samples, as the original code fed it `scipy.io.wavfile` data.
+fn mfcc_block(winlen: f64, winstep: f64, pool: Pooling) -> FeatureBlock {
     FeatureBlock::Mfcc(MfccConfig {
-        winlen: 0.02,
-        winstep: 0.01,
+        winlen,
+        winstep,
         numcep: 26,
         nfilt: 26,
         nfft: 512,
@@ -38,8 +38,13 @@ pub fn paper_mfcc() -> FeatureBlock {
         append_energy: true,
         sample_scale: SampleScale::Int16,
         deltas: None,
-        pool: Pooling::mean(5),
+        pool,
     })
+}
+
+/// The paper's MFCC block: 20 ms windows every 10 ms, block means of 5.
+pub fn paper_mfcc() -> FeatureBlock {
+    mfcc_block(0.02, 0.01, Pooling::mean(5))
 }
 
 /// The paper's spectrogram block: librosa's default 2048-sample window at 44.1 kHz (46 ms),
@@ -71,24 +76,10 @@ pub fn paper_prosody() -> FeatureBlock {
     })
 }
 
-/// The `trinity-demo` MFCC block (SPEC.md §8): 60 fps python_speech_features MFCCs with frames
-/// truncated to nfft 512, decimated by 3.
+/// The `trinity-demo` MFCC block (SPEC.md §8): 60 fps MFCCs with frames truncated to nfft 512,
+/// decimated by 3.
 pub fn trinity_mfcc() -> FeatureBlock {
-    FeatureBlock::Mfcc(MfccConfig {
-        winlen: 0.066_666_666_7,
-        winstep: 0.016_666_666_7,
-        numcep: 26,
-        nfilt: 26,
-        nfft: 512,
-        lowfreq: 0.0,
-        highfreq: None,
-        preemph: 0.97,
-        ceplifter: 22,
-        append_energy: true,
-        sample_scale: SampleScale::Int16,
-        deltas: None,
-        pool: Pooling::decimate(3),
-    })
+    mfcc_block(0.066_666_666_7, 0.016_666_666_7, Pooling::decimate(3))
 }
 
 /// The `trinity-demo` prosody block: Praat at 1/180 s, block means of 9.
