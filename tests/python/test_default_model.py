@@ -107,33 +107,43 @@ def test_default_model_moves_like_a_person(tmp_path: Path) -> None:
     print("\n".join(rows))
 
 
-def test_band_limited_input_changes_the_motion_and_is_warned_about(tmp_path: Path) -> None:
-    """The same Trinity speech at 44.1 kHz and after a 16 kHz round trip: the figures for the
-    model card, and the warning `generate` prints for input below the training rate."""
+def test_band_limited_input_is_conditioned_and_warned_about(tmp_path: Path) -> None:
+    """The same Trinity speech at 44.1 kHz and after a 16 kHz round trip, run plainly resampled
+    (--no-band-fill) and with the default noise floor in the empty band: the floor must bring the
+    motion closer to the full-band result. The figures are those of the model card."""
     import soundfile
     from scipy.signal import resample_poly
 
     src = data_dir() / TRINITY
     x, _ = soundfile.read(str(src), dtype="float64", always_2d=True)
-    x16 = resample_poly(x.mean(axis=1), 160, 441)
     wav16 = tmp_path / "trinity16k.wav"
-    soundfile.write(str(wav16), x16, 16000, subtype="PCM_16")
+    soundfile.write(str(wav16), resample_poly(x.mean(axis=1), 160, 441), 16000, subtype="PCM_16")
     names = [j["name"] for j in manifest()["motion"]["joints"]]
+    runs = {"44.1 kHz": (src, []), "16 kHz plain": (wav16, ["--no-band-fill"]),
+            "16 kHz + floor": (wav16, [])}
     out = {}
-    for label, audio in [("44.1k", src), ("16k", wav16)]:
-        path = tmp_path / f"{label}.npy"
-        proc = run_cli("generate", audio, "-o", path, "--format", "npy", "--force")
+    for label, (audio, flags) in runs.items():
+        path = tmp_path / f"{label.replace(' ', '_')}.npy"
+        proc = run_cli("generate", audio, "-o", path, "--format", "npy", "--force", *flags)
         out[label] = (np.load(path), proc.stderr)
-    assert "warning" not in out["44.1k"][1]
-    assert "16000 Hz but the model was trained on 44100 Hz" in out["16k"][1], out["16k"][1]
-    ref = speeds(out["44.1k"][0], ["LeftHand", "RightHand"], names, 20.0)
-    low = speeds(out["16k"][0], ["LeftHand", "RightHand"], names, 20.0)
-    edges = np.linspace(0, np.percentile(ref, 99.5), 41)
-    h1 = np.histogram(ref, edges)[0] / len(ref)
-    h2 = np.histogram(low, edges)[0] / len(low)
-    hellinger = float(np.sqrt(max(0.0, 1 - np.sum(np.sqrt(h1 * h2)))))
-    n = min(len(out["44.1k"][0]), len(out["16k"][0]))
-    ape = np.linalg.norm((out["44.1k"][0][:n] - out["16k"][0][:n]).reshape(n, -1, 3), axis=2).mean()
-    print(f"wrist speed 44.1 kHz: mean {ref.mean():.1f} cm/s; after 16 kHz: mean {low.mean():.1f}"
-          f" cm/s; Hellinger {hellinger:.3f}; APE between the two {ape:.2f} cm")
-    assert np.all(np.isfinite(out["16k"][0]))
+    assert "warning" not in out["44.1 kHz"][1]
+    assert "16000 Hz but the model was trained on 44100 Hz" in out["16 kHz + floor"][1]
+    ref = out["44.1 kHz"][0]
+    wrists = ["LeftHand", "RightHand"]
+    r = speeds(ref, wrists, names, 20.0)
+    edges = np.linspace(0, np.percentile(r, 99.5), 41)
+    h_ref = np.histogram(r, edges)[0] / np.histogram(r, edges)[0].sum()
+    figures = {}
+    for label, (pos, _) in out.items():
+        s = speeds(pos, wrists, names, 20.0)
+        h = np.histogram(s, edges)[0]
+        h = h / h.sum()
+        hellinger = float(np.sqrt(max(0.0, 1 - np.sum(np.sqrt(h_ref * h)))))
+        n = min(len(pos), len(ref))
+        ape = float(np.linalg.norm((pos[:n] - ref[:n]).reshape(n, -1, 3), axis=2).mean())
+        figures[label] = (hellinger, ape)
+        print(f"{label:15s} wrist mean {s.mean():5.1f} cm/s, Hellinger vs 44.1 kHz "
+              f"{hellinger:.3f}, APE vs 44.1 kHz {ape:5.2f} cm")
+        assert np.all(np.isfinite(pos))
+    assert figures["16 kHz + floor"][1] < figures["16 kHz plain"][1]
+    assert figures["16 kHz + floor"][0] < figures["16 kHz plain"][0]

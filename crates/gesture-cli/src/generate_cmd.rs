@@ -49,6 +49,9 @@ pub struct GenerateArgs {
     /// Write the de-normalised network output without any post-processing (for checks).
     #[arg(long)]
     pub raw: bool,
+    /// Do not add a noise floor to the empty band of audio below the model's sample rate.
+    #[arg(long)]
+    pub no_band_fill: bool,
 }
 
 /// Output formats of `generate`.
@@ -180,7 +183,7 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
             );
         }
     }
-    let generator = Generator::new(bundle);
+    let generator = Generator::new(bundle).with_band_fill(!args.no_band_fill);
     let failures = Mutex::new(Vec::<String>::new());
     let jobs = args
         .jobs

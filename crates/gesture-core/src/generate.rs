@@ -8,6 +8,8 @@ use crate::network::NetworkError;
 use crate::postprocess::{PostProcess, PostProcessError};
 use crate::retarget::{positions_to_bvh, RetargetError};
 use crate::skeleton::SkeletonError;
+use gesture_features::bandfill::{fill_empty_band, DEFAULT_LEVEL_DB};
+use gesture_features::resample::resample;
 use gesture_features::{extract, Audio, FeatureError, Features};
 use ndarray::{s, Array2, Axis};
 
@@ -57,12 +59,23 @@ pub enum GenerateError {
 /// ```
 pub struct Generator {
     bundle: Bundle,
+    band_fill: bool,
 }
 
 impl Generator {
     /// Wraps a loaded bundle.
     pub fn new(bundle: Bundle) -> Self {
-        Self { bundle }
+        Self {
+            bundle,
+            band_fill: true,
+        }
+    }
+
+    /// Whether audio below the model's sample rate gets a noise floor in its empty band after
+    /// upsampling (default true; see [`gesture_features::bandfill`] and the model card).
+    pub fn with_band_fill(mut self, on: bool) -> Self {
+        self.band_fill = on;
+        self
     }
 
     /// The bundle.
@@ -76,10 +89,15 @@ impl Generator {
         if let Some(sr) = self.bundle.manifest.features.sample_rate {
             if audio.sample_rate < sr {
                 w.push(format!(
-                    "the audio is {} Hz but the model was trained on {sr} Hz speech: its features \
-                     see an empty band above {} Hz, which changes the motion (see the model card)",
+                    "the audio is {} Hz but the model was trained on {sr} Hz speech: the band \
+                     above {} Hz is missing, which changes the motion{} (see the model card)",
                     audio.sample_rate,
-                    audio.sample_rate / 2
+                    audio.sample_rate / 2,
+                    if self.band_fill {
+                        "; a noise floor stands in for it"
+                    } else {
+                        ""
+                    }
                 ));
             }
         }
@@ -88,7 +106,21 @@ impl Generator {
 
     /// The bundle's features of `audio`.
     pub fn features(&self, audio: &Audio) -> Result<Features, GenerateError> {
-        Ok(extract(audio, &self.bundle.manifest.features)?)
+        let cfg = &self.bundle.manifest.features;
+        if let Some(sr) = cfg
+            .sample_rate
+            .filter(|&sr| self.band_fill && audio.sample_rate < sr)
+        {
+            let mut up = resample(audio, sr)?;
+            fill_empty_band(
+                &mut up.samples,
+                sr,
+                audio.sample_rate as f64 / 2.0,
+                DEFAULT_LEVEL_DB,
+            );
+            return Ok(extract(&up, cfg)?);
+        }
+        Ok(extract(audio, cfg)?)
     }
 
     /// Joint positions (`[frames, joints·3]`, cm, de-normalised, not post-processed) for

@@ -261,13 +261,22 @@ For contrast, the same reference with sigmoid instead of hard-sigmoid gates is
   units; 2.7e-4 cm) on 399 windows of Trinity speech, and the `trinity-demo` features of the Rust
   crate match python_speech_features 0.6 + parselmouth within 1.9e-6 (MFCC) and 1.2e-6
   (prosody).
-- **Input that is not like the training audio.** The MFCCs see the whole band up to 22 kHz.
-  Measured on the Trinity clip: after a round trip through 16 kHz (the rate of most recordings
-  people have), the wrists' mean speed goes from 25.4 to 29.4 cm/s, the Hellinger distance
-  between the two wrist-speed histograms is 0.20 and the poses differ by 34 cm on average (APE),
-  although the speech is the same. The runtime resamples such input to 44.1 kHz but cannot put
-  back the missing band, so `gesture-cli generate` warns whenever the input rate is below
-  44.1 kHz. Use full-band recordings where you can.
+- **Input that is not like the training audio.** The MFCCs see the whole band up to 22 kHz;
+  most recordings people have are 16 kHz. `gesture-cli generate` resamples such input to
+  44.1 kHz, adds a stationary noise floor above the old Nyquist frequency (white noise through
+  an 8th-order Butterworth high-pass, −33 dB re the recording's RMS; `--no-band-fill` turns it
+  off) and warns. Measured on the Trinity clip after a 16 kHz round trip, against the motion of
+  the full-band original (`tests/python/test_default_model.py`):
+
+  | input | wrist mean speed | Hellinger (wrist speeds) | APE |
+  |---|---|---|---|
+  | 44.1 kHz original | 25.4 cm/s | 0 | 0 |
+  | 16 kHz, resampled only | 29.4 cm/s | 0.148 | 33.8 cm |
+  | 16 kHz, resampled + noise floor (default) | 29.5 cm/s | 0.112 | 10.6 cm |
+
+  Floors of −36 … −22 dB all beat plain resampling (APE 12–18 cm); −33 dB sat in the best
+  range. The floor cannot restore the missing band's content: use full-band recordings where
+  you can.
 """
 
 
