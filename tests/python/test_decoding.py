@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile
-from conftest import data_dir, read_mono, run_cli
+from harness import data_dir, read_mono, run_cli
 from python_speech_features import mfcc as psf_mfcc
 
 # MFCC at the file's rate on [-1, 1] samples: sensitive to every sample, cheap to compute.

@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from conftest import REPO, data_dir, run_cli
+from harness import REPO, data_dir, run_cli
 from gesture_train.import_original import load_original
 from gesture_train.reference import speech_forward
 from gesture_train.trinity_features import context_windows, trinity_demo_features

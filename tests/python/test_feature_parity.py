@@ -12,7 +12,7 @@ from pathlib import Path
 import librosa
 import numpy as np
 import pytest
-from conftest import cli_features, read_mono, run_cli, speech_files
+from harness import cli_features, read_mono, run_cli, speech_files
 from python_speech_features import mfcc as psf_mfcc
 
 TOL = 1e-3

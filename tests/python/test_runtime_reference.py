@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 import pytest
-from conftest import data_dir, run_cli
+from harness import data_dir, run_cli
 from small_bundles import windows, write_bundle
 
 # name: (direction, activations, linear_before_reset, scale of the recurrent weights); a ReLU

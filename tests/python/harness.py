@@ -1,4 +1,4 @@
-"""Shared fixtures of the Python tests: where the CLI and the real data are, and how to run it."""
+"""Shared helpers of the Python tests: where the CLI and the real data are, how to run it."""
 
 from __future__ import annotations
 
