@@ -9,10 +9,10 @@ import json
 from pathlib import Path
 
 import numpy as np
-from harness import REPO, data_dir, run_cli
 from gesture_train.import_original import load_original
 from gesture_train.reference import speech_forward
 from gesture_train.trinity_features import context_windows, trinity_demo_features
+from harness import REPO, data_dir, run_cli
 
 BUNDLE = REPO / "models" / "default"
 TRINITY = "speech/trinity/audio3_20sec.wav"
