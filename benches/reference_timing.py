@@ -1,6 +1,9 @@
-"""Times the Python references (python_speech_features + parselmouth, one thread) and
-`gesture-cli features --preset mfcc+prosody` on the same 60 s of real speech, and prints the
-ratio and the real-time factor.
+"""Times the Python references (python_speech_features + parselmouth) and
+`gesture-cli features --preset mfcc+prosody` on the same 60 s of real speech, both pinned to one
+CPU, and prints the ratio and the real-time factor.
+
+Praat's pitch analysis runs on several threads of its own (OMP_NUM_THREADS does not reach it), so
+"one thread" is enforced with the process's CPU affinity, which the CLI's process inherits.
 
 Run from the repository root after `cargo build --release -p gesture-cli`:
     .venv/bin/python benches/reference_timing.py
@@ -50,6 +53,8 @@ def best_of(n: int, f) -> float:
 
 
 def main() -> int:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     x, fs = soundfile.read(str(WAV), dtype="float64")
     x = x[: 60 * fs]
     with tempfile.TemporaryDirectory() as tmp:

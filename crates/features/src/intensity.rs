@@ -7,6 +7,7 @@
 
 use crate::error::{FeatureError, Result};
 use crate::pitch::{check_input, frame_grid};
+use crate::sums::{lanes_sum, weighted_power};
 use serde::{Deserialize, Serialize};
 
 /// The dB value Praat gives a frame whose weighted mean square is zero (digital silence).
@@ -161,6 +162,8 @@ pub fn intensity_track(
         })
         .collect();
 
+    let full_weight = lanes_sum(&weights);
+
     let x: Vec<f64> = samples.iter().map(|&s| f64::from(s)).collect();
     let n = x.len();
     let mut db = Vec::with_capacity(n_frames);
@@ -171,17 +174,17 @@ pub fn intensity_track(
         let last = ((mid + half as isize) as usize).min(n - 1);
         let span = &x[first..=last];
         let mean = if config.subtract_mean {
-            span.iter().sum::<f64>() / span.len() as f64
+            lanes_sum(span) / span.len() as f64
         } else {
             0.0
         };
-        let w = &weights[(first as isize - mid + half as isize) as usize..];
-        let (mut power, mut weight) = (0.0, 0.0);
-        for (&s, &w) in span.iter().zip(w) {
-            let d = s - mean;
-            power += d * d * w;
-            weight += w;
-        }
+        let w = &weights[(first as isize - mid + half as isize) as usize..][..span.len()];
+        let weight = if span.len() == weights.len() {
+            full_weight
+        } else {
+            lanes_sum(w)
+        };
+        let power = weighted_power(span, w, mean);
         let mean_square = power / weight;
         db.push(if mean_square > 0.0 {
             10.0 * (mean_square / REFERENCE_POWER).log10()

@@ -20,6 +20,7 @@ pub mod pool;
 pub mod presets;
 pub mod prosody;
 pub mod resample;
+mod sums;
 
 pub use error::{FeatureError, Result};
 

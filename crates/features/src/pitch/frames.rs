@@ -12,6 +12,7 @@ use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use super::sinc;
 use super::PitchConfig;
 use crate::error::{FeatureError, Result};
+use crate::sums::lanes_sum;
 
 /// How far (in samples) the sinc kernel reaches when a candidate's lag is first estimated.
 const FIRST_ESTIMATE_DEPTH: usize = 30;
@@ -104,8 +105,9 @@ pub(super) struct FrameAnalyser<'a> {
     /// Largest lag at which the autocorrelation is kept.
     r_max_lag: usize,
     window: Vec<f64>,
-    /// Autocorrelation of the window, normalised to 1 at lag 0, lags `0..=r_max_lag`.
-    window_r: Vec<f64>,
+    /// Reciprocal of the window's autocorrelation (normalised to 1 at lag 0), lags
+    /// `0..=r_max_lag`.
+    inv_window_r: Vec<f64>,
     global_peak: f64,
     forward: Arc<dyn RealToComplex<f64>>,
     inverse: Arc<dyn ComplexToReal<f64>>,
@@ -169,7 +171,7 @@ impl<'a> FrameAnalyser<'a> {
             peak_half_width,
             max_lag,
             r_max_lag,
-            window_r: vec![0.0; r_max_lag + 1],
+            inv_window_r: vec![0.0; r_max_lag + 1],
             global_peak: global_peak(x),
             buffer: forward.make_input_vec(),
             spectrum: forward.make_output_vec(),
@@ -184,7 +186,7 @@ impl<'a> FrameAnalyser<'a> {
         analyser.autocorrelate_buffer()?;
         let r0 = analyser.buffer[0];
         for lag in 0..=r_max_lag {
-            analyser.window_r[lag] = analyser.buffer[lag] / r0;
+            analyser.inv_window_r[lag] = r0 / analyser.buffer[lag];
         }
         Ok(analyser)
     }
@@ -214,24 +216,35 @@ impl<'a> FrameAnalyser<'a> {
 
     /// Analyses the frame centred at time `t` (seconds, first sample at `dx / 2`) into `slot`.
     pub fn analyse(&mut self, t: f64, slot: FrameSlot<'_>) -> Result<()> {
-        let n = self.x.len() as isize;
-        let sample = |i: isize| {
-            if (0..n).contains(&i) {
-                self.x[i as usize]
-            } else {
-                0.0
-            }
-        };
         let left = ((t - 0.5 * self.dx) / self.dx).floor() as isize;
         let right = left + 1;
 
-        // Local mean over one floor period each side of the centre.
+        // Local mean over one floor period each side of the centre (samples outside the signal
+        // count as zeros).
         let period = self.period_len as isize;
-        let mean = (right - period..=left + period).map(sample).sum::<f64>() / (2 * period) as f64;
+        let mean =
+            lanes_sum(within(self.x, right - period, left + period + 1)) / (2 * period) as f64;
 
         let start = right - (self.window_len / 2) as isize;
-        for j in 0..self.window_len {
-            self.buffer[j] = (sample(start + j as isize) - mean) * self.window[j];
+        let end = start + self.window_len as isize;
+        let inside = within(self.x, start, end);
+        // Where the window sticks out of the signal, the missing samples are zeros.
+        let skip = ((-start).max(0) as usize).min(self.window_len);
+        let frame = &mut self.buffer[..self.window_len];
+        frame[..skip]
+            .iter_mut()
+            .zip(&self.window)
+            .for_each(|(b, w)| *b = -mean * w);
+        for ((b, &s), &w) in frame[skip..]
+            .iter_mut()
+            .zip(inside)
+            .zip(&self.window[skip..])
+        {
+            *b = (s - mean) * w;
+        }
+        let tail = skip + inside.len();
+        for (b, &w) in frame[tail..].iter_mut().zip(&self.window[tail..]) {
+            *b = -mean * w;
         }
         let centre = self.window_len / 2;
         // The local peak is sought over a span symmetric about the window's centre.
@@ -260,8 +273,9 @@ impl<'a> FrameAnalyser<'a> {
             return Ok(());
         }
         let m = self.r_max_lag;
-        for lag in 0..=m {
-            let v = self.buffer[lag] / (ac0 * self.window_r[lag]);
+        let inv_ac0 = 1.0 / ac0;
+        for (lag, (&b, &inv_w)) in self.buffer[..=m].iter().zip(&self.inv_window_r).enumerate() {
+            let v = b * inv_ac0 * inv_w;
             self.r[m + lag] = v;
             self.r[m - lag] = v;
         }
@@ -332,6 +346,13 @@ impl<'a> FrameAnalyser<'a> {
         }
         Ok(())
     }
+}
+
+/// The part of `x[start..end]` that lies inside `x` (indices may run past either end).
+fn within(x: &[f64], start: isize, end: isize) -> &[f64] {
+    let n = x.len() as isize;
+    let (a, b) = (start.clamp(0, n), end.clamp(0, n));
+    &x[a as usize..b.max(a) as usize]
 }
 
 /// Largest absolute deviation of `x` from its mean.

@@ -38,6 +38,18 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
         }
     };
 
+    // log2 of every candidate's frequency once, so the transition costs are differences.
+    let mut log2_f = vec![0.0; n * cap];
+    for i in 0..n {
+        for (l, c) in log2_f[i * cap..].iter_mut().zip(candidates.frame(i)) {
+            *l = if voiced(c.frequency) {
+                c.frequency.log2()
+            } else {
+                0.0
+            };
+        }
+    }
+
     let mut back = vec![0u32; n * cap];
     let mut score = vec![0.0; cap];
     let mut next_score = vec![0.0; cap];
@@ -46,16 +58,18 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
     for i in 1..n {
         let prev = candidates.frame(i - 1);
         let cur = candidates.frame(i);
+        let prev_log2 = &log2_f[(i - 1) * cap..];
         local(i, &mut here);
         for (k2, c2) in cur.iter().enumerate() {
             let v2 = voiced(c2.frequency);
+            let log2_f2 = log2_f[i * cap + k2];
             let mut best = f64::NEG_INFINITY;
             let mut from = 0;
-            for (k1, c1) in prev.iter().enumerate() {
+            for (k1, (c1, &log2_f1)) in prev.iter().zip(prev_log2).enumerate() {
                 let v1 = voiced(c1.frequency);
                 let cost = match (v1, v2) {
                     (false, false) => 0.0,
-                    (true, true) => jump_cost * (c1.frequency / c2.frequency).log2().abs(),
+                    (true, true) => jump_cost * (log2_f1 - log2_f2).abs(),
                     _ => switch_cost,
                 };
                 let value = score[k1] - cost;

@@ -6,6 +6,8 @@
 
 use std::f64::consts::PI;
 
+use wide::f64x4;
+
 /// Interpolates `y` (samples at integer positions 0, 1, …) at real position `x` with a windowed
 /// sinc reaching `depth` samples to each side (fewer near the ends of `y`).
 ///
@@ -35,64 +37,113 @@ pub(super) fn interpolate(y: &[f64], x: f64, depth: usize) -> f64 {
         1 => return y[ml] + (x - left_mid) * (y[mr] - y[ml]),
         _ => {}
     }
-    let first = mr - depth; // farthest sample on the left
-    let last = ml + depth; // farthest sample on the right
+    let f = x - left_mid; // distance to the left neighbour, in (0, 1)
+                          // Left samples y[ml − k] lie at distances f + k, right ones y[mr + k] at (1 − f) + k, and
+                          // the taper's half-length is one past the farthest sample on each side.
+    let left = Taper::new(f, f + depth as f64);
+    let right = Taper::new(1.0 - f, 1.0 - f + depth as f64);
+    // sin(π d) alternates in sign from sample to sample and sin(π (1 − f)) = sin(π f), so one
+    // sine serves both sides: kernel_k = ½ sin(π f) (−1)^k (1 + cos θ_k) / (π d_k).
+    let half_sin = 0.5 * (PI * f).sin();
 
-    // Both sides hold `depth` samples: the left ones ml, ml − 1, … at distances x − ml + k, the
-    // right ones mr, mr + 1, … at mr − x + k. The two sums run side by side (independent
-    // recurrences), with sines and cosines stepped by rotation instead of evaluated per sample.
-    let mut l = Side::new(x - left_mid, x - first as f64 + 1.0);
-    let mut r = Side::new(mr as f64 - x, last as f64 - x + 1.0);
-    let mut sum_left = 0.0;
-    let mut sum_right = 0.0;
-    for (&vl, &vr) in y[first..=ml].iter().rev().zip(&y[mr..=last]) {
-        sum_left += vl * l.weight();
-        sum_right += vr * r.weight();
-        l.advance();
-        r.advance();
+    // Four lanes: the even and odd samples of the left side, then of the right. Each lane steps
+    // two samples at a time, so its taper rotates by twice the side's step; the lanes are
+    // independent and run side by side in SIMD registers.
+    let double = |(c, s): (f64, f64)| (c * c - s * s, 2.0 * s * c);
+    let (lc2, ls2) = double(left.step);
+    let (rc2, rs2) = double(right.step);
+    let (l1c, l1s) = left.rotated_once();
+    let (r1c, r1s) = right.rotated_once();
+    let mut cos = f64x4::from([left.start.0, l1c, right.start.0, r1c]);
+    let mut sin = f64x4::from([left.start.1, l1s, right.start.1, r1s]);
+    let step_cos = f64x4::from([lc2, lc2, rc2, rc2]);
+    let step_sin = f64x4::from([ls2, ls2, rs2, rs2]);
+    let mut dist = f64x4::from([f, f + 1.0, 1.0 - f, 2.0 - f]);
+    let two = f64x4::splat(2.0);
+    let one = f64x4::splat(1.0);
+    let mut acc = f64x4::splat(0.0);
+
+    let lefts = &y[mr - depth..=ml]; // the farthest first
+    let rights = &y[mr..mr + depth];
+    let left_pairs = lefts.rchunks_exact(2);
+    let right_pairs = rights.chunks_exact(2);
+    let (left_rest, right_rest) = (left_pairs.remainder(), right_pairs.remainder());
+    for (yl, yr) in left_pairs.zip(right_pairs) {
+        let samples = f64x4::from([yl[1], yl[0], yr[0], yr[1]]);
+        acc += samples * (one + cos) / dist;
+        (cos, sin) = (
+            cos * step_cos - sin * step_sin,
+            sin * step_cos + cos * step_sin,
+        );
+        dist += two;
     }
-    sum_left + sum_right
+    let [even_l, odd_l, even_r, odd_r] = acc.to_array();
+    let mut total = (even_l - odd_l) + (even_r - odd_r);
+    if let (Some(&yl), Some(&yr)) = (left_rest.first(), right_rest.first()) {
+        // An odd depth leaves one even sample on each side.
+        let [cl, _, cr, _] = cos.to_array();
+        let [dl, _, dr, _] = dist.to_array();
+        total += yl * (1.0 + cl) / dl + yr * (1.0 + cr) / dr;
+    }
+    half_sin / PI * total
 }
 
-/// The kernel's state along one side: distance `a = π d`, `½ sin a`, and the taper's phase.
-struct Side {
-    a: f64,
-    half_sin_a: f64,
-    taper_sin: f64,
-    taper_cos: f64,
-    step_sin: f64,
-    step_cos: f64,
+/// The raised-cosine taper along one side: angle `θ_k = π (d0 + k) / width` for the k-th sample.
+struct Taper {
+    /// cos and sin of θ_0.
+    start: (f64, f64),
+    /// cos and sin of the step π / width.
+    step: (f64, f64),
 }
 
-impl Side {
-    /// Starts at distance `dist0` with a taper of half-length `width`.
-    fn new(dist0: f64, width: f64) -> Self {
-        let a = PI * dist0;
-        let (taper_sin, taper_cos) = (a / width).sin_cos();
-        let (step_sin, step_cos) = (PI / width).sin_cos();
+impl Taper {
+    fn new(d0: f64, width: f64) -> Self {
+        let (s0, c0) = small_sin_cos(PI * d0 / width);
+        let (s, c) = small_sin_cos(PI / width);
         Self {
-            a,
-            half_sin_a: 0.5 * a.sin(),
-            taper_sin,
-            taper_cos,
-            step_sin,
-            step_cos,
+            start: (c0, s0),
+            step: (c, s),
         }
     }
 
-    /// Kernel value at the current distance: `sinc(a) · ½ (1 + cos(a / width))`.
-    fn weight(&self) -> f64 {
-        self.half_sin_a / self.a * (1.0 + self.taper_cos)
+    /// cos and sin of θ_1.
+    fn rotated_once(&self) -> (f64, f64) {
+        let ((c0, s0), (c, s)) = (self.start, self.step);
+        (c0 * c - s0 * s, s0 * c + c0 * s)
     }
+}
 
-    /// Moves one sample farther out.
-    fn advance(&mut self) {
-        self.a += PI;
-        self.half_sin_a = -self.half_sin_a;
-        let c = self.taper_cos * self.step_cos - self.taper_sin * self.step_sin;
-        self.taper_sin = self.taper_sin * self.step_cos + self.taper_cos * self.step_sin;
-        self.taper_cos = c;
+/// Terms kept in the Taylor series of [`small_sin_cos`].
+const TAYLOR_TERMS: usize = 4;
+
+/// `1 / ((2n)(2n + 1))` and `1 / ((2n − 1)(2n))` for n = 1 … [`TAYLOR_TERMS`]: the ratios of
+/// consecutive terms of the sine and cosine series.
+const TAYLOR_RATIOS: ([f64; TAYLOR_TERMS], [f64; TAYLOR_TERMS]) = {
+    let (mut sin, mut cos) = ([0.0; TAYLOR_TERMS], [0.0; TAYLOR_TERMS]);
+    let mut i = 0;
+    while i < TAYLOR_TERMS {
+        let n = (i + 1) as f64;
+        sin[i] = 1.0 / ((2.0 * n) * (2.0 * n + 1.0));
+        cos[i] = 1.0 / ((2.0 * n - 1.0) * (2.0 * n));
+        i += 1;
     }
+    (sin, cos)
+};
+
+/// `(sin θ, cos θ)`: by Taylor series for the small angles of long kernels (|θ| ≤ 0.06, where
+/// the first omitted term is below 1e-19), by the library elsewhere.
+fn small_sin_cos(theta: f64) -> (f64, f64) {
+    if theta.abs() > 0.06 {
+        return theta.sin_cos();
+    }
+    let t2 = theta * theta;
+    // Horner forms of sin θ = θ (1 − θ²/3! + θ⁴/5! − …) and cos θ = 1 − θ²/2! + θ⁴/4! − ….
+    let (mut s, mut c) = (1.0, 1.0);
+    for i in (0..TAYLOR_TERMS).rev() {
+        s = 1.0 - s * t2 * TAYLOR_RATIOS.0[i];
+        c = 1.0 - c * t2 * TAYLOR_RATIOS.1[i];
+    }
+    (theta * s, c)
 }
 
 /// Maximises `f` on `[a, b]` with Brent's method (golden sections and parabolic steps) until the
@@ -191,6 +242,47 @@ mod tests {
         assert_eq!(interpolate(&y, 1000.0, 70), y[399]);
         let lin = interpolate(&y, 0.5, 70);
         assert!((lin - 0.5 * (y[0] + y[1])).abs() < 1e-15);
+    }
+
+    /// The kernel written out term by term, every sine and cosine evaluated directly.
+    fn interpolate_directly(y: &[f64], x: f64, depth: usize) -> f64 {
+        let ml = x.floor() as usize;
+        let mr = ml + 1;
+        let depth = depth.min(mr).min(y.len() - 1 - ml);
+        let (wl, wr) = (x - (mr - depth) as f64 + 1.0, (ml + depth) as f64 - x + 1.0);
+        let kernel = |d: f64, w: f64| (PI * d).sin() / (PI * d) * 0.5 * (1.0 + (PI * d / w).cos());
+        (0..depth)
+            .map(|k| {
+                y[ml - k] * kernel(x - (ml - k) as f64, wl)
+                    + y[mr + k] * kernel((mr + k) as f64 - x, wr)
+            })
+            .sum()
+    }
+
+    #[test]
+    fn fast_kernel_equals_the_direct_formula() {
+        // An autocorrelation-like signal: decaying oscillation with some noise-like detail.
+        let y: Vec<f64> = (0..640)
+            .map(|i| {
+                let t = i as f64;
+                (-t / 300.0).exp() * (0.09 * t).cos() + 0.05 * (1.7 * t).sin() * (0.3 * t).cos()
+            })
+            .collect();
+        let mut worst: f64 = 0.0;
+        for depth in [2, 3, 5, 8, 30, 70, 700] {
+            // Positions with at least two samples on each side (closer ones are linear).
+            for &x in &[1.5, 2.7, 5.01, 63.999, 100.25, 321.123_456, 400.5, 637.9] {
+                let fast = interpolate(&y, x, depth);
+                let direct = interpolate_directly(&y, x, depth);
+                worst = worst.max((fast - direct).abs());
+            }
+        }
+        println!("fast vs direct sinc kernel: worst |difference| {worst:.2e}");
+        assert!(worst < 1e-13, "{worst}");
+        for theta in [0.001, 0.03, 0.06] {
+            let (s, c) = small_sin_cos(theta);
+            assert!((s - theta.sin()).abs() < 1e-17 && (c - theta.cos()).abs() < 1e-16);
+        }
     }
 
     #[test]
