@@ -5,7 +5,7 @@
 use crate::output::{check_overwrite, write_atomic, write_csv, write_npy};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, ValueEnum};
-use gesture_core::{Bundle, Generator};
+use gesture_core::{Bundle, Generator, Stream};
 use gesture_features::decode_file;
 use ndarray::Array2;
 use std::path::{Path, PathBuf};
@@ -52,6 +52,11 @@ pub struct GenerateArgs {
     /// Do not add a noise floor to the empty band of audio below the model's sample rate.
     #[arg(long)]
     pub no_band_fill: bool,
+    /// Feed the audio through the streaming API in pieces of this many milliseconds, as live
+    /// input would arrive, instead of generating from the whole file (shows what a live agent
+    /// would produce; see the streaming section of the README).
+    #[arg(long, value_name = "MS", conflicts_with = "from_features")]
+    pub stream: Option<u32>,
 }
 
 /// Output formats of `generate`.
@@ -240,6 +245,23 @@ fn stem(p: &Path) -> PathBuf {
     PathBuf::from(p.file_stem().unwrap_or_default())
 }
 
+/// Positions from feeding `audio` to a [`Stream`] in pieces of `ms` milliseconds.
+fn streamed(
+    gen: &Generator,
+    audio: &gesture_features::Audio,
+    ms: u32,
+) -> Result<Array2<f32>, gesture_core::generate::GenerateError> {
+    let mut stream = Stream::new(gen, audio.sample_rate)?;
+    let piece = ((audio.sample_rate as u64 * ms as u64 / 1000) as usize).max(1);
+    let mut parts = Vec::new();
+    for chunk in audio.samples.chunks(piece) {
+        parts.push(stream.push(chunk)?);
+    }
+    parts.push(stream.finish()?);
+    let views: Vec<_> = parts.iter().map(|p| p.view()).collect();
+    Ok(ndarray::concatenate(ndarray::Axis(0), &views).expect("same width"))
+}
+
 fn one(
     gen: &Generator,
     input: &Path,
@@ -271,8 +293,11 @@ fn one(
         for w in gen.input_warnings(&audio) {
             eprintln!("warning: {}: {w}", input.display());
         }
-        gen.positions(&audio)
-            .with_context(|| format!("{}", input.display()))?
+        match args.stream {
+            Some(ms) => streamed(gen, &audio, ms),
+            None => gen.positions(&audio),
+        }
+        .with_context(|| format!("{}", input.display()))?
     };
     let positions = if args.raw {
         positions

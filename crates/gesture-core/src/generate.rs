@@ -148,13 +148,7 @@ impl Generator {
     ) -> Result<Array2<f32>, GenerateError> {
         let m = &self.bundle.manifest;
         let mut x = feats.clone();
-        if let Some(n) = &m.input_norm {
-            for mut row in x.axis_iter_mut(Axis(0)) {
-                for ((v, mu), sc) in row.iter_mut().zip(&n.mean).zip(&n.scale) {
-                    *v = (*v - mu) / sc;
-                }
-            }
-        }
+        self.normalise(&mut x);
         let out = match m.system {
             System::Aud2motion => self.bundle.speech.sequence(x.view())?,
             System::Aud2pose | System::Aud2repr2pose => {
@@ -174,16 +168,32 @@ impl Generator {
         Ok(out)
     }
 
-    /// `C` frames of (normalised) silence on each side of `x`.
-    fn pad(&self, x: &Array2<f32>) -> Array2<f32> {
-        let m = &self.bundle.manifest;
-        let c = m.context;
-        let mut pad: Vec<f32> = m.padding.clone();
-        if let Some(n) = &m.input_norm {
-            for ((v, mu), sc) in pad.iter_mut().zip(&n.mean).zip(&n.scale) {
-                *v = (*v - mu) / sc;
+    /// Applies the bundle's input normalisation (if any) to feature rows in place.
+    pub(crate) fn normalise(&self, x: &mut Array2<f32>) {
+        if let Some(n) = &self.bundle.manifest.input_norm {
+            for mut row in x.axis_iter_mut(Axis(0)) {
+                for ((v, mu), sc) in row.iter_mut().zip(&n.mean).zip(&n.scale) {
+                    *v = (*v - mu) / sc;
+                }
             }
         }
+    }
+
+    /// The silence feature vector the windows are padded with, normalised.
+    pub(crate) fn padding_row(&self) -> Vec<f32> {
+        let mut pad = Array2::from_shape_vec(
+            (1, self.bundle.manifest.padding.len()),
+            self.bundle.manifest.padding.clone(),
+        )
+        .expect("one row");
+        self.normalise(&mut pad);
+        pad.into_raw_vec_and_offset().0
+    }
+
+    /// `C` frames of (normalised) silence on each side of `x`.
+    fn pad(&self, x: &Array2<f32>) -> Array2<f32> {
+        let c = self.bundle.manifest.context;
+        let pad = self.padding_row();
         let (t, d) = x.dim();
         let mut p = Array2::<f32>::zeros((t + 2 * c, d));
         for i in 0..c {
@@ -248,7 +258,7 @@ impl Generator {
     }
 
     /// `y = y_n · scale + mean`, keeping the position columns only.
-    fn denormalise(&self, raw: Array2<f32>) -> Array2<f32> {
+    pub(crate) fn denormalise(&self, raw: Array2<f32>) -> Array2<f32> {
         let m = &self.bundle.manifest;
         let norm = &m.output_norm;
         let k = m.motion.position_dims();

@@ -36,6 +36,8 @@ pub mod resample;
 pub mod retarget;
 pub mod rotation;
 pub mod skeleton;
+pub mod stream;
 
 pub use bundle::Bundle;
 pub use generate::Generator;
+pub use stream::{Stream, StreamConfig};

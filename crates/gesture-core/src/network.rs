@@ -226,6 +226,48 @@ impl SpeechNet {
         Ok(out)
     }
 
+    /// Length of the recurrent state that [`SpeechNet::sequence_from`] carries between pieces.
+    pub fn state_len(&self) -> usize {
+        self.gru.directions.len() * self.gru.hidden()
+    }
+
+    /// [`SpeechNet::sequence`] on the next frames of a sequence, continuing from `state`
+    /// (zeros, [`SpeechNet::state_len`] long, at the start): the outputs of pieces run one
+    /// after another equal those of one run over the whole. Needs a forward-only GRU.
+    pub fn sequence_from(
+        &self,
+        x: ArrayView2<f32>,
+        state: &mut [f32],
+    ) -> Result<Array2<f32>, NetworkError> {
+        if !self.gru.is_causal() {
+            return Err(NetworkError::Shape(
+                "the GRU runs backwards in time, so the network needs the whole recording and \
+                 cannot stream"
+                    .into(),
+            ));
+        }
+        if state.len() != self.state_len() {
+            return Err(NetworkError::Shape(format!(
+                "the recurrent state has {} values, the GRU needs {}",
+                state.len(),
+                self.state_len()
+            )));
+        }
+        if x.nrows() == 0 {
+            return Ok(Array2::zeros((0, self.output)));
+        }
+        let frames = self.frames(x)?;
+        let gx = self.gru.project(frames.view());
+        let y = self.gru.sequence_from(&gx, state);
+        let (t, dirs, h) = (y.nrows(), self.gru.directions.len(), self.gru.hidden());
+        let states = y
+            .as_standard_layout()
+            .as_slice()
+            .expect("standard")
+            .to_vec();
+        self.head(states, &[t, dirs, 1, h])
+    }
+
     /// One output per frame of `x` from a causal pass over the whole sequence (Aud2Motion).
     pub fn sequence(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         let frames = self.frames(x)?;

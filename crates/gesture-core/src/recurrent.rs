@@ -178,6 +178,40 @@ impl Gru {
         y
     }
 
+    /// Whether every direction runs forward in time, so the layer can be run causally in
+    /// pieces ([`Gru::sequence_from`]).
+    pub fn is_causal(&self) -> bool {
+        self.directions.iter().all(|d| !d.reverse)
+    }
+
+    /// The hidden states of a forward-only GRU over more frames of a sequence, continuing from
+    /// `state` (`[dirs·H]`, zeros at the start) and leaving the last hidden state there, so
+    /// running pieces one after another equals one run over the whole. `[T, dirs·H]` as
+    /// [`Gru::sequence`]. Panics if a direction runs backwards (check [`Gru::is_causal`]).
+    pub fn sequence_from(&self, gx: &[Array2<f32>], state: &mut [f32]) -> Array2<f32> {
+        assert!(self.is_causal(), "a backward GRU cannot run in pieces");
+        let t = gx[0].nrows();
+        let hid = self.hidden();
+        let mut y = Array2::<f32>::zeros((t, self.directions.len() * hid));
+        let mut scratch = Scratch::new(1, hid);
+        for (di, (d, gxd)) in self.directions.iter().zip(gx).enumerate() {
+            let h0 = &mut state[di * hid..(di + 1) * hid];
+            scratch
+                .h
+                .row_mut(0)
+                .assign(&ndarray::ArrayView1::from(&*h0));
+            for k in 0..t {
+                self.step(d, gxd, &[0], k, &mut scratch);
+                y.slice_mut(s![k, di * hid..(di + 1) * hid])
+                    .assign(&scratch.h.row(0));
+            }
+            for (dst, src) in h0.iter_mut().zip(scratch.h.row(0)) {
+                *dst = *src;
+            }
+        }
+        y
+    }
+
     /// One time step for every window of the batch.
     fn step(
         &self,
@@ -350,6 +384,51 @@ mod tests {
                 assert!((y[[last, j]] - want[j]).abs() < 1e-5);
             }
         }
+    }
+
+    #[test]
+    fn a_sequence_run_in_pieces_equals_one_run() {
+        let (inp, hid, t) = (6, 4, 41);
+        let d = GruDirection::new(
+            pseudo(3 * hid, inp, 11),
+            pseudo(3 * hid, hid, 12),
+            pseudo(1, 3 * hid, 13).row(0).to_owned(),
+            pseudo(1, 3 * hid, 14).row(0).to_owned(),
+            Activation::Sigmoid,
+            Activation::Tanh,
+            false,
+        );
+        for lbr in [false, true] {
+            let gru = Gru {
+                directions: vec![d.clone()],
+                linear_before_reset: lbr,
+            };
+            assert!(gru.is_causal());
+            let gx = gru.project(pseudo(t, inp, 15).view());
+            let whole = gru.sequence(&gx);
+            let mut state = vec![0.0; hid];
+            let mut row = 0;
+            for piece in [1, 7, 13, 20] {
+                let part: Vec<Array2<f32>> = gx
+                    .iter()
+                    .map(|g| g.slice(s![row..row + piece, ..]).to_owned())
+                    .collect();
+                let y = gru.sequence_from(&part, &mut state);
+                assert_eq!(
+                    y,
+                    whole.slice(s![row..row + piece, ..]),
+                    "lbr {lbr} at {row}"
+                );
+                row += piece;
+            }
+            assert_eq!(row, t);
+            assert_eq!(state.as_slice(), whole.row(t - 1).as_slice().unwrap());
+        }
+        let backward = Gru {
+            directions: vec![GruDirection { reverse: true, ..d }],
+            linear_before_reset: false,
+        };
+        assert!(!backward.is_causal());
     }
 
     #[test]
