@@ -5,7 +5,8 @@
 use crate::config::{MelConfig, PadMode};
 use crate::error::{FeatureError, Result};
 use ndarray::Array2;
-use realfft::{RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 
 /// Slaney's mel scale as librosa's `hz_to_mel(htk=False)`: linear below 1 kHz, log above.
@@ -80,7 +81,7 @@ pub struct MelPlan {
     scale: f64,
     window: Vec<f64>,
     filters: Vec<(usize, Vec<f64>)>,
-    fft: Arc<dyn RealToComplex<f64>>,
+    fft: Arc<dyn Fft<f64>>,
 }
 
 impl MelPlan {
@@ -124,7 +125,7 @@ impl MelPlan {
             scale: config.sample_scale.factor(),
             window,
             filters: mel_filters(fs, n_fft, config.n_mels, config.fmin, fmax),
-            fft: RealFftPlanner::<f64>::new().plan_fft_forward(n_fft),
+            fft: FftPlanner::<f64>::new().plan_fft_forward(n_fft),
         })
     }
 
@@ -166,52 +167,94 @@ impl MelPlan {
     }
 
     /// Log mel spectrogram of `samples` as a `[frames, n_mels]` matrix.
+    ///
+    /// Frames are transformed two at a time, one as the real and one as the imaginary part of a
+    /// complex FFT, and separated by the FFT's symmetry: that halves the work for every length,
+    /// and the paper's window (2048 samples at 44.1 kHz, 743 at 16 kHz — a prime) has no fast
+    /// real transform of its own.
     pub fn compute(&self, samples: &[f32]) -> Array2<f64> {
         let frames = if samples.is_empty() {
             0
         } else {
             self.frame_count(samples.len())
         };
-        let mut out = Array2::<f64>::zeros((frames, self.filters.len()));
-        let mut input = self.fft.make_input_vec();
-        let mut spectrum = self.fft.make_output_vec();
-        let mut scratch = self.fft.make_scratch_vec();
-        let mut mag = vec![0.0f64; spectrum.len()];
+        let n_mels = self.filters.len();
+        let mut out = Array2::<f64>::zeros((frames, n_mels));
+        let n = self.n_fft;
+        let nbins = n / 2 + 1;
+        let mut buffer = vec![Complex::new(0.0, 0.0); n];
+        let mut scratch = vec![Complex::new(0.0, 0.0); self.fft.get_inplace_scratch_len()];
+        let mut frame_a = vec![0.0f64; n];
+        let mut frame_b = vec![0.0f64; n];
+        let mut mag_a = vec![0.0f64; nbins];
+        let mut mag_b = vec![0.0f64; nbins];
+        let mut f = 0;
+        while f < frames {
+            let a_silent = self.windowed(samples, f, &mut frame_a);
+            let has_b = f + 1 < frames;
+            let b_silent = !has_b || self.windowed(samples, f + 1, &mut frame_b);
+            // A frame of digital silence is left out of the pair, so its spectrum stays exactly
+            // zero (the other frame's rounding would otherwise leak into it).
+            for (k, z) in buffer.iter_mut().enumerate() {
+                let re = if a_silent { 0.0 } else { frame_a[k] };
+                let im = if b_silent { 0.0 } else { frame_b[k] };
+                *z = Complex::new(re, im);
+            }
+            self.fft.process_with_scratch(&mut buffer, &mut scratch);
+            for k in 0..nbins {
+                let (z, w) = (buffer[k], buffer[(n - k) % n]);
+                // X_a = (Z_k + conj Z_{N−k}) / 2, X_b = (Z_k − conj Z_{N−k}) / 2i.
+                let pa = 0.25 * ((z.re + w.re).powi(2) + (z.im - w.im).powi(2));
+                let pb = 0.25 * ((z.re - w.re).powi(2) + (z.im + w.im).powi(2));
+                mag_a[k] = self.magnitude(pa);
+                mag_b[k] = self.magnitude(pb);
+            }
+            self.mel_row(&mag_a, out.row_mut(f));
+            if has_b {
+                self.mel_row(&mag_b, out.row_mut(f + 1));
+            }
+            f += 2;
+        }
+        out
+    }
+
+    /// Writes frame `f`'s windowed samples into `frame`; true when they are all zero.
+    fn windowed(&self, samples: &[f32], f: usize, frame: &mut [f64]) -> bool {
         let offset = if self.center {
             (self.n_fft / 2) as isize
         } else {
             0
         };
         let n = samples.len() as isize;
-        for (f, mut row) in out.rows_mut().into_iter().enumerate() {
-            let start = (f * self.hop) as isize - offset;
-            if start >= 0 && start + self.n_fft as isize <= n {
-                let s = &samples[start as usize..start as usize + self.n_fft];
-                for ((v, &x), w) in input.iter_mut().zip(s).zip(&self.window) {
-                    *v = x as f64 * self.scale * w;
-                }
-            } else {
-                for (k, (v, w)) in input.iter_mut().zip(&self.window).enumerate() {
-                    *v = self.padded(samples, start + k as isize) * w;
-                }
+        let start = (f * self.hop) as isize - offset;
+        if start >= 0 && start + self.n_fft as isize <= n {
+            let s = &samples[start as usize..start as usize + self.n_fft];
+            for ((v, &x), w) in frame.iter_mut().zip(s).zip(&self.window) {
+                *v = x as f64 * self.scale * w;
             }
-            self.fft
-                .process_with_scratch(&mut input, &mut spectrum, &mut scratch)
-                .expect("buffers come from the plan");
-            for (m, c) in mag.iter_mut().zip(&spectrum) {
-                let p = c.norm_sqr();
-                *m = if self.power == 2.0 {
-                    p
-                } else {
-                    p.sqrt().powf(self.power)
-                };
-            }
-            for (v, (start, w)) in row.iter_mut().zip(&self.filters) {
-                let s: f64 = w.iter().zip(&mag[*start..]).map(|(a, b)| a * b).sum();
-                *v = (s + self.log_offset).ln();
+        } else {
+            for (k, (v, w)) in frame.iter_mut().zip(&self.window).enumerate() {
+                *v = self.padded(samples, start + k as isize) * w;
             }
         }
-        out
+        frame.iter().all(|&v| v == 0.0)
+    }
+
+    /// `|X|^power` from the power `|X|²`.
+    fn magnitude(&self, p: f64) -> f64 {
+        if self.power == 2.0 {
+            p
+        } else {
+            p.sqrt().powf(self.power)
+        }
+    }
+
+    /// The log mel energies of one magnitude spectrum.
+    fn mel_row(&self, mag: &[f64], mut row: ndarray::ArrayViewMut1<'_, f64>) {
+        for (v, (start, w)) in row.iter_mut().zip(&self.filters) {
+            let s: f64 = w.iter().zip(&mag[*start..]).map(|(a, b)| a * b).sum();
+            *v = (s + self.log_offset).ln();
+        }
     }
 }
 
