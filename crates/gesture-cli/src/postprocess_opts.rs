@@ -1,8 +1,9 @@
 //! The post-processing and BVH options of `generate`: the model's defaults, overridden by flags.
 
-use crate::generate_cmd::{GenerateArgs, Smooth};
+use crate::generate_cmd::GenerateArgs;
 use crate::output::write_atomic;
 use anyhow::Result;
+use clap::ValueEnum;
 use gesture_core::postprocess::{PostProcess, Smoothing};
 use gesture_core::Generator;
 use ndarray::Array2;
@@ -19,15 +20,12 @@ pub fn choose(default: &PostProcess, args: &GenerateArgs) -> PostProcess {
         p.hip_center = false;
     }
     if let Some(s) = args.smooth {
-        p.smooth = match s {
-            Smooth::None => Smoothing::None,
-            Smooth::Ma5 => Smoothing::MovingAverage { window: 5 },
-            Smooth::Euro => Smoothing::OneEuro(Default::default()),
-            Smooth::Savgol => Smoothing::Savgol {
-                window: 9,
-                order: 3,
-            },
-        };
+        // The flag's names are Smoothing's short names, so its defaults live in one place.
+        let name = s.to_possible_value().expect("no skipped values");
+        p.smooth = name
+            .get_name()
+            .parse::<Smoothing>()
+            .expect("every --smooth value is a Smoothing short name");
     }
     p
 }
@@ -48,4 +46,26 @@ pub fn write_bvh(
     let bvh = gen.to_bvh(positions)?;
     let text = gesture_core::bvh::to_string(&bvh)?;
     write_atomic(output, force, |w| Ok(w.write_all(text.as_bytes())?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate_cmd::Smooth;
+
+    #[test]
+    fn every_smooth_flag_is_a_smoothing_name() {
+        for s in Smooth::value_variants() {
+            let name = s.to_possible_value().expect("shown");
+            let parsed: Smoothing = name.get_name().parse().expect("a short name");
+            assert_eq!(parsed == Smoothing::None, *s == Smooth::None, "{s:?}");
+        }
+        assert_eq!(
+            "savgol".parse::<Smoothing>().expect("savgol"),
+            Smoothing::Savgol {
+                window: 9,
+                order: 3
+            }
+        );
+    }
 }

@@ -258,21 +258,18 @@ impl SpeechNet {
         }
         let frames = self.frames(x)?;
         let gx = self.gru.project(frames.view());
-        let y = self.gru.sequence_from(&gx, state);
-        let (t, dirs, h) = (y.nrows(), self.gru.directions.len(), self.gru.hidden());
-        let states = y
-            .as_standard_layout()
-            .as_slice()
-            .expect("standard")
-            .to_vec();
-        self.head(states, &[t, dirs, 1, h])
+        self.head_per_step(self.gru.sequence_from(&gx, state))
     }
 
     /// One output per frame of `x` from a causal pass over the whole sequence (Aud2Motion).
     pub fn sequence(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         let frames = self.frames(x)?;
         let gx = self.gru.project(frames.view());
-        let y = self.gru.sequence(&gx);
+        self.head_per_step(self.gru.sequence(&gx))
+    }
+
+    /// The head on every step's hidden states (`[T, dirs·H]`, as ONNX's `Y`).
+    fn head_per_step(&self, y: Array2<f32>) -> Result<Array2<f32>, NetworkError> {
         let (t, dirs, h) = (y.nrows(), self.gru.directions.len(), self.gru.hidden());
         let states = y
             .as_standard_layout()
