@@ -70,12 +70,120 @@ fn float_input(name: &str, rank: usize) -> ValueInfoProto {
     }
 }
 
-/// Decodes ONNX bytes.
+/// Decodes ONNX bytes. Weights kept in external files are refused: a bundle's graphs carry
+/// their weights, and nothing but the graph files and `bundle.json` is read.
 pub fn parse(bytes: &[u8]) -> Result<ModelProto, SplitError> {
     use tract_onnx::prelude::Framework;
-    tract_onnx::onnx()
+    let model = tract_onnx::onnx()
         .proto_model_for_read(&mut &bytes[..])
-        .map_err(|e| SplitError::Parse(format!("{e:#}")))
+        .map_err(|e| SplitError::Parse(format!("{e:#}")))?;
+    let external = model.graph.as_ref().and_then(|g| {
+        g.initializer
+            .iter()
+            .find(|t| t.data_location == Some(1) || !t.external_data.is_empty())
+    });
+    if let Some(t) = external {
+        let file = t
+            .external_data
+            .iter()
+            .find(|e| e.key == "location")
+            .map_or("another file", |e| e.value.as_str());
+        return Err(SplitError::Unsupported(format!(
+            "tensor '{}' keeps its data in {file}; save the graph as one file \
+             (onnx.save(model, path, save_as_external_data=False))",
+            t.name
+        )));
+    }
+    Ok(model)
+}
+
+/// Whether tensor `name` of `graph` is all zeros by construction: a zero constant, a
+/// `ConstantOfShape` of zero, or zeros reshaped, expanded, sliced, cast or transposed — the
+/// patterns PyTorch's legacy and dynamo exporters use for a GRU's initial state.
+fn is_zero(graph: &pb::GraphProto, consts: &HashMap<&str, &pb::TensorProto>, name: &str) -> bool {
+    let mut name = name;
+    // A bounded walk up the chain of shape-only operations.
+    for _ in 0..64 {
+        if let Some(t) = consts.get(name) {
+            return tensor_f32(t).is_ok_and(|(_, v)| v.iter().all(|&x| x == 0.0));
+        }
+        let Some(node) = graph
+            .node
+            .iter()
+            .find(|n| n.output.iter().any(|o| o == name))
+        else {
+            return false;
+        };
+        match node.op_type.as_str() {
+            "ConstantOfShape" => {
+                return match attr(node, "value").and_then(|a| a.t.as_ref()) {
+                    None => true,
+                    Some(t) => tensor_f32(t).is_ok_and(|(_, v)| v.iter().all(|&x| x == 0.0)),
+                }
+            }
+            "Expand" | "Slice" | "Reshape" | "Transpose" | "Identity" | "Unsqueeze" | "Squeeze"
+            | "Cast" | "Tile" => match node.input.first() {
+                Some(first) if !first.is_empty() => name = first,
+                _ => return false,
+            },
+            _ => return false,
+        }
+    }
+    false
+}
+
+/// Evaluates tensor `name` of `model` when it is computed from initializers and constants only
+/// (no graph input among its ancestors), by running that part of the graph with tract.
+fn fold_constant(model: &ModelProto, name: &str) -> Option<(Vec<usize>, Vec<f32>)> {
+    use tract_onnx::prelude::*;
+    let graph = model.graph.as_ref()?;
+    let initializers: HashSet<&str> = graph.initializer.iter().map(|t| t.name.as_str()).collect();
+    let producer: HashMap<&str, usize> = graph
+        .node
+        .iter()
+        .enumerate()
+        .flat_map(|(i, n)| n.output.iter().map(move |o| (o.as_str(), i)))
+        .collect();
+    let mut nodes = HashSet::new();
+    let mut stack = vec![name];
+    while let Some(t) = stack.pop() {
+        if t.is_empty() || initializers.contains(t) {
+            continue;
+        }
+        // Anything else without a producer is a graph input: not a constant.
+        let &i = producer.get(t)?;
+        if nodes.insert(i) {
+            stack.extend(graph.node[i].input.iter().map(String::as_str));
+        }
+    }
+    let mut order: Vec<usize> = nodes.into_iter().collect();
+    order.sort_unstable();
+    let used: HashSet<&str> = order
+        .iter()
+        .flat_map(|&i| graph.node[i].input.iter().map(String::as_str))
+        .collect();
+    let mut g = graph.clone();
+    g.node = order.iter().map(|&i| graph.node[i].clone()).collect();
+    g.initializer.retain(|t| used.contains(t.name.as_str()));
+    g.input.clear();
+    g.output = vec![ValueInfoProto {
+        name: name.to_string(),
+        ..Default::default()
+    }];
+    g.value_info.clear();
+    let mut m = model.clone();
+    m.graph = Some(g);
+    let plan = tract_onnx::onnx()
+        .model_for_proto_model(&m)
+        .ok()?
+        .into_optimized()
+        .ok()?
+        .into_runnable()
+        .ok()?;
+    let out = plan.run(tvec!()).ok()?;
+    let t = out.first()?.clone().into_tensor();
+    let values = t.try_as_plain_ram().ok()?.as_slice::<f32>().ok()?.to_vec();
+    Some((t.shape().to_vec(), values))
 }
 
 /// Float tensor data of an initializer or a Constant node's value.
@@ -165,15 +273,29 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     let weight = |k: usize, what: &str| -> Result<(Vec<usize>, Vec<f32>), SplitError> {
         let name = input_of(k)
             .ok_or_else(|| SplitError::Unsupported(format!("the GRU has no {what} input")))?;
-        let t = consts.get(name.as_str()).ok_or_else(|| {
-            SplitError::Unsupported(format!("the GRU's {what} ('{name}') is not a constant"))
-        })?;
-        tensor_f32(t)
+        match consts.get(name.as_str()) {
+            Some(t) => tensor_f32(t),
+            // The dynamo exporter reorders PyTorch's gates with Slice/Concat of the weights.
+            None => fold_constant(model, name).ok_or_else(|| {
+                SplitError::Unsupported(format!(
+                    "the GRU's {what} ('{name}') is not computed from constants alone"
+                ))
+            }),
+        }
     };
-    if input_of(4).is_some() || input_of(5).is_some() {
+    if input_of(4).is_some() {
         return Err(SplitError::Unsupported(
-            "GRU sequence_lens and initial_h inputs are not supported".into(),
+            "GRU sequence_lens inputs are not supported".into(),
         ));
+    }
+    // PyTorch's exporters always pass an initial state, computed as zeros of the batch's shape.
+    if let Some(h0) = input_of(5) {
+        if !is_zero(graph, &consts, h0) {
+            return Err(SplitError::Unsupported(format!(
+                "the GRU's initial_h ('{h0}') is not provably zero; only a zero initial state is \
+                 supported"
+            )));
+        }
     }
     if attr(gru_node, "clip").is_some() {
         return Err(SplitError::Unsupported(

@@ -1,0 +1,83 @@
+"""The paper's speech network in PyTorch (SPEC.md §4), shaped so that its ONNX export runs on the
+gesture runtime: frame-wise layers, one `nn.GRU`, and a head on the GRU's final state (window
+systems) or on every step (Aud2Motion).
+
+    3 × [Linear(width) → BatchNorm → ReLU → Dropout] per frame → GRU(hidden)
+      → BatchNorm → ReLU → Dropout → Linear(output)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+
+@dataclass(frozen=True)
+class SpeechNetConfig:
+    """Sizes of the speech network. The defaults are the paper's."""
+
+    input_dims: int
+    output_dims: int
+    width: int = 256
+    hidden: int = 256
+    layers: int = 3
+    dropout: float = 0.1
+    #: The paper's bidirectional GRU; Aud2Motion needs a forward one (it runs causally).
+    bidirectional: bool = True
+
+
+class _FrameNorm(nn.Module):
+    """BatchNorm over the feature axis of `[batch, time, features]`."""
+
+    def __init__(self, dims: int) -> None:
+        super().__init__()
+        self.norm = nn.BatchNorm1d(dims)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.norm(x.transpose(1, 2)).transpose(1, 2)
+
+
+class SpeechNetwork(nn.Module):
+    """Speech features → pose (Aud2Pose), motion code (SpeechE) or per-step pose (Aud2Motion).
+
+    `per_step=False`: input `[batch, 2C+1, D]` windows, output `[batch, output_dims]` from the
+    GRU's final state (both directions concatenated). `per_step=True`: input `[batch, T, D]`,
+    output `[batch, T, output_dims]`, one per step of a forward GRU.
+    """
+
+    def __init__(self, config: SpeechNetConfig, *, per_step: bool = False) -> None:
+        super().__init__()
+        if per_step and config.bidirectional:
+            raise ValueError("a per-step (Aud2Motion) network must use a forward GRU")
+        self.config = config
+        self.per_step = per_step
+        frame: list[nn.Module] = []
+        dims = config.input_dims
+        for _ in range(config.layers):
+            frame += [
+                nn.Linear(dims, config.width),
+                _FrameNorm(config.width),
+                nn.ReLU(),
+                nn.Dropout(config.dropout),
+            ]
+            dims = config.width
+        self.frame = nn.Sequential(*frame)
+        self.gru = nn.GRU(dims, config.hidden, batch_first=True,
+                          bidirectional=config.bidirectional)
+        state = config.hidden * (2 if config.bidirectional else 1)
+        self.state_dims = state
+        self.head_norm = _FrameNorm(state) if per_step else nn.BatchNorm1d(state)
+        self.head = nn.Sequential(nn.ReLU(), nn.Dropout(config.dropout),
+                                  nn.Linear(state, config.output_dims))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = self.frame(x)
+        steps, last = self.gru(h)
+        if self.per_step:
+            return self.head(self.head_norm(steps))
+        # [directions, batch, hidden] → [batch, directions·hidden], forward direction first.
+        # A constant target shape keeps the exported head independent of the input's shape.
+        state = last.transpose(0, 1).reshape(-1, self.state_dims)
+        return self.head(self.head_norm(state))
