@@ -4,6 +4,7 @@
 //! frame-wise input projection `W·x + Wb` be computed once per frame instead of once per window.
 
 use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView2, Axis};
+use wide::f32x8;
 
 /// A gate activation of the ONNX recurrent operators.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +49,39 @@ impl Activation {
             Activation::Relu => x.max(0.0),
         }
     }
+
+    /// Applies the activation to every value in place, eight at a time in SIMD lanes for the
+    /// sigmoid and tanh (their exponentials were a third of the paper-size network's time).
+    pub fn apply_slice(self, xs: &mut [f32]) {
+        let lanes = |xs: &mut [f32], f: fn(f32x8) -> f32x8| {
+            let mut chunks = xs.chunks_exact_mut(8);
+            for c in &mut chunks {
+                let v = f(f32x8::from(<[f32; 8]>::try_from(&*c).expect("eight")));
+                c.copy_from_slice(&v.to_array());
+            }
+            for x in chunks.into_remainder() {
+                *x = f(f32x8::splat(*x)).to_array()[0];
+            }
+        };
+        match self {
+            Activation::Sigmoid => lanes(xs, simd_sigmoid),
+            Activation::Tanh => lanes(xs, simd_tanh),
+            _ => xs.iter_mut().for_each(|x| *x = self.apply(*x)),
+        }
+    }
+}
+
+/// `1 / (1 + e^−x)`; the argument is clamped to ±80, where the result is 0 or 1 in f32
+/// anyway, because the SIMD exponential gives 0 beyond ±87.
+fn simd_sigmoid(x: f32x8) -> f32x8 {
+    let e = (-x.fast_max(f32x8::splat(-80.0)).fast_min(f32x8::splat(80.0))).exp();
+    f32x8::ONE / (f32x8::ONE + e)
+}
+
+/// `tanh x = 1 − 2 / (e^{2x} + 1)`, with the argument clamped to ±40 (tanh is ±1 in f32 there).
+fn simd_tanh(x: f32x8) -> f32x8 {
+    let e = (x.fast_max(f32x8::splat(-40.0)).fast_min(f32x8::splat(40.0)) * 2.0).exp();
+    f32x8::ONE - f32x8::splat(2.0) / (e + f32x8::ONE)
 }
 
 /// The weights of one direction of a GRU, in ONNX's gate order z, r, h.
@@ -227,8 +261,9 @@ impl Gru {
             let x = gx.row(s0 + k);
             let mut zr = sc.zr.row_mut(bi);
             for j in 0..2 * hid {
-                zr[j] = d.f.apply(x[j] + zr[j] + d.rb[j]);
+                zr[j] += x[j] + d.rb[j];
             }
+            d.f.apply_slice(zr.as_slice_mut().expect("rows are contiguous"));
         }
         if self.linear_before_reset {
             general_mat_mul(1.0, &sc.h, &d.rh_t, 0.0, &mut sc.hh);
@@ -249,17 +284,21 @@ impl Gru {
         for (bi, &s0) in starts.iter().enumerate() {
             let x = gx.row(s0 + k);
             let zr = sc.zr.row(bi);
-            let hh = sc.hh.row(bi);
-            let mut h = sc.h.row_mut(bi);
+            let mut hh = sc.hh.row_mut(bi);
+            // The candidate's pre-activation replaces hh, then its activation, in place.
             for j in 0..hid {
                 let rbh = d.rb[2 * hid + j];
-                let cand = if self.linear_before_reset {
-                    d.g.apply(x[2 * hid + j] + zr[hid + j] * (hh[j] + rbh))
+                hh[j] = if self.linear_before_reset {
+                    x[2 * hid + j] + zr[hid + j] * (hh[j] + rbh)
                 } else {
-                    d.g.apply(x[2 * hid + j] + hh[j] + rbh)
+                    x[2 * hid + j] + hh[j] + rbh
                 };
+            }
+            d.g.apply_slice(hh.as_slice_mut().expect("rows are contiguous"));
+            let mut h = sc.h.row_mut(bi);
+            for j in 0..hid {
                 let z = zr[j];
-                h[j] = (1.0 - z) * cand + z * h[j];
+                h[j] = (1.0 - z) * hh[j] + z * h[j];
             }
         }
     }
