@@ -164,7 +164,8 @@ pub fn intensity_track(
 
     let full_weight = lanes_sum(&weights);
 
-    let x: Vec<f64> = samples.iter().map(|&s| f64::from(s)).collect();
+    // Read as f32 and summed in f64: no f64 copy of the whole signal.
+    let x = samples;
     let n = x.len();
     let mut db = Vec::with_capacity(n_frames);
     for i in 0..n_frames {

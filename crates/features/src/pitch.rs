@@ -207,8 +207,9 @@ pub fn pitch_track(
             ),
         });
     };
-    let x: Vec<f64> = samples.iter().map(|&s| f64::from(s)).collect();
-    let mut analyser = FrameAnalyser::new(&x, sample_rate, config)?;
+    // The analysis reads the f32 samples directly (an f64 copy of an hour at 44.1 kHz would be
+    // 1.3 GB); every sum and product is still done in f64.
+    let mut analyser = FrameAnalyser::new(samples, sample_rate, config)?;
     let mut candidates = Candidates::new(n_frames, config.max_candidates);
     for i in 0..n_frames {
         analyser.analyse(t1 + i as f64 * time_step, candidates.frame_mut(i))?;

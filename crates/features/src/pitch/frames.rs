@@ -88,7 +88,7 @@ impl Candidates {
 
 /// Autocorrelation analysis of frames of one signal, planned once.
 pub(super) struct FrameAnalyser<'a> {
-    x: &'a [f64],
+    x: &'a [f32],
     sample_rate: f64,
     dx: f64,
     floor: f64,
@@ -125,7 +125,7 @@ fn fft_error(e: impl std::fmt::Display) -> FeatureError {
 
 impl<'a> FrameAnalyser<'a> {
     /// Plans the analysis of `x` (mono) at `sample_rate` with `config`.
-    pub fn new(x: &'a [f64], sample_rate: f64, config: &PitchConfig) -> Result<Self> {
+    pub fn new(x: &'a [f32], sample_rate: f64, config: &PitchConfig) -> Result<Self> {
         let dx = 1.0 / sample_rate;
         let periods_per_window = 3.0;
         let raw_len = (periods_per_window / config.floor / dx).floor() as usize;
@@ -240,7 +240,7 @@ impl<'a> FrameAnalyser<'a> {
             .zip(inside)
             .zip(&self.window[skip..])
         {
-            *b = (s - mean) * w;
+            *b = (f64::from(s) - mean) * w;
         }
         let tail = skip + inside.len();
         for (b, &w) in frame[tail..].iter_mut().zip(&self.window[tail..]) {
@@ -349,17 +349,18 @@ impl<'a> FrameAnalyser<'a> {
 }
 
 /// The part of `x[start..end]` that lies inside `x` (indices may run past either end).
-fn within(x: &[f64], start: isize, end: isize) -> &[f64] {
+fn within<T>(x: &[T], start: isize, end: isize) -> &[T] {
     let n = x.len() as isize;
     let (a, b) = (start.clamp(0, n), end.clamp(0, n));
     &x[a as usize..b.max(a) as usize]
 }
 
 /// Largest absolute deviation of `x` from its mean.
-fn global_peak(x: &[f64]) -> f64 {
+fn global_peak(x: &[f32]) -> f64 {
     if x.is_empty() {
         return 0.0;
     }
-    let mean = x.iter().sum::<f64>() / x.len() as f64;
-    x.iter().fold(0.0f64, |m, v| m.max((v - mean).abs()))
+    let mean = x.iter().map(|&v| f64::from(v)).sum::<f64>() / x.len() as f64;
+    x.iter()
+        .fold(0.0f64, |m, &v| m.max((f64::from(v) - mean).abs()))
 }
