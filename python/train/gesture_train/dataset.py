@@ -77,7 +77,10 @@ class Take:
     name: str
     features: np.ndarray
     motion: np.ndarray
-    columns: list[str]
+    #: The skeleton of the motion's joints, as a bundle's `motion.joints` lists them.
+    joints: list[dict]
+    #: Whether `motion` holds velocities after the positions.
+    velocities: bool
     fps: float
 
 
@@ -132,8 +135,11 @@ def load_take(
     t = min(len(features), len(motion))
     if t == 0:
         raise DatasetError(f"{pair.audio} / {pair.motion}: no common frames")
+    joints = [{"name": n, "parent": p, "offset": o}
+              for n, p, o in zip(sidecar["joints"], sidecar["parents"], sidecar["offsets"],
+                                 strict=True)]
     return Take(pair.name, features[:t].astype(np.float32), motion[:t].astype(np.float32),
-                list(sidecar.get("columns", [])), fps)
+                joints, velocities, fps)
 
 
 def context_windows(features: np.ndarray, padding: Sequence[float], context: int) -> np.ndarray:
@@ -158,6 +164,15 @@ class Normalisation:
         mean = flat.mean(axis=0)
         std = flat.std(axis=0)
         return cls(mean, np.where(std > 1e-8, std, 1.0))
+
+    @classmethod
+    def fit_peak(cls, x: np.ndarray) -> Normalisation:
+        """Scaled by each dimension's largest deviation from its mean, so values lie in [−1, 1]
+        (what a tanh output can reach; the authors' code normalised motion this way)."""
+        flat = x.reshape(-1, x.shape[-1]).astype(np.float64)
+        mean = flat.mean(axis=0)
+        peak = np.abs(flat - mean).max(axis=0)
+        return cls(mean, np.where(peak > 1e-8, peak, 1.0))
 
     def apply(self, x: np.ndarray) -> np.ndarray:
         return ((x - self.mean) / self.scale).astype(np.float32)

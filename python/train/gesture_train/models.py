@@ -81,3 +81,40 @@ class SpeechNetwork(nn.Module):
         # A constant target shape keeps the exported head independent of the input's shape.
         state = last.transpose(0, 1).reshape(-1, self.state_dims)
         return self.head(self.head_norm(state))
+
+
+class MotionAutoencoder(nn.Module):
+    """The denoising autoencoder of Aud2Repr2Pose (SPEC.md §4): one tanh bottleneck layer and a
+    tanh output, trained on motion with Gaussian input noise of `noise` × each dimension's
+    standard deviation and dropout on the layer inputs. MotionD is `decode`."""
+
+    def __init__(self, dims: int, bottleneck: int, *, noise_std: torch.Tensor | None = None,
+                 noise: float = 0.05, dropout: float = 0.1) -> None:
+        super().__init__()
+        self.encoder = nn.Linear(dims, bottleneck)
+        self.decoder = nn.Linear(bottleneck, dims)
+        self.drop = nn.Dropout(dropout)
+        std = torch.ones(dims) if noise_std is None else noise_std.float()
+        self.register_buffer("noise_scale", noise * std)
+
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.encoder(self.drop(x)))
+
+    def decode(self, code: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.decoder(self.drop(code)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.training:
+            x = x + torch.randn_like(x) * self.noise_scale
+        return self.decode(self.encode(x))
+
+
+class MotionDecoder(nn.Module):
+    """MotionD alone, for export: code → normalised motion."""
+
+    def __init__(self, autoencoder: MotionAutoencoder) -> None:
+        super().__init__()
+        self.autoencoder = autoencoder
+
+    def forward(self, code: torch.Tensor) -> torch.Tensor:
+        return self.autoencoder.decode(code)

@@ -58,6 +58,18 @@ def export_speech_network(
     return path
 
 
+def export_motion_decoder(decoder: torch.nn.Module, code_size: int, path: Path) -> Path:
+    """Writes MotionD as ONNX: input `code` `[batch, code_size]` → output `motion`."""
+    decoder.eval()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(decoder, (torch.zeros(3, code_size),), str(path),
+                          input_names=["code"], output_names=["motion"],
+                          dynamic_axes={"code": {0: "batch"}, "motion": {0: "batch"}},
+                          dynamo=False, opset_version=LEGACY_OPSET)
+    return path
+
+
 def speech_bundle(
     directory: Path,
     *,
@@ -73,14 +85,21 @@ def speech_bundle(
     onnx_file: str = "speech.onnx",
     name: str = "trained",
     provenance: dict[str, Any] | None = None,
+    velocities: bool = False,
+    input_norm: dict[str, list[float]] | None = None,
+    decoder: tuple[str, int] | None = None,
 ) -> Path:
-    """Writes `bundle.json` for one speech network already saved as `directory/onnx_file`
-    (Aud2Pose or Aud2Motion; positions as `joint-xyz` in cm, the first `3·len(joints)` output
-    columns)."""
-    if system not in ("aud2pose", "aud2motion"):
-        raise ValueError(f"speech_bundle writes aud2pose or aud2motion bundles, not {system}")
+    """Writes `bundle.json` for networks already saved in `directory`: the speech network
+    `onnx_file` and, for Aud2Repr2Pose, `decoder` = (MotionD's file, code size). The motion is
+    `joint-xyz` positions in cm (then velocities when `velocities`); `output_mean`/`output_scale`
+    undo the normalisation of those `output_dims` columns."""
+    if system not in ("aud2pose", "aud2motion", "aud2repr2pose"):
+        raise ValueError(f"unknown system {system}")
+    if (system == "aud2repr2pose") != (decoder is not None):
+        raise ValueError("a motion decoder goes with aud2repr2pose, and only with it")
     per_step = system == "aud2motion"
     d = len(padding)
+    speech_out = decoder[1] if decoder is not None else output_dims
     manifest = {
         "format": FORMAT,
         "version": VERSION,
@@ -90,21 +109,21 @@ def speech_bundle(
         "features": features,
         "context": 0 if per_step else context,
         "padding": padding,
-        "input_norm": None,
+        "input_norm": input_norm,
         "networks": {
             "speech": {
                 "file": onnx_file,
                 "input": "features",
                 "input_shape": ["batch", "time", d] if per_step else ["batch", 2 * context + 1, d],
                 "output": "out",
-                "output_shape": ["batch", "time", output_dims] if per_step
-                else ["batch", output_dims],
+                "output_shape": ["batch", "time", speech_out] if per_step
+                else ["batch", speech_out],
             }
         },
         "output_norm": {"mean": output_mean, "scale": output_scale},
         "motion": {
             "units": "cm",
-            "columns": "positions",
+            "columns": "positions+velocities" if velocities else "positions",
             "layout": "joint-xyz",
             "hip_centred": False,
             "joints": joints,
@@ -113,5 +132,13 @@ def speech_bundle(
         "provenance": provenance or {"source": "gesture_train"},
         "license": "Apache-2.0",
     }
+    if decoder is not None:
+        manifest["networks"]["motion_decoder"] = {  # type: ignore[index]
+            "file": decoder[0],
+            "input": "code",
+            "input_shape": ["batch", decoder[1]],
+            "output": "motion",
+            "output_shape": ["batch", output_dims],
+        }
     write_manifest(directory, manifest)
     return directory
