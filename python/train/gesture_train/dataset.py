@@ -84,7 +84,8 @@ class Take:
     fps: float
 
 
-def _cli() -> Path:
+def default_cli() -> Path:
+    """GESTURE_CLI, or the release build in this checkout."""
     repo = Path(__file__).resolve().parents[3]
     return Path(os.environ.get("GESTURE_CLI", repo / "target" / "release" / "gesture-cli"))
 
@@ -108,7 +109,7 @@ def load_take(
 ) -> Take:
     """Features and positions of `pair` at the configuration's frame rate, cut to their common
     length, computed by gesture-cli once and then read from `cache`."""
-    cli = cli or _cli()
+    cli = cli or default_cli()
     fps = float(feature_config["fps"])
     motion_args = ["--fps", repr(fps)]
     if velocities:

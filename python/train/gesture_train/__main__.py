@@ -1,0 +1,122 @@
+"""`python -m gesture_train fit`: train one system on a folder of paired recordings and write a
+bundle that `gesture-cli generate --model` runs.
+
+    python -m gesture_train fit --data ../shared/data/paired/zeggs --system aud2repr2pose \\
+        --out bundles/zeggs-a2r2p --epochs 120 --seed 1
+
+Features and positions come from `gesture-cli features` / `gesture-cli motion` (GESTURE_CLI, or
+target/release/gesture-cli). One recording is split in time (the last `--test-seconds` held
+out, `--dev-seconds` before them for early stopping, a window's gap between); several are split
+by file. `--config FILE.json` sets any of the sizes and optimiser settings; flags override it.
+Interrupted runs resume from `--checkpoint-dir`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from dataclasses import fields, replace
+from pathlib import Path
+
+from gesture_train.dataset import (
+    DatasetError,
+    default_cli,
+    find_pairs,
+    load_take,
+    split_files,
+    split_take,
+)
+from gesture_train.systems import SYSTEMS, Frames, SystemConfig, train_system
+from gesture_train.training import FitConfig
+
+
+def _features(cli: Path, preset: str | None, config: Path | None) -> tuple[dict, list[float]]:
+    src = ["--config", str(config)] if config is not None else ["--preset", preset or "mfcc"]
+
+    def out(flag: str) -> str:
+        return subprocess.run([str(cli), "features", *src, flag], check=True,
+                              capture_output=True, text=True).stdout
+
+    return json.loads(out("--print-config")), json.loads(out("--print-padding"))
+
+
+def _config(args: argparse.Namespace) -> SystemConfig:
+    settings: dict = json.loads(args.config.read_text()) if args.config else {}
+    fit_keys = {f.name for f in fields(FitConfig)}
+    sys_keys = {f.name for f in fields(SystemConfig)} - {"system", "fit"}
+    unknown = set(settings) - fit_keys - sys_keys
+    if unknown:
+        raise SystemExit(f"{args.config}: unknown settings {', '.join(sorted(unknown))}")
+    fit = FitConfig(**{k: v for k, v in settings.items() if k in fit_keys})
+    for flag in ("epochs", "seed", "device"):
+        if getattr(args, flag) is not None:
+            fit = replace(fit, **{flag: getattr(args, flag)})
+    if args.checkpoint_dir is not None:
+        fit = replace(fit, checkpoint=args.checkpoint_dir / "checkpoint.pt")
+    return SystemConfig(system=args.system, fit=fit,
+                        **{k: v for k, v in settings.items() if k in sys_keys})
+
+
+def fit_command(args: argparse.Namespace) -> int:
+    cli = default_cli()
+    features, padding = _features(cli, args.preset, args.features_config)
+    config = _config(args)
+    pairs = find_pairs(args.data, args.pairs)
+    cache = args.cache or (args.out.parent / f".{args.out.name}-cache")
+    takes = [load_take(p, features, cache, velocities=not args.no_velocities,
+                       hip_center=args.hip_center, cli=cli) for p in pairs]
+    fps = float(features["fps"])
+    if len(takes) == 1:
+        take = takes[0]
+        spans = split_take(len(take.features), test=round(args.test_seconds * fps),
+                           dev=round(args.dev_seconds * fps), context=config.context)
+        train, dev = Frames([(take, *spans.train)]), Frames([(take, *spans.dev)])
+        print(f"{take.name}: train frames {spans.train}, dev {spans.dev}, test {spans.test}",
+              file=sys.stderr)
+    else:
+        n = len(pairs)
+        tr, dv, _ = split_files(pairs, dev=max(1, n // 10), test=max(1, n // 10))
+        by_name = {t.name: t for t in takes}
+        train = Frames([(by_name[p.name], 0, len(by_name[p.name].features)) for p in tr])
+        dev = Frames([(by_name[p.name], 0, len(by_name[p.name].features)) for p in dv])
+    trained = train_system(config, train, dev, features=features, padding=padding, out=args.out)
+    for name, r in trained.results.items():
+        print(f"{name}: best dev loss {min(r.dev_loss):.5f} at epoch {r.best_epoch + 1}",
+              file=sys.stderr)
+    print(args.out)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m gesture_train")
+    sub = parser.add_subparsers(dest="command", required=True)
+    f = sub.add_parser("fit", help="train a system and write its bundle")
+    f.add_argument("--data", type=Path, required=True, help="folder of audio + BVH pairs")
+    f.add_argument("--pairs", type=Path, help="CSV listing audio,motion pairs under --data")
+    f.add_argument("--system", choices=SYSTEMS, required=True)
+    f.add_argument("--out", type=Path, required=True, help="bundle directory to write")
+    f.add_argument("--preset", help="feature preset (default mfcc)")
+    f.add_argument("--features-config", type=Path, help="FeatureConfig JSON instead of a preset")
+    f.add_argument("--config", type=Path, help="JSON of SystemConfig/FitConfig settings")
+    f.add_argument("--epochs", type=int)
+    f.add_argument("--seed", type=int)
+    f.add_argument("--device", help="cpu, cuda, cuda:N or auto")
+    f.add_argument("--test-seconds", type=float, default=14.0)
+    f.add_argument("--dev-seconds", type=float, default=6.0)
+    f.add_argument("--no-velocities", action="store_true",
+                   help="positions only (the paper's English setting)")
+    f.add_argument("--hip-center", action="store_true", help="train on hip-centred motion")
+    f.add_argument("--cache", type=Path, help="where features and positions are cached")
+    f.add_argument("--checkpoint-dir", type=Path, help="checkpoints; a rerun resumes from them")
+    args = parser.parse_args(argv)
+    try:
+        return fit_command(args)
+    except DatasetError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
