@@ -132,6 +132,30 @@ fn is_zero(graph: &pb::GraphProto, consts: &HashMap<&str, &pb::TensorProto>, nam
     false
 }
 
+/// The model made of `nodes` (indices into `model`'s graph, in order) with the initializers they
+/// read, and the given graph inputs and outputs.
+fn subgraph(
+    model: &ModelProto,
+    nodes: &[usize],
+    inputs: Vec<ValueInfoProto>,
+    outputs: Vec<ValueInfoProto>,
+) -> ModelProto {
+    let graph = model.graph.as_ref().expect("checked by the caller");
+    let used: HashSet<&str> = nodes
+        .iter()
+        .flat_map(|&i| graph.node[i].input.iter().map(String::as_str))
+        .collect();
+    let mut g = graph.clone();
+    g.node = nodes.iter().map(|&i| graph.node[i].clone()).collect();
+    g.initializer.retain(|t| used.contains(t.name.as_str()));
+    g.input = inputs;
+    g.output = outputs;
+    g.value_info.clear();
+    let mut m = model.clone();
+    m.graph = Some(g);
+    m
+}
+
 /// Evaluates tensor `name` of `model` when it is computed from initializers and constants only
 /// (no graph input among its ancestors), by running that part of the graph with tract.
 fn fold_constant(model: &ModelProto, name: &str) -> Option<(Vec<usize>, Vec<f32>)> {
@@ -158,21 +182,11 @@ fn fold_constant(model: &ModelProto, name: &str) -> Option<(Vec<usize>, Vec<f32>
     }
     let mut order: Vec<usize> = nodes.into_iter().collect();
     order.sort_unstable();
-    let used: HashSet<&str> = order
-        .iter()
-        .flat_map(|&i| graph.node[i].input.iter().map(String::as_str))
-        .collect();
-    let mut g = graph.clone();
-    g.node = order.iter().map(|&i| graph.node[i].clone()).collect();
-    g.initializer.retain(|t| used.contains(t.name.as_str()));
-    g.input.clear();
-    g.output = vec![ValueInfoProto {
+    let output = ValueInfoProto {
         name: name.to_string(),
         ..Default::default()
-    }];
-    g.value_info.clear();
-    let mut m = model.clone();
-    m.graph = Some(g);
+    };
+    let m = subgraph(model, &order, Vec::new(), vec![output]);
     let plan = tract_onnx::onnx()
         .model_for_proto_model(&m)
         .ok()?
@@ -486,22 +500,8 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
         GruOutput::Final => y_h.expect("read above"),
         GruOutput::Sequence => y.expect("read above"),
     };
-    let subgraph = |nodes: &[usize], inputs: Vec<ValueInfoProto>, outputs: Vec<ValueInfoProto>| {
-        let used: HashSet<&str> = nodes
-            .iter()
-            .flat_map(|&i| graph.node[i].input.iter().map(String::as_str))
-            .collect();
-        let mut g = graph.clone();
-        g.node = nodes.iter().map(|&i| graph.node[i].clone()).collect();
-        g.initializer.retain(|t| used.contains(t.name.as_str()));
-        g.input = inputs;
-        g.output = outputs;
-        g.value_info.clear();
-        let mut m = model.clone();
-        m.graph = Some(g);
-        m
-    };
     let pre = subgraph(
+        model,
         &pre_nodes,
         vec![graph_input.clone()],
         vec![ValueInfoProto {
@@ -514,6 +514,7 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
         GruOutput::Sequence => 4,
     };
     let post = subgraph(
+        model,
         &post_nodes,
         vec![float_input(gru_out_name, post_rank)],
         vec![ValueInfoProto {
