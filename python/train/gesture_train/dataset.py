@@ -118,8 +118,11 @@ def load_take(
         motion_args.append("--hip-center")
     if joints:
         motion_args += ["--joints", ",".join(joints)]
+    # Size and modification time in the key: a recording replaced under the same name is redone.
+    stamp = [(p.stat().st_size, p.stat().st_mtime_ns) for p in (pair.audio, pair.motion)]
     recipe = {"features": feature_config, "motion": motion_args,
-              "audio": str(pair.audio.resolve()), "bvh": str(pair.motion.resolve())}
+              "audio": str(pair.audio.resolve()), "bvh": str(pair.motion.resolve()),
+              "files": stamp}
     key = hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:16]
     cache.mkdir(parents=True, exist_ok=True)
     feats_path = cache / f"{pair.name}.{key}.features.npy"
