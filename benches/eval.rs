@@ -1,10 +1,10 @@
 //! Evaluation benchmark: 45 one-minute sequences (75 joints, 20 fps) of synthetic smooth motion,
 //! one predicted system, every figure (APE, MAE, kinematics, histograms + Hellinger, CCA).
 //!
-//! `cargo bench --bench eval` — 2026-12-13, 2 shared vCPUs (load average ~7 from parallel
-//! builds), release profile: 6.8 s per evaluation (6.5–7.1 s). Profile: ~45% in the CCA's PCA
-//! (225×225 covariance products and nalgebra's symmetric eigendecomposition, one per sequence
-//! and set), the rest in finite differences, binning and the 99.5th-percentile selection.
+//! `cargo bench --bench eval` — 2026-12-13, 2 shared vCPUs (a CI build beside it), release
+//! profile: 1.58 s per evaluation; 2.97 s before the CCA's PCA kept only its leading
+//! eigenpairs (subspace iteration instead of nalgebra's full 225×225 decomposition) and computed
+//! half of the symmetric covariance product.
 //! Sequences run in parallel on `available_parallelism` threads.
 
 use criterion::{criterion_group, criterion_main, Criterion};

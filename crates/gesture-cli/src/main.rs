@@ -17,6 +17,11 @@ mod usage;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 
+/// mimalloc instead of the system allocator: eval and generate allocate many multi-megabyte
+/// arrays, which glibc maps fresh (and the kernel zero-fills) each time.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Speech-driven 3D co-speech gesture generation (Aud2Repr2Pose and baselines) and its
 /// evaluation.
 #[derive(Parser, Debug)]

@@ -9,8 +9,10 @@
 //! from saturating at 1 when dims (225 for 75 joints) approach the frame count. GENEA's scripts
 //! fit scikit-learn's iterative `CCA(n_components=1)` instead; this is the closed form.
 
+use super::eigen::leading_eigenpairs;
 use super::{MetricsError, Result};
-use ndarray::{Array2, ArrayView2, Axis};
+use ndarray::linalg::general_mat_mul;
+use ndarray::{s, Array2, ArrayView2, Axis};
 
 /// How the sequences are reduced before CCA.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,29 +55,28 @@ impl PrincipalBasis {
             .mean_axis(Axis(0))
             .unwrap_or_else(|| ndarray::Array1::zeros(dims));
         let centred = &x - &mean;
-        let cov = centred.t().dot(&centred);
-        let eig = nalgebra::DMatrix::from_fn(dims, dims, |i, j| cov[(i, j)]).symmetric_eigen();
-        let mut order: Vec<usize> = (0..dims).collect();
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-        let largest = order.first().map_or(0.0, |&i| eig.eigenvalues[i]);
+        let cov = gram(centred.view());
+        let limit = if options.components == 0 {
+            dims
+        } else {
+            options.components.min(dims)
+        };
+        let cov = nalgebra::DMatrix::from_fn(dims, dims, |i, j| cov[(i, j)]);
+        let eig = leading_eigenpairs(&cov, limit);
+        let largest = eig.values.first().copied().unwrap_or(0.0);
         // Per-column variance below (1e-8 cm)^2 everywhere: the sequence does not move.
         if largest / frames as f64 <= 1e-16 {
             return Err(MetricsError::Degenerate(
                 "the sequence does not move (all coordinates constant)".into(),
             ));
         }
-        let limit = if options.components == 0 {
-            dims
-        } else {
-            options.components.min(dims)
-        };
-        let kept: Vec<usize> = order
-            .into_iter()
-            .take(limit)
-            .take_while(|&i| eig.eigenvalues[i] > options.rank_tolerance * largest)
-            .collect();
-        let basis = Array2::from_shape_fn((dims, kept.len()), |(r, c)| {
-            eig.eigenvectors[(r, kept[c])] / eig.eigenvalues[kept[c]].sqrt()
+        let kept = eig
+            .values
+            .iter()
+            .take_while(|&&v| v > options.rank_tolerance * largest)
+            .count();
+        let basis = Array2::from_shape_fn((dims, kept), |(r, c)| {
+            eig.vectors[(r, c)] / eig.values[c].sqrt()
         });
         Ok(PrincipalBasis {
             scores: centred.dot(&basis),
@@ -101,6 +102,26 @@ impl PrincipalBasis {
         let top = sv.iter().copied().fold(0.0f64, f64::max);
         Ok(top.min(1.0))
     }
+}
+
+/// `XᵀX`, computing only the blocks on and above the diagonal (two thirds of the products for
+/// 75 joints) and mirroring the rest.
+fn gram(x: ArrayView2<'_, f64>) -> Array2<f64> {
+    const BLOCK: usize = 80;
+    let dims = x.ncols();
+    let mut out = Array2::<f64>::zeros((dims, dims));
+    for i in (0..dims).step_by(BLOCK) {
+        let ie = (i + BLOCK).min(dims);
+        let xi = x.slice(s![.., i..ie]);
+        let mut row = out.slice_mut(s![i..ie, i..]);
+        general_mat_mul(1.0, &xi.t(), &x.slice(s![.., i..]), 0.0, &mut row);
+    }
+    for r in 0..dims {
+        for c in 0..r {
+            out[(r, c)] = out[(c, r)];
+        }
+    }
+    out
 }
 
 /// First canonical correlation of `x` and `y` (`[frames, dims]` each, same frames).
@@ -155,6 +176,13 @@ mod tests {
         }
         let pearson = (sab / (saa * sbb).sqrt()).abs();
         assert!((r - pearson).abs() < 1e-10, "{r} vs {pearson}");
+    }
+
+    #[test]
+    fn gram_matches_the_full_product() {
+        let x = Array2::from_shape_fn((97, 203), |(t, c)| ((t * 31 + c * 17) % 23) as f64 - 11.0);
+        let diff = gram(x.view()) - x.t().dot(&x);
+        assert_eq!(diff.iter().fold(0.0f64, |m, v| m.max(v.abs())), 0.0);
     }
 
     #[test]

@@ -89,9 +89,17 @@ impl JointSet {
 
 /// The columns of `joints` (x, y, z each) of a `[frames, joints * 3]` array, in that order.
 pub fn select_joints(positions: ArrayView2<'_, f64>, joints: &[usize]) -> Array2<f64> {
-    Array2::from_shape_fn((positions.nrows(), joints.len() * 3), |(t, c)| {
-        positions[(t, 3 * joints[c / 3] + c % 3)]
-    })
+    let columns: Vec<usize> = joints
+        .iter()
+        .flat_map(|&j| [3 * j, 3 * j + 1, 3 * j + 2])
+        .collect();
+    let mut out = Array2::zeros((positions.nrows(), columns.len()));
+    for (mut to, from) in out.rows_mut().into_iter().zip(positions.rows()) {
+        for (t, &c) in to.iter_mut().zip(&columns) {
+            *t = from[c];
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 //! [`MeanStd`]; every figure carries its [`Unit`].
 
 mod cca;
+mod eigen;
 mod histogram;
 mod joints;
 mod kinematics;
