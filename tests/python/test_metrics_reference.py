@@ -113,7 +113,9 @@ def resample(pos: np.ndarray, fps_in: float, fps_out: float) -> np.ndarray:
     t_in = np.arange(len(pos)) / fps_in
     t_out = np.arange(0.0, t_in[-1] + 1e-9, 1.0 / fps_out)
     flat = pos.reshape(len(pos), -1)
-    out = np.stack([np.interp(t_out, t_in, flat[:, c]) for c in range(flat.shape[1])], axis=1)
+    out = np.stack(
+        [np.interp(t_out, t_in, flat[:, c]) for c in range(flat.shape[1])], axis=1
+    )
     return out.reshape(len(t_out), *pos.shape[1:])
 
 
@@ -152,7 +154,9 @@ def first_cca(x: np.ndarray, y: np.ndarray, k: int) -> float:
 # Fixture: reference and two systems on disk
 
 
-def write_set(root: Path, seqs: dict[str, np.ndarray], names: list[str], dtype: type) -> None:
+def write_set(
+    root: Path, seqs: dict[str, np.ndarray], names: list[str], dtype: type
+) -> None:
     root.mkdir(parents=True, exist_ok=True)
     for key, pos in seqs.items():
         np.save(root / f"{key}.npy", pos.reshape(len(pos), -1).astype(dtype))
@@ -189,8 +193,10 @@ def dataset(tmp_path_factory: pytest.TempPathFactory, motion) -> dict:
     for key, p in ref.items():
         flat = p.reshape(len(p), -1)
         sm = np.stack(
-            [np.convolve(np.pad(flat[:, c], 4, mode="edge"), kernel, "valid") for c in
-             range(flat.shape[1])],
+            [
+                np.convolve(np.pad(flat[:, c], 4, mode="edge"), kernel, "valid")
+                for c in range(flat.shape[1])
+            ],
             axis=1,
         )
         smoothed[key] = sm.reshape(p.shape)
@@ -199,7 +205,10 @@ def dataset(tmp_path_factory: pytest.TempPathFactory, motion) -> dict:
     write_set(tmp / "smoothed", smoothed, names, np.float32)
     # read back what the CLI will read (float32 rounding included)
     loaded = {
-        s: {k: np.load(tmp / s / f"{k}.npy").astype(np.float64).reshape(-1, 75, 3) for k in ref}
+        s: {
+            k: np.load(tmp / s / f"{k}.npy").astype(np.float64).reshape(-1, 75, 3)
+            for k in ref
+        }
         for s in ("reference", "delayed", "smoothed")
     }
     return {"tmp": tmp, "names": names, "sets": loaded, "keys": list(ref)}
@@ -237,10 +246,16 @@ def report(dataset) -> dict:
     tmp = dataset["tmp"]
     out = tmp / "report.json"
     res = run_cli(
-        "--reference", str(tmp / "reference"),
-        "--predicted", str(tmp / "delayed"),
-        "--predicted", str(tmp / "smoothed"),
-        "--json", str(out), "--plot", str(tmp / "hist.png"),
+        "--reference",
+        str(tmp / "reference"),
+        "--predicted",
+        str(tmp / "delayed"),
+        "--predicted",
+        str(tmp / "smoothed"),
+        "--json",
+        str(out),
+        "--plot",
+        str(tmp / "hist.png"),
     )
     assert res.returncode == 0, res.stderr
     print(res.stdout)
@@ -268,7 +283,12 @@ def test_position_errors_and_kinematics(report, dataset) -> None:
     for sys in [report["reference"], *report["systems"]]:
         name = "reference" if sys["name"] == "ground truth" else sys["name"]
         per = {p["name"]: p for p in sys["per_sequence"]}
-        figs: dict[str, list[float]] = {"speed": [], "acceleration": [], "jerk": [], "ape": []}
+        figs: dict[str, list[float]] = {
+            "speed": [],
+            "acceleration": [],
+            "jerk": [],
+            "ape": [],
+        }
         for k, pos in cut[name].items():
             for key, order in (("speed", 1), ("acceleration", 2), ("jerk", 3)):
                 v = diff_norms(pos, order).mean() * FPS**order
@@ -282,16 +302,28 @@ def test_position_errors_and_kinematics(report, dataset) -> None:
                 for c in range(3):
                     close(per[k]["mae_xyz"][c], mae[c], what=f"{name} {k} mae")
                 figs["ape"].append(ape)
-        units = {"speed": "cm/s", "acceleration": "cm/s^2", "jerk": "cm/s^3", "ape": "cm"}
+        units = {
+            "speed": "cm/s",
+            "acceleration": "cm/s^2",
+            "jerk": "cm/s^3",
+            "ape": "cm",
+        }
         for key, values in figs.items():
             if not values:
                 assert sys[key] is None
                 continue
             close(sys[key]["mean"], float(np.mean(values)), what=f"{name} {key} mean")
-            close(sys[key]["std"], float(np.std(values)), rel=1e-7, what=f"{name} {key} std")
+            close(
+                sys[key]["std"],
+                float(np.std(values)),
+                rel=1e-7,
+                what=f"{name} {key} std",
+            )
             assert sys[key]["unit"] == units[key] == report["units"][key]
-            print(f"{sys['name']:>12} {key:>12}: {np.mean(values):9.3f} ± {np.std(values):.3f}"
-                  f" {units[key]}")
+            print(
+                f"{sys['name']:>12} {key:>12}: {np.mean(values):9.3f} ± {np.std(values):.3f}"
+                f" {units[key]}"
+            )
 
 
 def _set_indices(names: list[str]) -> dict[str, list[int]]:
@@ -307,8 +339,10 @@ def check_histograms(report: dict, dataset: dict, scale: float, edges_for) -> No
     sets = _set_indices(dataset["names"])
     by_set = {h["set"]: h for h in report["histogram_sets"]}
     for label, idx in sets.items():
-        ref_speeds = {k: diff_norms(p, 1)[:, idx].ravel() * scale
-                      for k, p in cut["reference"].items()}
+        ref_speeds = {
+            k: diff_norms(p, 1)[:, idx].ravel() * scale
+            for k, p in cut["reference"].items()
+        }
         edges = edges_for(np.concatenate(list(ref_speeds.values())))
         info = by_set[label]
         assert info["available"]
@@ -331,19 +365,37 @@ def check_histograms(report: dict, dataset: dict, scale: float, edges_for) -> No
                 h = hist(v)
                 d = hellinger(ref_h[k], h)
                 close(per[k]["hellinger"][label], d, rel=1e-9, what=f"{label} {k}")
-                close(per[k]["outside_fraction"][label], 1.0 - h.sum() / v.size, what="outside")
+                close(
+                    per[k]["outside_fraction"][label],
+                    1.0 - h.sum() / v.size,
+                    what="outside",
+                )
                 dists.append(d)
                 pooled = pooled + h
                 total += v.size
                 inside += int(h.sum())
-            close(entry["per_sequence"]["mean"], float(np.mean(dists)), what=f"{label} mean")
-            close(entry["per_sequence"]["std"], float(np.std(dists)), rel=1e-7, what="std")
-            close(entry["pooled"], hellinger(ref_pooled, pooled), what=f"{label} pooled")
-            close(entry["outside_fraction"], 1.0 - inside / total, what=f"{label} outside")
-            np.testing.assert_allclose(entry["histogram"], pooled / pooled.sum(), atol=1e-12)
-            print(f"{sys['name']:>10} Hellinger {label:>6}: {np.mean(dists):.3f} ± "
-                  f"{np.std(dists):.3f} (pooled {hellinger(ref_pooled, pooled):.3f}), "
-                  f"{100 * (1 - inside / total):.2f}% outside {lo:.2f}..{hi:.2f}")
+            close(
+                entry["per_sequence"]["mean"],
+                float(np.mean(dists)),
+                what=f"{label} mean",
+            )
+            close(
+                entry["per_sequence"]["std"], float(np.std(dists)), rel=1e-7, what="std"
+            )
+            close(
+                entry["pooled"], hellinger(ref_pooled, pooled), what=f"{label} pooled"
+            )
+            close(
+                entry["outside_fraction"], 1.0 - inside / total, what=f"{label} outside"
+            )
+            np.testing.assert_allclose(
+                entry["histogram"], pooled / pooled.sum(), atol=1e-12
+            )
+            print(
+                f"{sys['name']:>10} Hellinger {label:>6}: {np.mean(dists):.3f} ± "
+                f"{np.std(dists):.3f} (pooled {hellinger(ref_pooled, pooled):.3f}), "
+                f"{100 * (1 - inside / total):.2f}% outside {lo:.2f}..{hi:.2f}"
+            )
 
 
 def test_auto_histograms_and_hellinger(report, dataset) -> None:
@@ -371,17 +423,27 @@ def test_canonical_correlation(report, dataset) -> None:
             close(per[key]["cca"], rho, rel=1e-6, what=f"{sys['name']} {key} cca")
             values.append(rho)
         close(sys["cca"]["mean"], float(np.mean(values)), rel=1e-6, what="cca mean")
-        print(f"{sys['name']:>10} CCA ({k} PCs): {np.mean(values):.4f} ± {np.std(values):.4f}")
+        print(
+            f"{sys['name']:>10} CCA ({k} PCs): {np.mean(values):.4f} ± {np.std(values):.4f}"
+        )
 
 
 def test_per_frame_units_and_paper_bins(dataset) -> None:
     tmp = dataset["tmp"]
     out = tmp / "per_frame.json"
     res = run_cli(
-        "--reference", str(tmp / "reference"),
-        "--predicted", str(tmp / "delayed"),
-        "--predicted", str(tmp / "smoothed"),
-        "--units", "per-frame", "--bins", "paper", "--json", str(out),
+        "--reference",
+        str(tmp / "reference"),
+        "--predicted",
+        str(tmp / "delayed"),
+        "--predicted",
+        str(tmp / "smoothed"),
+        "--units",
+        "per-frame",
+        "--bins",
+        "paper",
+        "--json",
+        str(out),
     )
     assert res.returncode == 0, res.stderr
     rep = json.loads(out.read_text())
@@ -394,8 +456,10 @@ def test_per_frame_units_and_paper_bins(dataset) -> None:
     # the original's bins: 0..1 cm/frame, step 0.05
     check_histograms(rep, dataset, 1.0, lambda _: np.linspace(0.0, 1.0, 21))
     outside = next(h for h in rep["reference"]["hellinger"] if h["set"] == "all")
-    print(f"paper bins: {100 * outside['outside_fraction']:.1f}% of the reference's speeds "
-          "fall outside 0-20 cm/s")
+    print(
+        f"paper bins: {100 * outside['outside_fraction']:.1f}% of the reference's speeds "
+        "fall outside 0-20 cm/s"
+    )
 
 
 def test_svg_plot_and_file_list_input(dataset) -> None:
@@ -403,9 +467,14 @@ def test_svg_plot_and_file_list_input(dataset) -> None:
     files = [str(tmp / "delayed" / f"{k}.npy") for k in dataset["keys"]]
     svg = tmp / "hist.svg"
     res = run_cli(
-        "--reference", str(tmp / "reference"),
-        "--predicted", *files, "--name", "from-files",
-        "--plot", str(svg),
+        "--reference",
+        str(tmp / "reference"),
+        "--predicted",
+        *files,
+        "--name",
+        "from-files",
+        "--plot",
+        str(svg),
     )
     assert res.returncode == 0, res.stderr
     assert "from-files" in res.stdout
@@ -429,10 +498,18 @@ def test_png_plot_decodes(report, dataset) -> None:
 def test_unmatched_name_is_a_usage_error(dataset) -> None:
     tmp = dataset["tmp"]
     extra = tmp / "extra"
-    write_set(extra, {k: dataset["sets"]["delayed"][k] for k in dataset["keys"]},
-              dataset["names"], np.float64)
-    write_set(extra, {"stray_take": dataset["sets"]["delayed"]["seq0"]}, dataset["names"],
-              np.float64)
+    write_set(
+        extra,
+        {k: dataset["sets"]["delayed"][k] for k in dataset["keys"]},
+        dataset["names"],
+        np.float64,
+    )
+    write_set(
+        extra,
+        {"stray_take": dataset["sets"]["delayed"]["seq0"]},
+        dataset["names"],
+        np.float64,
+    )
     res = run_cli("--reference", str(tmp / "reference"), "--predicted", str(extra))
     assert res.returncode == 2, (res.returncode, res.stderr)
     assert "stray_take" in res.stderr
@@ -443,7 +520,9 @@ def test_bad_input_names_the_file(dataset, tmp_path: Path) -> None:
     bad.mkdir()
     for k in dataset["keys"]:
         np.save(bad / f"{k}.npy", np.zeros((50, 76)))
-    res = run_cli("--reference", str(dataset["tmp"] / "reference"), "--predicted", str(bad))
+    res = run_cli(
+        "--reference", str(dataset["tmp"] / "reference"), "--predicted", str(bad)
+    )
     assert res.returncode == 1
     assert "seq0.npy" in res.stderr and "joints x 3" in res.stderr, res.stderr
 
@@ -452,8 +531,16 @@ def test_named_joint_set_and_fixed_bins(dataset) -> None:
     tmp = dataset["tmp"]
     out = tmp / "wrists.json"
     res = run_cli(
-        "--reference", str(tmp / "reference"), "--predicted", str(tmp / "smoothed"),
-        "--joints", "LeftHand,RightHand,Head", "--bins", "0:150:30", "--json", str(out),
+        "--reference",
+        str(tmp / "reference"),
+        "--predicted",
+        str(tmp / "smoothed"),
+        "--joints",
+        "LeftHand,RightHand,Head",
+        "--bins",
+        "0:150:30",
+        "--json",
+        str(out),
     )
     assert res.returncode == 0, res.stderr
     rep = json.loads(out.read_text())
@@ -461,39 +548,65 @@ def test_named_joint_set_and_fixed_bins(dataset) -> None:
     idx = [names.index(n) for n in ("LeftHand", "RightHand", "Head")]
     assert rep["joints"] == "LeftHand,RightHand,Head" and rep["joint_count"] == 3
     cut = cut_sets(dataset, ("reference", "smoothed"))
-    apes = [np.linalg.norm(cut["smoothed"][k][:, idx] - cut["reference"][k][:, idx], axis=2)
-            .mean() for k in dataset["keys"]]
-    close(rep["systems"][0]["ape"]["mean"], float(np.mean(apes)), what="ape over the set")
+    apes = [
+        np.linalg.norm(
+            cut["smoothed"][k][:, idx] - cut["reference"][k][:, idx], axis=2
+        ).mean()
+        for k in dataset["keys"]
+    ]
+    close(
+        rep["systems"][0]["ape"]["mean"], float(np.mean(apes)), what="ape over the set"
+    )
     jerks = [diff_norms(p[:, idx], 3).mean() * FPS**3 for p in cut["smoothed"].values()]
-    close(rep["systems"][0]["jerk"]["mean"], float(np.mean(jerks)), what="jerk over the set")
+    close(
+        rep["systems"][0]["jerk"]["mean"],
+        float(np.mean(jerks)),
+        what="jerk over the set",
+    )
     # the named set is histogrammed too, with the fixed bins
     labels = [h["set"] for h in rep["histogram_sets"]]
     assert labels == ["all", "elbows", "wrists", "LeftHand,RightHand,Head"]
-    np.testing.assert_allclose(rep["histogram_sets"][3]["edges"], np.linspace(0, 150, 31))
+    np.testing.assert_allclose(
+        rep["histogram_sets"][3]["edges"], np.linspace(0, 150, 31)
+    )
 
 
 def test_unknown_joint_is_a_usage_error(dataset) -> None:
     tmp = dataset["tmp"]
-    res = run_cli("--reference", str(tmp / "reference"), "--predicted", str(tmp / "delayed"),
-                  "--joints", "LeftHand,Tail")
+    res = run_cli(
+        "--reference",
+        str(tmp / "reference"),
+        "--predicted",
+        str(tmp / "delayed"),
+        "--joints",
+        "LeftHand,Tail",
+    )
     assert res.returncode == 2
     assert "Tail" in res.stderr and "seq0.npy" in res.stderr, res.stderr
 
 
-def test_bvh_input_equals_its_positions(motion, tmp_path: Path) -> None:
-    """A .bvh reference evaluates like its FK positions (resampled to 20 fps, end sites out)."""
+def test_bvh_input_equals_its_positions(tmp_path: Path) -> None:
+    """A .bvh reference evaluates like the positions `gesture-cli motion` writes of it (resampled
+    to 20 fps in its rotations, end sites out)."""
     pred = tmp_path / "pred"
     pred.mkdir()
-    names, positions = motion
-    np.save(pred / f"{BVH.stem}.npy", positions.astype(np.float32))
-    (pred / f"{BVH.stem}.json").write_text(json.dumps({"joints": names, "fps": 20}))
+    made = subprocess.run(
+        [CLI, "motion", str(BVH), "-o", str(pred / f"{BVH.stem}.npy")],
+        check=False,
+        capture_output=True,
+        text=True,
+    )
+    assert made.returncode == 0, made.stderr
     out = tmp_path / "r.json"
     res = run_cli("--reference", str(BVH), "--predicted", str(pred), "--json", str(out))
     assert res.returncode == 0, res.stderr
     rep = json.loads(out.read_text())
     print(f"BVH vs its own positions: APE {rep['systems'][0]['ape']['mean']:.2e} cm")
     assert rep["systems"][0]["ape"]["mean"] < 1e-3
-    assert abs(rep["reference"]["speed"]["mean"] - rep["systems"][0]["speed"]["mean"]) < 1e-3
+    assert (
+        abs(rep["reference"]["speed"]["mean"] - rep["systems"][0]["speed"]["mean"])
+        < 1e-3
+    )
 
 
 def test_malformed_bvh_and_sidecar_are_input_errors(dataset, tmp_path: Path) -> None:
@@ -504,8 +617,12 @@ def test_malformed_bvh_and_sidecar_are_input_errors(dataset, tmp_path: Path) -> 
     assert res.returncode == 1
     assert "broken.bvh" in res.stderr, res.stderr
     bad = tmp_path / "sidecar"
-    write_set(bad, {k: dataset["sets"]["delayed"][k] for k in dataset["keys"]},
-              dataset["names"], np.float64)
+    write_set(
+        bad,
+        {k: dataset["sets"]["delayed"][k] for k in dataset["keys"]},
+        dataset["names"],
+        np.float64,
+    )
     (bad / "seq2.json").write_text('{\n  "joints": [\n    {"name": "Hips"},\n  ]\n}\n')
     res = run_cli("--reference", str(tmp / "reference"), "--predicted", str(bad))
     assert res.returncode == 1

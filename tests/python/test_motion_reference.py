@@ -1,6 +1,7 @@
 """`gesture-cli motion` against independent references: a NumPy BVH reader and forward
-kinematics written here, NumPy interpolation, `scipy.signal.savgol_filter`, a NumPy moving
-average and a plain-Python One-Euro filter (Casiez et al. 2012)."""
+kinematics written here, SciPy's quaternion `Slerp` and NumPy interpolation for resampling,
+`scipy.signal.savgol_filter`, a NumPy moving average and a plain-Python One-Euro filter (Casiez
+et al. 2012)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.signal
+from scipy.spatial.transform import Rotation, Slerp
 
 REPO = Path(__file__).resolve().parents[2]
 CLI = os.environ.get("GESTURE_CLI", str(REPO / "target" / "debug" / "gesture-cli"))
@@ -65,7 +67,9 @@ def read_bvh(path: Path) -> tuple[list[Node], float, np.ndarray]:
             stack.pop()
             i += 1
         elif t == "OFFSET":
-            nodes[stack[-1]].offset = np.array([float(v) for v in tokens[i + 1 : i + 4]])
+            nodes[stack[-1]].offset = np.array(
+                [float(v) for v in tokens[i + 1 : i + 4]]
+            )
             i += 4
         elif t == "CHANNELS":
             n = int(tokens[i + 1])
@@ -94,13 +98,16 @@ def rot(axis: str, deg: np.ndarray) -> np.ndarray:
     return np.moveaxis(np.array(m), [0, 1], [1, 2])
 
 
-def numpy_fk(path: Path) -> tuple[list[str], float, np.ndarray]:
-    """Global positions [F, nodes*3] of every node (intrinsic rotations in channel order)."""
+def local_transforms(
+    path: Path,
+) -> tuple[list[Node], float, np.ndarray, list[np.ndarray]]:
+    """Per node its local translation [F, 3] (offset, or position channels) and the rotation
+    [F, 3, 3] of its rotation channels (intrinsic, in channel order)."""
     nodes, frame_time, values = read_bvh(path)
     frames = values.shape[0]
     col = 0
-    glob: list[np.ndarray] = []
-    pos: list[np.ndarray] = []
+    translations = []
+    rotations = []
     for node in nodes:
         local = np.tile(node.offset, (frames, 1))
         r = np.tile(np.eye(3), (frames, 1, 1))
@@ -111,6 +118,20 @@ def numpy_fk(path: Path) -> tuple[list[str], float, np.ndarray]:
                 local[:, "XYZ".index(ch[0])] = v
             else:
                 r = r @ rot(ch[0], v)
+        translations.append(local)
+        rotations.append(r)
+    assert col == values.shape[1]
+    return nodes, frame_time, np.stack(translations, axis=1), rotations
+
+
+def chain(
+    nodes: list[Node], translations: np.ndarray, rotations: list[np.ndarray]
+) -> np.ndarray:
+    """Global positions [F, nodes*3] from local translations [F, nodes, 3] and rotations."""
+    glob: list[np.ndarray] = []
+    pos: list[np.ndarray] = []
+    for i, node in enumerate(nodes):
+        local, r = translations[:, i], rotations[i]
         if node.parent < 0:
             glob.append(r)
             pos.append(local)
@@ -118,11 +139,56 @@ def numpy_fk(path: Path) -> tuple[list[str], float, np.ndarray]:
             g = glob[node.parent]
             pos.append(pos[node.parent] + np.einsum("fij,fj->fi", g, local))
             glob.append(g @ r)
-    assert col == values.shape[1]
-    return [n.name for n in nodes], 1.0 / frame_time, np.concatenate(pos, axis=1)
+    return np.concatenate(pos, axis=1)
 
 
-def run_motion(tmp: Path, bvh: Path, *flags: str, name: str = "out") -> tuple[np.ndarray, dict]:
+def numpy_fk(path: Path) -> tuple[list[str], float, np.ndarray]:
+    """Global positions [F, nodes*3] of every node (intrinsic rotations in channel order)."""
+    nodes, frame_time, translations, rotations = local_transforms(path)
+    return (
+        [n.name for n in nodes],
+        1.0 / frame_time,
+        chain(nodes, translations, rotations),
+    )
+
+
+def scipy_slerp_fk(path: Path, fps_out: float) -> tuple[list[str], np.ndarray]:
+    """Positions at `fps_out`: each node's local rotation interpolated by SciPy's `Slerp`, its
+    translation by `np.interp`, then FK."""
+    nodes, frame_time, translations, rotations = local_transforms(path)
+    n_in = translations.shape[0]
+    t_in = np.arange(n_in) * frame_time
+    t_out = np.arange(0, t_in[-1] + 1e-6 / fps_out, 1.0 / fps_out)
+    t_out = np.minimum(t_out, t_in[-1])
+    moved = np.stack(
+        [
+            np.stack(
+                [np.interp(t_out, t_in, translations[:, i, a]) for a in range(3)],
+                axis=1,
+            )
+            for i in range(len(nodes))
+        ],
+        axis=1,
+    )
+    turned = [
+        Slerp(t_in, Rotation.from_matrix(r))(t_out).as_matrix() for r in rotations
+    ]
+    return [n.name for n in nodes], chain(nodes, moved, turned)
+
+
+def linear_20fps(path: Path) -> tuple[list[str], np.ndarray]:
+    """Positions at 20 fps by `np.interp` of the FK positions (`--resample positions`)."""
+    names, fps_in, ref = numpy_fk(path)
+    t_in = np.arange(ref.shape[0]) / fps_in
+    t_out = np.arange(0, t_in[-1] + 1e-9, 1.0 / 20.0)
+    return names, np.stack(
+        [np.interp(t_out, t_in, ref[:, c]) for c in range(ref.shape[1])], 1
+    )
+
+
+def run_motion(
+    tmp: Path, bvh: Path, *flags: str, name: str = "out"
+) -> tuple[np.ndarray, dict]:
     out = tmp / f"{name}.npy"
     proc = subprocess.run(
         [CLI, "motion", str(data_file(bvh)), "-o", str(out), *flags],
@@ -146,20 +212,52 @@ def test_fk_matches_numpy(tmp_path: Path, bvh: Path) -> None:
     assert abs(meta["fps"] - fps) < 1e-9
     assert ours.shape == ref.shape
     err = np.abs(ours - ref).max()
-    print(f"{bvh.name}: {ref.shape[0]} frames x {len(names)} nodes, FK max |diff| {err:.2e} cm")
+    print(
+        f"{bvh.name}: {ref.shape[0]} frames x {len(names)} nodes, FK max |diff| {err:.2e} cm"
+    )
     assert err <= FK_TOL_CM
 
 
-def test_resampling_matches_numpy_interp(tmp_path: Path) -> None:
+def test_rotation_resampling_matches_scipy_slerp(tmp_path: Path) -> None:
     ours, meta = run_motion(tmp_path, ZEGGS, "--fps", "20", "--end-sites")
-    _, fps_in, ref = numpy_fk(ZEGGS)
-    n_in = ref.shape[0]
-    t_out = np.arange(0, (n_in - 1) / fps_in + 1e-9, 1.0 / 20.0)
-    assert len(t_out) == 1377 == ours.shape[0] == meta["frames"]
-    t_in = np.arange(n_in) / fps_in
-    expect = np.stack([np.interp(t_out, t_in, ref[:, c]) for c in range(ref.shape[1])], axis=1)
+    assert meta["resampling"] == "rotations"
+    names, expect = scipy_slerp_fk(ZEGGS, 20.0)
+    assert meta["joints"] == names
+    assert expect.shape[0] == 1377 == ours.shape[0] == meta["frames"]
     err = np.abs(ours - expect).max()
-    print(f"ZEGGS 30 -> 20 fps: {len(t_out)} frames, max |diff| vs np.interp {err:.2e} cm")
+    print(
+        f"ZEGGS 30 -> 20 fps by slerp: max |diff| vs SciPy Slerp + NumPy FK {err:.2e} cm"
+    )
+    assert err <= FK_TOL_CM
+    # Bones keep their rest lengths (linear interpolation of positions would shorten them).
+    nodes = read_bvh(ZEGGS)[0]
+    p = expect.reshape(expect.shape[0], -1, 3)
+    o = ours.reshape(ours.shape[0], -1, 3)
+    worst = 0.0
+    for i, node in enumerate(nodes):
+        rest = float(np.linalg.norm(node.offset))
+        if node.parent < 0 or rest < 1e-9:
+            continue
+        length = np.linalg.norm(o[:, i] - o[:, node.parent], axis=1)
+        worst = max(worst, float(np.ptp(length) / rest))
+        assert np.allclose(
+            np.linalg.norm(p[:, i] - p[:, node.parent], axis=1), rest, rtol=1e-9
+        )
+    print(f"ZEGGS @20 fps: worst relative bone-length spread {worst:.2e}")
+    assert worst <= 1e-4
+
+
+def test_position_resampling_matches_numpy_interp(tmp_path: Path) -> None:
+    ours, meta = run_motion(
+        tmp_path, ZEGGS, "--fps", "20", "--end-sites", "--resample", "positions"
+    )
+    assert meta["resampling"] == "positions"
+    _, expect = linear_20fps(ZEGGS)
+    assert expect.shape[0] == 1377 == ours.shape[0] == meta["frames"]
+    err = np.abs(ours - expect).max()
+    print(
+        f"ZEGGS 30 -> 20 fps: {expect.shape[0]} frames, max |diff| vs np.interp {err:.2e} cm"
+    )
     assert err <= FK_TOL_CM
 
 
@@ -167,19 +265,22 @@ def test_savgol_matches_scipy(tmp_path: Path) -> None:
     ours, meta = run_motion(tmp_path, BANDAI, "--no-resample", "--smooth", "savgol:9:3")
     assert meta["postprocess"]["smooth"] == {"kind": "savgol", "window": 9, "order": 3}
     names, _, ref = numpy_fk(BANDAI)
-    keep = [3 * i + a for i, n in enumerate(names) if n in meta["joints"] for a in range(3)]
+    keep = [
+        3 * i + a for i, n in enumerate(names) if n in meta["joints"] for a in range(3)
+    ]
     expect = scipy.signal.savgol_filter(ref[:, keep], 9, 3, axis=0, mode="interp")
     err = np.abs(ours - expect).max()
     print(f"Savitzky-Golay (9, 3) vs scipy on {BANDAI.name}: max |diff| {err:.2e} cm")
     assert err <= FK_TOL_CM
     # Also at 20 fps and with another shape of window.
     ours, _ = run_motion(tmp_path, ZEGGS, "--smooth", "savgol:15:4", name="z")
-    _, fps_in, zref = numpy_fk(ZEGGS)
-    t_out = np.arange(1377) / 20.0
-    t_in = np.arange(zref.shape[0]) / fps_in
-    zres = np.stack([np.interp(t_out, t_in, zref[:, c]) for c in range(zref.shape[1])], axis=1)
-    names = numpy_fk(ZEGGS)[0]
-    keep = [3 * i + a for i, n in enumerate(names) if not n.endswith("_End") for a in range(3)]
+    names, zres = scipy_slerp_fk(ZEGGS, 20.0)
+    keep = [
+        3 * i + a
+        for i, n in enumerate(names)
+        if not n.endswith("_End")
+        for a in range(3)
+    ]
     expect = scipy.signal.savgol_filter(zres[:, keep], 15, 4, axis=0, mode="interp")
     err = np.abs(ours - expect).max()
     print(f"Savitzky-Golay (15, 4) vs scipy on ZEGGS @20 fps: max |diff| {err:.2e} cm")
@@ -197,7 +298,9 @@ def centred_moving_average(x: np.ndarray, window: int) -> np.ndarray:
 
 
 def test_moving_average_matches_numpy(tmp_path: Path) -> None:
-    ours, meta = run_motion(tmp_path, CRLF, "--no-resample", "--smooth", "ma5", "--end-sites")
+    ours, meta = run_motion(
+        tmp_path, CRLF, "--no-resample", "--smooth", "ma5", "--end-sites"
+    )
     assert meta["postprocess"]["smooth"] == {"kind": "moving_average", "window": 5}
     _, _, ref = numpy_fk(CRLF)
     expect = centred_moving_average(ref, 5)
@@ -207,7 +310,9 @@ def test_moving_average_matches_numpy(tmp_path: Path) -> None:
     assert np.abs(expect[0] - ref[0]).max() == 0.0  # the end frames stay as they are
 
 
-def one_euro(x: np.ndarray, freq: float, min_cutoff: float, beta: float, d_cutoff: float):
+def one_euro(
+    x: np.ndarray, freq: float, min_cutoff: float, beta: float, d_cutoff: float
+):
     """Casiez et al. 2012, one filter state per column."""
 
     def alpha(cutoff: float) -> float:
@@ -234,28 +339,33 @@ def test_one_euro_matches_python(tmp_path: Path) -> None:
     assert meta["hip_joint"] == "Hips"
     smooth = meta["postprocess"]["smooth"]
     assert smooth["kind"] == "one_euro" and smooth["freq"] == 20.0
-    names, fps_in, ref = numpy_fk(BANDAI)
-    t_out = np.arange(ours.shape[0]) / 20.0
-    t_in = np.arange(ref.shape[0]) / fps_in
-    res = np.stack([np.interp(t_out, t_in, ref[:, c]) for c in range(ref.shape[1])], axis=1)
+    names, res = scipy_slerp_fk(BANDAI, 20.0)
+    assert res.shape[0] == ours.shape[0]
     hips = 3 * names.index("Hips")
     res -= np.tile(res[:, hips : hips + 3], len(names))
-    keep = [3 * i + a for i, n in enumerate(names) if not n.endswith("_End") for a in range(3)]
+    keep = [
+        3 * i + a
+        for i, n in enumerate(names)
+        if not n.endswith("_End")
+        for a in range(3)
+    ]
     expect = one_euro(res[:, keep], 20.0, 0.1, 0.08, 1.0)
     err = np.abs(ours - expect).max()
-    print(f"One-Euro (20, 0.1, 0.08, 1.0) vs Python on {BANDAI.name}: max |diff| {err:.2e} cm")
+    print(
+        f"One-Euro (20, 0.1, 0.08, 1.0) vs Python on {BANDAI.name}: max |diff| {err:.2e} cm"
+    )
     assert err <= FK_TOL_CM
 
 
 def test_velocities_subset_and_sidecar(tmp_path: Path) -> None:
     joints = ["LeftHand", "Hips", "LeftForeArm", "Spine"]
     ours, meta = run_motion(
-        tmp_path, ZEGGS, "--joints", ",".join(joints), "--velocities", "--hip-center"
+        tmp_path,
+        ZEGGS,
+        *("--joints", ",".join(joints), "--velocities", "--hip-center"),
+        *("--resample", "positions"),
     )
-    names, fps_in, ref = numpy_fk(ZEGGS)
-    t_out = np.arange(1377) / 20.0
-    t_in = np.arange(ref.shape[0]) / fps_in
-    res = np.stack([np.interp(t_out, t_in, ref[:, c]) for c in range(ref.shape[1])], axis=1)
+    names, res = linear_20fps(ZEGGS)
     res -= np.tile(res[:, :3], len(names))
     cols = [3 * names.index(n) + a for n in joints for a in range(3)]
     pos = res[:, cols]
@@ -270,7 +380,11 @@ def test_velocities_subset_and_sidecar(tmp_path: Path) -> None:
         {"quantity": "position", "start": 0, "columns": 12},
         {"quantity": "velocity", "start": 12, "columns": 12},
     ]
-    assert meta["units"] == "cm" and meta["fps"] == 20.0 and meta["source_fps"] == pytest.approx(30)
+    assert (
+        meta["units"] == "cm"
+        and meta["fps"] == 20.0
+        and meta["source_fps"] == pytest.approx(30)
+    )
 
 
 def test_exit_codes_and_no_overwrite(tmp_path: Path) -> None:
@@ -279,9 +393,15 @@ def test_exit_codes_and_no_overwrite(tmp_path: Path) -> None:
     assert subprocess.run(args, check=False, capture_output=True).returncode == 0
     again = subprocess.run(args, check=False, capture_output=True, text=True)
     assert again.returncode == 2 and "--force" in again.stderr
-    assert subprocess.run([*args, "--force"], check=False, capture_output=True).returncode == 0
+    assert (
+        subprocess.run([*args, "--force"], check=False, capture_output=True).returncode
+        == 0
+    )
     bad_joint = subprocess.run(
-        [*args, "--force", "--joints", "Nope"], check=False, capture_output=True, text=True
+        [*args, "--force", "--joints", "Nope"],
+        check=False,
+        capture_output=True,
+        text=True,
     )
     assert bad_joint.returncode == 2 and "Nope" in bad_joint.stderr
     broken = tmp_path / "broken.bvh"
@@ -297,5 +417,7 @@ def test_exit_codes_and_no_overwrite(tmp_path: Path) -> None:
     assert failed.returncode == 1
     assert f"broken.bvh:{len(lines) - 2}:" in failed.stderr, failed.stderr
     assert not (tmp_path / "y.npy").exists()
-    leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".gesture-tmp")]
+    leftovers = [
+        p.name for p in tmp_path.iterdir() if p.name.startswith(".gesture-tmp")
+    ]
     assert leftovers == []

@@ -4,7 +4,7 @@
 
 use crate::usage::usage;
 use anyhow::{Context, Result};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use gesture_core::fk::{self, Positions};
 use gesture_core::motion::{self, ColumnLayout};
 use gesture_core::postprocess::{PostProcess, Smoothing};
@@ -22,9 +22,14 @@ pub struct MotionArgs {
     /// Output `.npy` file; the sidecar goes beside it with extension `.json`.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Output frame rate (uniform resampling by linear interpolation of positions).
+    /// Output frame rate (uniform resampling, see --resample).
     #[arg(long, default_value_t = 20.0)]
     pub fps: f64,
+    /// How frames between capture frames are made: `rotations` (slerp of each joint's rotation,
+    /// then FK: bones keep their lengths) or `positions` (linear interpolation of joint
+    /// positions after FK, which shortens bones that turn fast).
+    #[arg(long, value_enum, default_value_t = Resampling::Rotations)]
+    pub resample: Resampling,
     /// Keep the file's own frame rate (no resampling; overrides --fps).
     #[arg(long)]
     pub no_resample: bool,
@@ -89,6 +94,15 @@ struct Sidecar<'a> {
     skeleton: &'a Skeleton,
 }
 
+/// How `gesture-cli motion` fills frames between capture frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Resampling {
+    /// Slerp of each joint's rotation, translations linearly, then FK.
+    Rotations,
+    /// Linear interpolation of the joint positions after FK.
+    Positions,
+}
+
 /// Runs the command.
 pub fn run(args: MotionArgs) -> Result<()> {
     let smooth: Smoothing = args
@@ -115,12 +129,21 @@ pub fn run(args: MotionArgs) -> Result<()> {
 
     let take =
         bvh::read_file(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
-    let mut positions = fk::forward_kinematics(&take)
-        .with_context(|| format!("forward kinematics of {}", args.input.display()))?;
-    if !args.no_resample {
-        positions = resample::resample(&positions, args.fps)
-            .with_context(|| format!("resampling {}", args.input.display()))?;
-    }
+    let resampling =
+        |e| anyhow::Error::new(e).context(format!("resampling {}", args.input.display()));
+    let fk_of = |b: &bvh::Bvh| {
+        fk::forward_kinematics(b)
+            .with_context(|| format!("forward kinematics of {}", args.input.display()))
+    };
+    let mut positions = match (args.no_resample, args.resample) {
+        (true, _) => fk_of(&take)?,
+        (false, Resampling::Rotations) => {
+            fk_of(&resample::resample_take(&take, args.fps).map_err(resampling)?)?
+        }
+        (false, Resampling::Positions) => {
+            resample::resample(&fk_of(&take)?, args.fps).map_err(resampling)?
+        }
+    };
 
     let skel = &take.skeleton;
     let names: Vec<String> = match &args.joints {
@@ -183,7 +206,11 @@ pub fn run(args: MotionArgs) -> Result<()> {
         source: args.input.display().to_string(),
         source_fps: take.fps(),
         fps: kept.fps,
-        resampling: if args.no_resample { "none" } else { "linear" },
+        resampling: match (args.no_resample, args.resample) {
+            (true, _) => "none",
+            (false, Resampling::Rotations) => "rotations",
+            (false, Resampling::Positions) => "positions",
+        },
         frames: table.nrows(),
         units: &args.units,
         dtype: "float32",

@@ -15,7 +15,7 @@
 //! use gesture_core::{bvh, fk, resample};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let take = bvh::read_file("take.bvh")?;
-//! let positions = resample::resample(&fk::forward_kinematics(&take)?, 20.0)?;
+//! let positions = fk::forward_kinematics(&resample::resample_take(&take, 20.0)?)?;
 //! println!("{} frames of {} joints", positions.frames(), positions.joints());
 //! # Ok(()) }
 //! ```

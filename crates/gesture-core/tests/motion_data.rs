@@ -3,7 +3,7 @@
 
 use gesture_core::bvh::{self, Bvh, ParseErrorKind};
 use gesture_core::fk::{forward_kinematics, Positions};
-use gesture_core::resample::resample;
+use gesture_core::resample::{resample, resample_take};
 use gesture_core::retarget::positions_to_bvh;
 use std::path::{Path, PathBuf};
 
@@ -128,10 +128,9 @@ fn every_real_file_loads_with_the_documented_shape() {
         .all(|j| j.end_site || j.channels.len() == 6));
 }
 
-#[test]
-fn zeggs_bone_lengths_are_constant() {
-    let b = load(&zeggs_path());
-    let p = forward_kinematics(&b).unwrap();
+/// Checks that every bone of `b`'s skeleton keeps its rest length (relative spread ≤ 1e-4) in
+/// `p`; returns the bones checked and the worst relative spread.
+fn assert_rigid(b: &Bvh, p: &Positions) -> (usize, f64) {
     let mut worst = 0.0f64;
     let mut bones = 0;
     for (j, joint) in b.skeleton.joints().iter().enumerate() {
@@ -164,7 +163,63 @@ fn zeggs_bone_lengths_are_constant() {
         );
         assert!(((mean - rest) / rest).abs() < 1e-4, "{}", joint.name);
     }
+    (bones, worst)
+}
+
+#[test]
+fn zeggs_bone_lengths_are_constant() {
+    let b = load(&zeggs_path());
+    let (bones, worst) = assert_rigid(&b, &forward_kinematics(&b).unwrap());
     println!("ZEGGS: {bones} bones, worst relative length spread {worst:.3e} over 2065 frames");
+}
+
+#[test]
+fn zeggs_resampled_in_rotations_keeps_bone_lengths_and_round_trips_exactly() {
+    let b = load(&zeggs_path());
+    let take = resample_take(&b, 20.0).unwrap();
+    assert_eq!(take.frames(), 1377);
+    assert!((take.fps() - 20.0).abs() < 1e-9);
+    let p = forward_kinematics(&take).unwrap();
+    let (bones, worst) = assert_rigid(&b, &p);
+    println!("ZEGGS slerp-resampled to 20 fps: {bones} bones, worst length spread {worst:.3e}");
+    assert!(worst < 1e-9, "{worst}");
+
+    // Frames that coincide with capture frames are the capture's positions.
+    let native = forward_kinematics(&b).unwrap();
+    for k in (0..1377).step_by(2) {
+        let d = (&p.data.row(k) - &native.data.row(3 * k / 2))
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(d < 1e-9, "frame {k}: {d}");
+    }
+    // Between them (odd frames), slerp and linear interpolation of positions agree except where
+    // a bone turns fast and the linear midpoint shortens it.
+    let linear = resample(&native, 20.0).unwrap();
+    let odd = ndarray::s![1..;2, ..];
+    let mut gaps: Vec<f64> = (&p.data.slice(odd) - &linear.data.slice(odd))
+        .exact_chunks((1, 3))
+        .into_iter()
+        .map(|c| c.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .collect();
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps[gaps.len() / 2];
+    println!(
+        "slerp vs linear positions, interpolated frames: median {median:.2e} cm, max {:.2} cm",
+        gaps[gaps.len() - 1]
+    );
+    assert!(median < 0.05, "{median}");
+
+    // Rigid positions go back onto the skeleton exactly.
+    let mut centred = p.clone();
+    gesture_core::motion::hip_center(&mut centred.data, 0).unwrap();
+    let out = positions_to_bvh(&b.skeleton, &centred).unwrap();
+    let back =
+        forward_kinematics(&bvh::parse_str(&bvh::to_string(&out).unwrap()).unwrap()).unwrap();
+    let err = (&centred.data - &back.data)
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    println!("slerp-resampled, hip-centred: positions -> BVH -> FK max error {err:.2e} cm");
+    assert!(err < 1e-3, "{err}");
 }
 
 #[test]
@@ -281,7 +336,8 @@ fn round_trip_positions_bvh_fk_zeggs_and_bandai() {
 
 #[test]
 fn round_trip_of_resampled_hip_centred_zeggs() {
-    // The CLI's path: FK, 20 fps by interpolation, hips at the origin, then onto the file's
+    // `gesture-cli motion --resample positions`: FK, 20 fps by interpolation of positions, hips
+    // at the origin, then onto the file's
     // skeleton with its fixed rest offsets. Interpolation shortens bones that turn fast between
     // two capture frames (the right hand turns ~100° between frames 628 and 629, so its finger
     // bones shrink from 9.1 to 7.0 cm at 20 fps frame 419): there bone lengths do not hold and

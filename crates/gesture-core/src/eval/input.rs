@@ -75,15 +75,16 @@ pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalErro
     }
 }
 
-/// A BVH take: forward kinematics (file units, taken as cm), resampled to `fps`.
+/// A BVH take: resampled to `fps` in its rotations (as `gesture-cli motion` does), then forward
+/// kinematics (file units, taken as cm).
 fn load_bvh(path: &Path, fps: f64) -> Result<Sequence, EvalError> {
     let bad = |reason: String| EvalError::Bvh {
         path: path.to_path_buf(),
         reason,
     };
     let take = crate::bvh::read_file(path).map_err(|e| bad(e.to_string()))?;
-    let positions = crate::fk::forward_kinematics(&take).map_err(|e| bad(e.to_string()))?;
-    let positions = crate::resample::resample(&positions, fps).map_err(|e| bad(e.to_string()))?;
+    let resampled = crate::resample::resample_take(&take, fps).map_err(|e| bad(e.to_string()))?;
+    let positions = crate::fk::forward_kinematics(&resampled).map_err(|e| bad(e.to_string()))?;
     // Real joints only, as `gesture-cli motion` writes them: end sites are not evaluated.
     let keep: Vec<usize> = (0..positions.joint_names.len())
         .filter(|&j| {
