@@ -15,31 +15,25 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
+import shlex
 import sys
 from dataclasses import fields, replace
 from pathlib import Path
 
+import torch
+
 from gesture_train.dataset import (
     DatasetError,
     default_cli,
+    feature_setup,
     find_pairs,
     load_take,
     split_files,
     split_take,
 )
+from gesture_train.experiment import ExperimentConfig, run_experiment
 from gesture_train.systems import SYSTEMS, Frames, SystemConfig, train_system
-from gesture_train.training import FitConfig
-
-
-def _features(cli: Path, preset: str | None, config: Path | None) -> tuple[dict, list[float]]:
-    src = ["--config", str(config)] if config is not None else ["--preset", preset or "mfcc"]
-
-    def out(flag: str) -> str:
-        return subprocess.run([str(cli), "features", *src, flag], check=True,
-                              capture_output=True, text=True).stdout
-
-    return json.loads(out("--print-config")), json.loads(out("--print-padding"))
+from gesture_train.training import FitConfig, distributed, init_distributed, is_main_process
 
 
 def _config(args: argparse.Namespace) -> SystemConfig:
@@ -61,20 +55,38 @@ def _config(args: argparse.Namespace) -> SystemConfig:
 
 def fit_command(args: argparse.Namespace) -> int:
     cli = default_cli()
-    features, padding = _features(cli, args.preset, args.features_config)
     config = _config(args)
+    if init_distributed(config.fit.device):
+        try:
+            return _fit(args, cli, config)
+        finally:
+            torch.distributed.destroy_process_group()
+    return _fit(args, cli, config)
+
+
+def _fit(args: argparse.Namespace, cli: Path, config: SystemConfig) -> int:
+    main = is_main_process()
+    features, padding = feature_setup(cli, args.preset, args.features_config)
+    if main and torch.distributed.is_initialized():
+        print(f"torchrun: {torch.distributed.get_world_size()} processes "
+              f"({torch.distributed.get_backend()})", file=sys.stderr)
     pairs = find_pairs(args.data, args.pairs)
     cache = args.cache or (args.out.parent / f".{args.out.name}-cache")
+    if distributed() and not main:
+        torch.distributed.barrier()  # the first process fills the cache, then the others read it
     takes = [load_take(p, features, cache, velocities=not args.no_velocities,
                        hip_center=args.hip_center, cli=cli) for p in pairs]
+    if distributed() and main:
+        torch.distributed.barrier()
     fps = float(features["fps"])
     if len(takes) == 1:
         take = takes[0]
         spans = split_take(len(take.features), test=round(args.test_seconds * fps),
                            dev=round(args.dev_seconds * fps), context=config.context)
         train, dev = Frames([(take, *spans.train)]), Frames([(take, *spans.dev)])
-        print(f"{take.name}: train frames {spans.train}, dev {spans.dev}, test {spans.test}",
-              file=sys.stderr)
+        if main:
+            print(f"{take.name}: train frames {spans.train}, dev {spans.dev}, "
+                  f"test {spans.test}", file=sys.stderr)
     else:
         n = len(pairs)
         tr, dv, _ = split_files(pairs, dev=max(1, n // 10), test=max(1, n // 10))
@@ -82,10 +94,25 @@ def fit_command(args: argparse.Namespace) -> int:
         train = Frames([(by_name[p.name], 0, len(by_name[p.name].features)) for p in tr])
         dev = Frames([(by_name[p.name], 0, len(by_name[p.name].features)) for p in dv])
     trained = train_system(config, train, dev, features=features, padding=padding, out=args.out)
-    for name, r in trained.results.items():
-        print(f"{name}: best dev loss {min(r.dev_loss):.5f} at epoch {r.best_epoch + 1}",
-              file=sys.stderr)
-    print(args.out)
+    if main:
+        for name, r in trained.results.items():
+            print(f"{name}: best dev loss {min(r.dev_loss):.5f} at epoch {r.best_epoch + 1}",
+                  file=sys.stderr)
+        print(args.out)
+    return 0
+
+
+def experiment_command(args: argparse.Namespace, argv: list[str] | None) -> int:
+    settings: dict = json.loads(args.config.read_text()) if args.config else {}
+    if args.epochs is not None:
+        settings["epochs"] = args.epochs
+    words = sys.argv[1:] if argv is None else argv
+    config = ExperimentConfig(
+        data=args.data, out=args.out, work=args.work, systems=args.systems, seeds=args.seeds,
+        preset=args.preset, test_seconds=args.test_seconds, dev_seconds=args.dev_seconds,
+        settings=settings, command=shlex.join(["python", "-m", "gesture_train", *words]))
+    run_experiment(config)
+    print(args.out / "results.md")
     return 0
 
 
@@ -110,8 +137,21 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--hip-center", action="store_true", help="train on hip-centred motion")
     f.add_argument("--cache", type=Path, help="where features and positions are cached")
     f.add_argument("--checkpoint-dir", type=Path, help="checkpoints; a rerun resumes from them")
+    e = sub.add_parser("experiment", help="the paper's evaluation: 3 systems x seeds on a take")
+    e.add_argument("--data", type=Path, required=True, help="folder with one audio + BVH pair")
+    e.add_argument("--out", type=Path, required=True, help="results.md, results.json, plot")
+    e.add_argument("--work", type=Path, help="bundles, cache, predictions (default OUT/.work)")
+    e.add_argument("--systems", nargs="+", choices=SYSTEMS, default=list(SYSTEMS))
+    e.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3])
+    e.add_argument("--preset", default="mfcc")
+    e.add_argument("--config", type=Path, help="JSON of SystemConfig/FitConfig settings")
+    e.add_argument("--epochs", type=int)
+    e.add_argument("--test-seconds", type=float, default=14.0)
+    e.add_argument("--dev-seconds", type=float, default=6.0)
     args = parser.parse_args(argv)
     try:
+        if args.command == "experiment":
+            return experiment_command(args, argv)
         return fit_command(args)
     except DatasetError as e:
         print(f"error: {e}", file=sys.stderr)

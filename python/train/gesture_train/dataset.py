@@ -111,7 +111,9 @@ def load_take(
     length, computed by gesture-cli once and then read from `cache`."""
     cli = cli or default_cli()
     fps = float(feature_config["fps"])
-    motion_args = ["--fps", repr(fps)]
+    # Every choice spelt out (not left to gesture-cli's defaults), so the cache key below
+    # changes when one does.
+    motion_args = ["--fps", repr(fps), "--resample", "rotations"]
     if velocities:
         motion_args.append("--velocities")
     if hip_center:
@@ -144,6 +146,20 @@ def load_take(
                                  strict=True)]
     return Take(pair.name, features[:t].astype(np.float32), motion[:t].astype(np.float32),
                 joints, velocities, fps)
+
+
+def feature_setup(
+    cli: Path, preset: str | None = None, config: Path | None = None
+) -> tuple[dict, list[float]]:
+    """The feature configuration of `preset` (or of the FeatureConfig JSON `config`) and the
+    features of silence that pad windows at the edges, as gesture-cli states them."""
+    src = ["--config", str(config)] if config is not None else ["--preset", preset or "mfcc"]
+
+    def out(flag: str) -> str:
+        return subprocess.run([str(cli), "features", *src, flag], check=True,
+                              capture_output=True, text=True).stdout
+
+    return json.loads(out("--print-config")), json.loads(out("--print-padding"))
 
 
 def context_windows(features: np.ndarray, padding: Sequence[float], context: int) -> np.ndarray:

@@ -19,7 +19,7 @@ import torch
 from gesture_train.dataset import Normalisation, Take, context_windows
 from gesture_train.models import MotionAutoencoder, MotionDecoder, SpeechNetConfig, SpeechNetwork
 from gesture_train.torch_export import export_motion_decoder, export_speech_network, speech_bundle
-from gesture_train.training import FitConfig, FitResult, fit
+from gesture_train.training import FitConfig, FitResult, fit, is_main_process
 
 SYSTEMS = ("aud2pose", "aud2motion", "aud2repr2pose")
 #: Aud2Motion's training sequences (SPEC.md §4).
@@ -104,7 +104,9 @@ def train_system(
     peak = config.system == "aud2repr2pose"
     norm_out = Normalisation.fit_peak(all_motion) if peak else Normalisation.fit(all_motion)
     dims_in, dims_out = all_feats.shape[1], all_motion.shape[1]
-    out.mkdir(parents=True, exist_ok=True)
+    main = is_main_process()
+    if main:
+        out.mkdir(parents=True, exist_ok=True)
     results: dict[str, FitResult] = {}
 
     def checkpoint(name: str) -> FitConfig:
@@ -120,7 +122,8 @@ def train_system(
         x, y = _chunks(train, norm_in, norm_out)
         dev_xy = _chunks(dev, norm_in, norm_out) if dev is not None else None
         results["speech"] = fit(net, (x, y), dev_xy, checkpoint("speech"), log=log)
-        export_speech_network(net, out / "speech.onnx", window=None, dynamo=False)
+        if main:
+            export_speech_network(net, out / "speech.onnx", window=None, dynamo=False)
     else:
         x = _windows(train, norm_in, padding, c)
         dev_x = _windows(dev, norm_in, padding, c) if dev is not None else None
@@ -137,14 +140,19 @@ def train_system(
                 if dev_y is not None:
                     dev_y = dae.encode(torch.from_numpy(dev_y)).numpy()
             motion_decoder = MotionDecoder(dae).eval()
-            export_motion_decoder(motion_decoder, config.code_size, out / "motion_decoder.onnx")
+            if main:
+                export_motion_decoder(motion_decoder, config.code_size,
+                                      out / "motion_decoder.onnx")
             decoder = ("motion_decoder.onnx", config.code_size)
         net = SpeechNetwork(SpeechNetConfig(dims_in, y.shape[1], width=config.width,
                                             hidden=config.hidden))
         dev_xy = (dev_x, dev_y) if dev_x is not None and dev_y is not None else None
         results["speech"] = fit(net, (x, y), dev_xy, checkpoint("speech"), log=log)
-        export_speech_network(net, out / "speech.onnx", window=2 * c + 1, dynamo=False)
+        if main:
+            export_speech_network(net, out / "speech.onnx", window=2 * c + 1, dynamo=False)
 
+    if not main:  # under torchrun only the first process writes the bundle
+        return Trained(results, net, motion_decoder)
     speech_bundle(out, system=config.system, features=features, padding=padding, context=c,
                   output_dims=dims_out, joints=first.joints,
                   output_mean=norm_out.mean.tolist(), output_scale=norm_out.scale.tolist(),
