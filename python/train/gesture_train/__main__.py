@@ -47,6 +47,8 @@ def _config(args: argparse.Namespace) -> SystemConfig:
     for flag in ("epochs", "seed", "device"):
         if getattr(args, flag) is not None:
             fit = replace(fit, **{flag: getattr(args, flag)})
+    if args.gru is not None:
+        settings["gru"] = args.gru
     if args.checkpoint_dir is not None:
         fit = replace(fit, checkpoint=args.checkpoint_dir / "checkpoint.pt")
     return SystemConfig(system=args.system, fit=fit,
@@ -130,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--epochs", type=int)
     f.add_argument("--seed", type=int)
     f.add_argument("--device", help="cpu, cuda, cuda:N or auto")
+    f.add_argument("--gru", choices=("paper", "released"),
+                   help="paper: bidirectional GRU (default); released: the authors' released "
+                        "code's one-direction hard-sigmoid GRU")
     f.add_argument("--test-seconds", type=float, default=14.0)
     f.add_argument("--dev-seconds", type=float, default=6.0)
     f.add_argument("--no-velocities", action="store_true",

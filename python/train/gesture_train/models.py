@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from gesture_train.released_gru import ReleasedGru
+
 
 @dataclass(frozen=True)
 class SpeechNetConfig:
@@ -26,6 +28,9 @@ class SpeechNetConfig:
     dropout: float = 0.1
     #: The paper's bidirectional GRU; Aud2Motion needs a forward one (it runs causally).
     bidirectional: bool = True
+    #: "paper": `nn.GRU` (sigmoid gates, reset after the recurrent product). "released": the
+    #: authors' released code's Keras GRU (hard-sigmoid gates, reset before; one direction).
+    gru: str = "paper"
 
 
 class _FrameNorm(nn.Module):
@@ -64,8 +69,16 @@ class SpeechNetwork(nn.Module):
             ]
             dims = config.width
         self.frame = nn.Sequential(*frame)
-        self.gru = nn.GRU(dims, config.hidden, batch_first=True,
-                          bidirectional=config.bidirectional)
+        self.gru: nn.Module
+        if config.gru == "released":
+            if config.bidirectional:
+                raise ValueError("the released code's GRU runs in one direction")
+            self.gru = ReleasedGru(dims, config.hidden)
+        elif config.gru == "paper":
+            self.gru = nn.GRU(dims, config.hidden, batch_first=True,
+                              bidirectional=config.bidirectional)
+        else:
+            raise ValueError(f"unknown GRU variant {config.gru!r}; paper or released")
         state = config.hidden * (2 if config.bidirectional else 1)
         self.state_dims = state
         self.head_norm = _FrameNorm(state) if per_step else nn.BatchNorm1d(state)

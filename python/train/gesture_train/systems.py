@@ -38,6 +38,9 @@ class SystemConfig:
     fit: FitConfig = FitConfig()
     #: Epochs of the autoencoder (Aud2Repr2Pose); the paper used 20.
     dae_epochs: int = 20
+    #: "paper" (bidirectional `nn.GRU` for the window systems) or "released" (the authors'
+    #: released code: one direction, hard-sigmoid gates, reset before the recurrent product).
+    gru: str = "paper"
 
 
 @dataclass
@@ -117,7 +120,8 @@ def train_system(
     motion_decoder: MotionDecoder | None = None
     if config.system == "aud2motion":
         net = SpeechNetwork(SpeechNetConfig(dims_in, dims_out, width=config.width,
-                                            hidden=config.hidden, bidirectional=False),
+                                            hidden=config.hidden, bidirectional=False,
+                                            gru=config.gru),
                             per_step=True)
         x, y = _chunks(train, norm_in, norm_out)
         dev_xy = _chunks(dev, norm_in, norm_out) if dev is not None else None
@@ -145,7 +149,8 @@ def train_system(
                                       out / "motion_decoder.onnx")
             decoder = ("motion_decoder.onnx", config.code_size)
         net = SpeechNetwork(SpeechNetConfig(dims_in, y.shape[1], width=config.width,
-                                            hidden=config.hidden))
+                                            hidden=config.hidden, gru=config.gru,
+                                            bidirectional=config.gru == "paper"))
         dev_xy = (dev_x, dev_y) if dev_x is not None and dev_y is not None else None
         results["speech"] = fit(net, (x, y), dev_xy, checkpoint("speech"), log=log)
         if main:

@@ -34,6 +34,9 @@ def export_speech_network(
     """
     if (window is None) != model.per_step:
         raise ValueError("give a window length exactly for window (not per-step) networks")
+    if dynamo and model.config.gru != "paper":
+        raise ValueError("the released code's GRU exports with the legacy exporter only "
+                         "(dynamo=False): it writes its ONNX GRU node from a symbolic function")
     model.eval()
     d = model.config.input_dims
     # Sizes other than 1 so that neither exporter specialises the dynamic axes.

@@ -46,11 +46,16 @@ def zeggs(tmp_path_factory: pytest.TempPathFactory, data_dir: Path):  # type: ig
     return pair, take, spans, config, padding
 
 
-@pytest.mark.parametrize("system", ["aud2pose", "aud2motion", "aud2repr2pose"])
-def test_short_training_exports_a_working_bundle(system: str, zeggs, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize(("system", "gru"), [
+    ("aud2pose", "paper"), ("aud2motion", "paper"), ("aud2repr2pose", "paper"),
+    ("aud2pose", "released"), ("aud2motion", "released"),
+])
+def test_short_training_exports_a_working_bundle(system: str, gru: str, zeggs,  # type: ignore[no-untyped-def]
+                                                 tmp_path: Path) -> None:
     pair, take, spans, config, padding = zeggs
     sc = SystemConfig(system=system, context=C, width=32, hidden=32, code_size=16,
-                      fit=FitConfig(epochs=4, batch=64, patience=0, seed=1), dae_epochs=4)
+                      fit=FitConfig(epochs=4, batch=64, patience=0, seed=1), dae_epochs=4,
+                      gru=gru)
     out = tmp_path / system
     trained = train_system(sc, Frames([(take, *spans.train)]), Frames([(take, *spans.dev)]),
                            features=config, padding=padding, out=out, log=lambda s: None)
@@ -83,7 +88,7 @@ def test_short_training_exports_a_working_bundle(system: str, zeggs, tmp_path: P
                 y = trained.decoder(y)
     ref = y.numpy() * np.array(norm_out["scale"]) + np.array(norm_out["mean"])
     diff = float(np.abs(got - ref[:, : got.shape[1]]).max())
-    print(f"{system}: max |gesture-cli − PyTorch| {diff:.2e} cm")
+    print(f"{system} ({gru} GRU): max |gesture-cli − PyTorch| {diff:.2e} cm")
     assert diff <= 1e-4
 
     bvh = tmp_path / "out.bvh"
