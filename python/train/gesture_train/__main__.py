@@ -24,6 +24,7 @@ import torch
 
 from gesture_train.dataset import (
     DatasetError,
+    check_skeletons,
     default_cli,
     feature_setup,
     find_pairs,
@@ -80,6 +81,7 @@ def _fit(args: argparse.Namespace, cli: Path, config: SystemConfig) -> int:
                        hip_center=args.hip_center, cli=cli) for p in pairs]
     if distributed() and main:
         torch.distributed.barrier()
+    check_skeletons(takes, pairs)
     fps = float(features["fps"])
     if len(takes) == 1:
         take = takes[0]
@@ -131,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--config", type=Path, help="JSON of SystemConfig/FitConfig settings")
     f.add_argument("--epochs", type=int)
     f.add_argument("--seed", type=int)
-    f.add_argument("--device", help="cpu, cuda, cuda:N or auto")
+    f.add_argument("--device", help="auto (default: the GPU when present), cpu, cuda, cuda:N")
     f.add_argument("--gru", choices=("paper", "released"),
                    help="paper: bidirectional GRU (default); released: the authors' released "
                         "code's one-direction hard-sigmoid GRU")

@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".mp3", ".ogg")
+#: A take whose motion ends more than this many seconds before its audio is refused.
+MAX_MOTION_SHORTFALL_S = 1.0
 MOTION_SUFFIXES = (".bvh",)
 
 
@@ -62,6 +64,14 @@ def find_pairs(root: Path, listing: Path | None = None) -> list[Pair]:
                 motion_files.setdefault(p.stem, p)
         pairs = [Pair(n, audio_files[n], motion_files[n])
                  for n in sorted(audio_files.keys() & motion_files.keys())]
+        lonely = sorted([*(audio_files[n] for n in audio_files.keys() - motion_files.keys()),
+                         *(motion_files[n] for n in motion_files.keys() - audio_files.keys())])
+        if pairs and lonely:
+            listed = ", ".join(str(p) for p in lonely[:10])
+            more = f" and {len(lonely) - 10} more" if len(lonely) > 10 else ""
+            raise DatasetError(f"{root}: {len(lonely)} file(s) without a partner of the same "
+                               f"base name (audio needs its BVH and BVH its audio): "
+                               f"{listed}{more}")
     names = [p.name for p in pairs]
     if len(set(names)) != len(names):
         raise DatasetError(f"{listing or root}: two recordings share a name")
@@ -141,6 +151,11 @@ def load_take(
     t = min(len(features), len(motion))
     if t == 0:
         raise DatasetError(f"{pair.audio} / {pair.motion}: no common frames")
+    if (len(features) - len(motion)) / fps > MAX_MOTION_SHORTFALL_S:
+        raise DatasetError(
+            f"{pair.motion} is {len(motion) / fps:.2f} s long but {pair.audio} is "
+            f"{len(features) / fps:.2f} s: the motion is more than "
+            f"{MAX_MOTION_SHORTFALL_S:g} s shorter than its speech (wrong pair, or a cut take?)")
     joints = [{"name": n, "parent": p, "offset": o}
               for n, p, o in zip(sidecar["joints"], sidecar["parents"], sidecar["offsets"],
                                  strict=True)]
@@ -160,6 +175,29 @@ def feature_setup(
                               capture_output=True, text=True).stdout
 
     return json.loads(out("--print-config")), json.loads(out("--print-padding"))
+
+
+def check_skeletons(takes: Sequence[Take], pairs: Sequence[Pair]) -> None:
+    """All takes of one dataset must share a skeleton (joint names, parents, rest offsets within
+    1e-4 of the first take's); otherwise their positions cannot be one network's output."""
+    first = takes[0]
+    for take, pair in zip(takes[1:], pairs[1:], strict=True):
+        a = [(j["name"], j["parent"]) for j in first.joints]
+        b = [(j["name"], j["parent"]) for j in take.joints]
+        reason = None
+        if a != b:
+            only = sorted({n for n, _ in a} ^ {n for n, _ in b})[:6]
+            reason = (f"{len(b)} joints vs {len(a)}" + (f"; not in both: {', '.join(only)}"
+                                                         if only else "; different hierarchy"))
+        else:
+            off_a = np.array([j["offset"] for j in first.joints], dtype=np.float64)
+            off_b = np.array([j["offset"] for j in take.joints], dtype=np.float64)
+            worst = int(np.argmax(np.abs(off_a - off_b).max(axis=1)))
+            if np.abs(off_a[worst] - off_b[worst]).max() > 1e-4:
+                reason = f"rest offsets of {a[worst][0]} differ"
+        if reason:
+            raise DatasetError(f"{pair.motion} has another skeleton than {pairs[0].motion} "
+                               f"({reason}): one dataset needs one skeleton")
 
 
 def context_windows(features: np.ndarray, padding: Sequence[float], context: int) -> np.ndarray:

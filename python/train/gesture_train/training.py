@@ -33,7 +33,8 @@ class FitConfig:
     #: Epochs without a better dev loss before stopping (0: never stop early).
     patience: int = 10
     seed: int = 0
-    device: str = "cpu"
+    #: "auto": the GPU when one is present, else the CPU; or "cpu", "cuda", "cuda:N".
+    device: str = "auto"
     checkpoint: Path | None = None
     #: A progress bar over epochs (shown only when stderr is a terminal).
     progress: bool = True
@@ -178,6 +179,8 @@ def fit(
     bar.close()
     if best_state is not None:
         model.load_state_dict(best_state)
+    # Back on the CPU, where export and the callers' NumPy inputs are.
+    model.to("cpu")
     model.eval()
     return result
 

@@ -15,6 +15,7 @@ from gesture_train.dataset import (
     DatasetError,
     Normalisation,
     Pair,
+    check_skeletons,
     context_windows,
     find_pairs,
     load_take,
@@ -123,3 +124,46 @@ def test_split_by_file_and_bad_folders(tmp_path: Path) -> None:
     listing.write_text("audio,motion\nmissing.wav,missing.bvh\n")
     with pytest.raises(DatasetError, match="does not exist"):
         find_pairs(tmp_path, listing)
+
+
+def _link(src: Path, dst: Path) -> Path:
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.symlink_to(src)
+    return dst
+
+
+def test_audio_without_its_bvh_is_named(data_dir: Path, tmp_path: Path) -> None:
+    zeggs = data_dir / "paired" / "zeggs"
+    _link(zeggs / "067_Speech_2_x_1_0.wav", tmp_path / "take.wav")
+    _link(zeggs / "067_Speech_2_x_1_0.bvh", tmp_path / "take.bvh")
+    _link(data_dir / "speech" / "arctic" / "arctic_a0007.wav", tmp_path / "sub" / "extra.wav")
+    with pytest.raises(DatasetError, match=r"without a partner.*sub/extra\.wav"):
+        find_pairs(tmp_path)
+
+
+def test_bvh_much_shorter_than_its_audio_is_refused(data_dir: Path, tmp_path: Path) -> None:
+    zeggs = data_dir / "paired" / "zeggs"
+    _link(zeggs / "067_Speech_2_x_1_0.wav", tmp_path / "take.wav")
+    lines = (zeggs / "067_Speech_2_x_1_0.bvh").read_text().splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("Frames:"))
+    keep = 1500  # 50 s of the 68.8 s take at 30 fps
+    lines[at] = f"Frames: {keep}"
+    (tmp_path / "take.bvh").write_text("\n".join(lines[: at + 2 + keep]) + "\n")
+    config, _ = preset("mfcc")
+    with pytest.raises(DatasetError, match=r"take\.bvh is 50\.00 s long but .*take\.wav is "
+                                           r"68\.85 s.*more than 1 s shorter"):
+        load_take(find_pairs(tmp_path)[0], config, tmp_path / "cache", cli=cli_path())
+
+
+def test_two_skeletons_in_one_dataset_are_refused(zeggs, data_dir: Path,  # type: ignore[no-untyped-def]
+                                                 tmp_path: Path) -> None:
+    pairs, take, _, cache, config = zeggs
+    bandai = data_dir / "bvh" / "bandai" / "dataset-2_wave-both-hands_normal_001.bvh"  # 6.7 s
+    _link(data_dir / "speech" / "arctic" / "arctic_a0007.wav", tmp_path / "wave.wav")  # 4.0 s
+    _link(bandai, tmp_path / "wave.bvh")
+    other = find_pairs(tmp_path)[0]
+    second = load_take(other, config, cache, velocities=True, cli=cli_path())
+    check_skeletons([take, take], [pairs[0], pairs[0]])  # one skeleton: fine
+    with pytest.raises(DatasetError, match=r"wave\.bvh has another skeleton than .*"
+                                           r"067_Speech_2_x_1_0\.bvh"):
+        check_skeletons([take, second], [pairs[0], other])
