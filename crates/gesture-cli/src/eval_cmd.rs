@@ -1,10 +1,12 @@
 //! `gesture-cli eval`: turns arguments into evaluation options, runs `gesture_core::eval`, prints
 //! the paper-style table and writes `--json` / `--plot`.
 
+use crate::usage::{usage, UsageError};
 use anyhow::{Context, Result};
 use clap::{ArgAction, Args};
 use gesture_core::eval::{self, BinSpec, EvalError, EvalOptions, EvalReport, SystemInput};
 use gesture_core::metrics::{CcaOptions, JointSet, MeanStd, TimeBase};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `gesture-cli eval`.
@@ -37,6 +39,9 @@ pub struct EvalArgs {
     /// .svg. Needs a TrueType font (fonts-dejavu-core, or set GESTURE_FONT).
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Overwrite an existing --json or --plot file.
+    #[arg(long)]
+    force: bool,
     /// Units of speed / acceleration / jerk: cm/s (cm/s, cm/s², cm/s³) or per-frame.
     #[arg(long, default_value = "cm/s", value_parser = ["cm/s", "per-frame"])]
     units: String,
@@ -68,22 +73,6 @@ impl EvalArgs {
             self.predicted_sets.clone()
         }
     }
-}
-
-/// A usage error found by the command itself (exit code 2).
-#[derive(Debug)]
-struct UsageError(String);
-
-impl std::fmt::Display for UsageError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for UsageError {}
-
-fn usage(msg: String) -> anyhow::Error {
-    UsageError(msg).into()
 }
 
 /// Exit code for an error returned by [`run`]: 2 for usage/setup errors, 1 for failed inputs.
@@ -118,6 +107,9 @@ pub fn run(args: EvalArgs) -> Result<u8> {
     }
     if let Some(plot) = &args.plot {
         crate::eval_plot::check_path(plot).map_err(|e| usage(format!("{e:#}")))?;
+    }
+    for path in args.json.iter().chain(&args.plot) {
+        crate::output::check_overwrite(path, args.force)?;
     }
     let options = EvalOptions {
         joints: JointSet::parse(&args.joints),
@@ -154,10 +146,12 @@ pub fn run(args: EvalArgs) -> Result<u8> {
     print!("{}", render_table(&report));
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
-        std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
+        crate::output::write_atomic(path, args.force, |w| Ok(writeln!(w, "{text}")?))?;
     }
     if let Some(path) = &args.plot {
-        crate::eval_plot::draw(&report, path)?;
+        crate::output::write_atomic_path(path, args.force, |tmp| {
+            crate::eval_plot::draw(&report, tmp)
+        })?;
     }
     Ok(0)
 }

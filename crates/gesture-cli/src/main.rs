@@ -45,6 +45,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    output::remove_partial_files_on_interrupt();
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     // Batch commands report per-file failures themselves (exit 1); their errors are setup errors.

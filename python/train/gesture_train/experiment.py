@@ -198,7 +198,8 @@ def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] | None = No
         sets.append((MEAN_POSE, work / "mean-pose" / ("hip" if hip else "raw")))
         report = work / "eval" / f"{slug}.json"
         report.parent.mkdir(parents=True, exist_ok=True)
-        cmd: list[str | Path] = [cli, "eval", "--reference", reference[hip], "--json", report]
+        cmd: list[str | Path] = [cli, "eval", "--reference", reference[hip], "--json", report,
+                                 "--force"]
         for name, d in sets:
             cmd += ["--predicted", d, "--name", name]
         printed = _run(cmd)
@@ -209,7 +210,7 @@ def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] | None = No
     cfg.out.mkdir(parents=True, exist_ok=True)
     plot = cfg.out / "speed-histograms.png"
     first = [r for r in runs if r["seed"] == cfg.seeds[0]]
-    cmd = [cli, "eval", "--reference", reference[True], "--plot", plot]
+    cmd = [cli, "eval", "--reference", reference[True], "--plot", plot, "--force"]
     for r in first:
         cmd += ["--predicted", work / "predicted" / "hip-centred" / r["label"],
                 "--name", r["system"]]

@@ -1,0 +1,17 @@
+//! Bytes → a file → the audio decoder (content-detected: WAV through hound, the rest through
+//! Symphonia). A decoded signal must be non-empty and finite; nothing may panic.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use std::io::Write;
+
+fuzz_target!(|data: &[u8]| {
+    let mut file = tempfile::NamedTempFile::new().expect("temporary file");
+    file.write_all(data).expect("write");
+    file.flush().expect("flush");
+    if let Ok(audio) = gesture_features::decode_file(file.path()) {
+        assert!(!audio.samples.is_empty());
+        assert!(audio.samples.iter().all(|s| s.is_finite()));
+        assert!(audio.sample_rate > 0);
+    }
+});
