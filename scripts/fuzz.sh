@@ -18,7 +18,7 @@ for t in "${targets[@]}"; do
     mkdir -p "$work" "fuzz/artifacts/$t"
     log="target/fuzz-$t.log"
     before=$(find "fuzz/artifacts/$t" -type f | wc -l)
-    (cd fuzz && cargo +nightly fuzz run "$t" "../$work" "corpus/$t" -- \
+    (cd fuzz && cargo +nightly fuzz run -O "$t" "../$work" "corpus/$t" -- \
         -max_total_time="$seconds" -print_final_stats=1 -rss_limit_mb=2048 \
         -timeout=10) >"$log" 2>&1 || true
     after=$(find "fuzz/artifacts/$t" -type f | wc -l)
