@@ -120,7 +120,10 @@ fn decode_wav(path: &Path) -> Result<Option<Audio>> {
         ));
     }
     let frames = reader.duration() as usize;
-    let mut mono = MonoMixer::new(channels, frames);
+    // Reserve no more than the file can hold: a header may declare gigabytes of data.
+    let file_len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0) as usize;
+    let frame_bytes = channels * usize::from(spec.bits_per_sample).div_ceil(8).max(1);
+    let mut mono = MonoMixer::new(channels, frames.min(file_len / frame_bytes));
     let map_err = |e: hound::Error, done: usize| match e {
         hound::Error::IoError(_) => malformed(format!(
             "truncated: the data chunk declares {frames} frames, the file ends after {done}"

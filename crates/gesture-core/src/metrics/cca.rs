@@ -44,6 +44,11 @@ impl PrincipalBasis {
     /// Centres `x` (`[frames, dims]`), keeps its leading principal components and whitens them.
     pub fn new(x: ArrayView2<'_, f64>, options: &CcaOptions) -> Result<Self> {
         let (frames, dims) = x.dim();
+        if dims == 0 {
+            return Err(MetricsError::Degenerate(
+                "the sequence has no coordinates".into(),
+            ));
+        }
         if frames < 2 {
             return Err(MetricsError::TooFewFrames {
                 what: "canonical correlation",
@@ -183,6 +188,16 @@ mod tests {
         let x = Array2::from_shape_fn((97, 203), |(t, c)| ((t * 31 + c * 17) % 23) as f64 - 11.0);
         let diff = gram(x.view()) - x.t().dot(&x);
         assert_eq!(diff.iter().fold(0.0f64, |m, v| m.max(v.abs())), 0.0);
+    }
+
+    #[test]
+    fn sequences_without_coordinates_are_degenerate() {
+        // Found by the eval fuzz target: nalgebra panics on a 0×0 eigendecomposition.
+        let empty = Array2::<f64>::zeros((30, 0));
+        assert!(matches!(
+            first_canonical_correlation(empty.view(), empty.view(), &CcaOptions::default()),
+            Err(MetricsError::Degenerate(_))
+        ));
     }
 
     #[test]

@@ -30,6 +30,12 @@ pub struct Eigenpairs {
 /// smaller than the matrix, where iterating would not pay).
 pub fn leading_eigenpairs(c: &DMatrix<f64>, k: usize) -> Eigenpairs {
     let n = c.nrows();
+    if n == 0 {
+        return Eigenpairs {
+            values: Vec::new(),
+            vectors: DMatrix::zeros(0, 0),
+        };
+    }
     let block = k + k.max(8);
     if k == 0 || 3 * block > n {
         return full(c, if k == 0 { n } else { k.min(n) });
