@@ -5,6 +5,7 @@
 
 use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
+use crate::limits::AudioLimits;
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::Path;
@@ -16,8 +17,14 @@ use symphonia::core::io::MediaSourceStream;
 use symphonia::core::meta::MetadataOptions;
 use symphonia::core::probe::Hint;
 
-/// Decodes the audio file at `path` to mono.
+/// Decodes the audio file at `path` to mono, within the default [`AudioLimits`].
 pub fn decode_file(path: impl AsRef<Path>) -> Result<Audio> {
+    decode_file_with(path, &AudioLimits::DEFAULT)
+}
+
+/// Decodes the audio file at `path` to mono; a file beyond `limits` is refused, checked against
+/// its header before anything is allocated and against the samples as they decode.
+pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<Audio> {
     let path = path.as_ref();
     let io = |source| FeatureError::Io {
         path: path.to_path_buf(),
@@ -31,21 +38,23 @@ pub fn decode_file(path: impl AsRef<Path>) -> Result<Audio> {
         });
     }
     let audio = if got == 12 && &head[0..4] == b"RIFF" && &head[8..12] == b"WAVE" {
-        match decode_wav(path)? {
+        match decode_wav(path, limits)? {
             Some(a) => a,
-            None => decode_symphonia(path).map_err(|e| match (e, wav_format_tag(path)) {
-                // Neither decoder reads this WAV: name its codec rather than the container.
-                (FeatureError::UnsupportedFormat { .. }, Some(tag)) => {
-                    FeatureError::UnsupportedCodec {
-                        path: path.into(),
-                        codec: format!("WAV format tag 0x{tag:04x}"),
+            None => {
+                decode_symphonia(path, limits).map_err(|e| match (e, wav_format_tag(path)) {
+                    // Neither decoder reads this WAV: name its codec rather than the container.
+                    (FeatureError::UnsupportedFormat { .. }, Some(tag)) => {
+                        FeatureError::UnsupportedCodec {
+                            path: path.into(),
+                            codec: format!("WAV format tag 0x{tag:04x}"),
+                        }
                     }
-                }
-                (e, _) => e,
-            })?,
+                    (e, _) => e,
+                })?
+            }
         }
     } else {
-        decode_symphonia(path)?
+        decode_symphonia(path, limits)?
     };
     if audio.samples.is_empty() {
         return Err(FeatureError::NoSamples {
@@ -89,8 +98,42 @@ fn read_prefix(path: &Path, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(n)
 }
 
+/// Refuses a stream whose channel count or rate is beyond `limits`.
+fn check_layout(path: &Path, channels: usize, rate: u32, limits: &AudioLimits) -> Result<()> {
+    if channels > limits.max_channels {
+        return Err(FeatureError::Limit {
+            path: path.into(),
+            what: format!("{channels} channels"),
+            setting: "max-channels",
+            limit: limits.max_channels.to_string(),
+        });
+    }
+    if rate > limits.max_sample_rate {
+        return Err(FeatureError::Limit {
+            path: path.into(),
+            what: format!("a sample rate of {rate} Hz"),
+            setting: "max-sample-rate",
+            limit: format!("{} Hz", limits.max_sample_rate),
+        });
+    }
+    Ok(())
+}
+
+/// Refuses `frames` mono frames at `rate` when they last longer than `limits` allow.
+fn check_frames(path: &Path, frames: usize, rate: u32, limits: &AudioLimits) -> Result<()> {
+    if frames > limits.max_frames(rate) {
+        return Err(FeatureError::Limit {
+            path: path.into(),
+            what: format!("{:.1} s of audio", frames as f64 / f64::from(rate.max(1))),
+            setting: "max-audio-seconds",
+            limit: format!("{} s", limits.max_seconds),
+        });
+    }
+    Ok(())
+}
+
 /// Decodes a RIFF/WAVE file with hound; `Ok(None)` when hound does not support its layout.
-fn decode_wav(path: &Path) -> Result<Option<Audio>> {
+fn decode_wav(path: &Path, limits: &AudioLimits) -> Result<Option<Audio>> {
     let file = File::open(path).map_err(|source| FeatureError::Io {
         path: path.into(),
         source,
@@ -119,11 +162,14 @@ fn decode_wav(path: &Path) -> Result<Option<Audio>> {
             "the header declares a sample rate of 0 Hz".into(),
         ));
     }
+    check_layout(path, channels, spec.sample_rate, limits)?;
     let frames = reader.duration() as usize;
     // Reserve no more than the file can hold: a header may declare gigabytes of data.
     let file_len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0) as usize;
     let frame_bytes = channels * usize::from(spec.bits_per_sample).div_ceil(8).max(1);
-    let mut mono = MonoMixer::new(channels, frames.min(file_len / frame_bytes));
+    let holds = frames.min(file_len / frame_bytes);
+    check_frames(path, holds, spec.sample_rate, limits)?;
+    let mut mono = MonoMixer::new(channels, holds);
     let map_err = |e: hound::Error, done: usize| match e {
         hound::Error::IoError(_) => malformed(format!(
             "truncated: the data chunk declares {frames} frames, the file ends after {done}"
@@ -164,7 +210,7 @@ fn decode_wav(path: &Path) -> Result<Option<Audio>> {
 }
 
 /// Decodes any container/codec Symphonia knows (WAV, FLAC, MP3, Ogg Vorbis, MP4/AAC, MKV, …).
-fn decode_symphonia(path: &Path) -> Result<Audio> {
+fn decode_symphonia(path: &Path, limits: &AudioLimits) -> Result<Audio> {
     let file = File::open(path).map_err(|source| FeatureError::Io {
         path: path.into(),
         source,
@@ -207,6 +253,15 @@ fn decode_symphonia(path: &Path) -> Result<Audio> {
         })?;
     let mut sample_rate = params.sample_rate.unwrap_or(0);
     let mut channels = params.channels.map_or(0, |c| c.count());
+    check_layout(path, channels, sample_rate, limits)?;
+    // A declared length is only a hint (it may lie either way): refuse it when it is beyond
+    // the limit, but reserve no more than the file's size could hold.
+    let declared = params.n_frames.unwrap_or(0) as usize;
+    if sample_rate > 0 {
+        check_frames(path, declared, sample_rate, limits)?;
+    }
+    let file_len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0) as usize;
+    let mut max_frames = usize::MAX;
     let mut mono: Option<MonoMixer> = None;
     let mut buf: Option<SampleBuffer<f32>> = None;
     let (mut good, mut bad) = (0usize, 0usize);
@@ -239,7 +294,12 @@ fn decode_symphonia(path: &Path) -> Result<Audio> {
         if mono.is_none() {
             channels = ch;
             sample_rate = spec.rate;
-            mono = Some(MonoMixer::new(ch, params.n_frames.unwrap_or(0) as usize));
+            check_layout(path, channels, sample_rate, limits)?;
+            max_frames = limits.max_frames(sample_rate);
+            mono = Some(MonoMixer::new(
+                ch,
+                declared.min(file_len.saturating_mul(16)).min(max_frames),
+            ));
         } else if ch != channels || spec.rate != sample_rate {
             return Err(malformed(
                 "the channel layout or rate changes mid-stream".into(),
@@ -254,6 +314,9 @@ fn decode_symphonia(path: &Path) -> Result<Audio> {
         let m = mono.as_mut().expect("created above");
         for &s in b.samples() {
             m.push(s as f64);
+        }
+        if m.frames() > max_frames {
+            check_frames(path, m.frames(), sample_rate, limits)?;
         }
     }
     let Some(mono) = mono else {

@@ -61,6 +61,18 @@ pub enum FeatureError {
         /// Index of the first bad sample (per channel frame).
         index: usize,
     },
+    /// The file is beyond one of the [`AudioLimits`](crate::limits::AudioLimits).
+    #[error("{path}: {what}, more than the {setting} limit of {limit}")]
+    Limit {
+        /// The file.
+        path: PathBuf,
+        /// What the file holds or declares.
+        what: String,
+        /// The limit's name (the CLI option `--{setting}` raises it).
+        setting: &'static str,
+        /// The limit, with its unit.
+        limit: String,
+    },
     /// The feature configuration is invalid.
     #[error("invalid feature configuration: {0}")]
     Config(String),

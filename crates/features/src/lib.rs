@@ -13,6 +13,7 @@ pub mod deltas;
 pub mod error;
 pub mod extract;
 pub mod intensity;
+pub mod limits;
 pub mod mel;
 pub mod mfcc;
 pub mod pitch;
@@ -26,6 +27,7 @@ pub use error::{FeatureError, Result};
 
 pub use audio::Audio;
 pub use config::FeatureConfig;
-pub use decode::decode_file;
+pub use decode::{decode_file, decode_file_with};
 pub use extract::{extract, silence_vector, Features};
+pub use limits::AudioLimits;
 pub use presets::preset;

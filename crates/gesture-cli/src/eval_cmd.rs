@@ -55,6 +55,8 @@ pub struct EvalArgs {
     /// Principal components kept per sequence before CCA (0 keeps all).
     #[arg(long, default_value_t = 10)]
     cca_components: usize,
+    #[command(flatten)]
+    limits: crate::limits::BvhLimitArgs,
 }
 
 impl EvalArgs {
@@ -125,7 +127,8 @@ pub fn run(args: EvalArgs) -> Result<u8> {
         },
         ..EvalOptions::default()
     };
-    let reference = eval::load_set(&args.reference, args.fps).context("reading --reference")?;
+    let reference = eval::load_set_with(&args.reference, args.fps, &args.limits.limits())
+        .context("reading --reference")?;
     let mut systems = Vec::with_capacity(predicted.len());
     for (i, paths) in predicted.iter().enumerate() {
         let name = args
@@ -138,7 +141,7 @@ pub fn run(args: EvalArgs) -> Result<u8> {
                 "two --predicted sets are named '{name}': give each a --name"
             )));
         }
-        let sequences = eval::load_set(paths, args.fps)
+        let sequences = eval::load_set_with(paths, args.fps, &args.limits.limits())
             .with_context(|| format!("reading --predicted set '{name}'"))?;
         systems.push(SystemInput { name, sequences });
     }

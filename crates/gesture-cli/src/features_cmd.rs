@@ -4,7 +4,7 @@ use crate::output::{write_csv, write_npy};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use gesture_features::presets::{preset, PRESETS};
-use gesture_features::{decode_file, extract, silence_vector, FeatureConfig};
+use gesture_features::{decode_file_with, extract, silence_vector, FeatureConfig};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `gesture-cli features`.
@@ -36,6 +36,8 @@ pub struct FeaturesArgs {
     /// Print the feature vector of silence (the padding of context windows) as JSON and exit.
     #[arg(long)]
     pub print_padding: bool,
+    #[command(flatten)]
+    pub limits: crate::limits::AudioLimitArgs,
 }
 
 /// Output formats of `features`.
@@ -132,7 +134,7 @@ pub fn run(args: FeaturesArgs) -> Result<i32> {
 
 fn one(input: &Path, output: &Path, config: &FeatureConfig, args: &FeaturesArgs) -> Result<()> {
     crate::output::check_overwrite(output, args.force)?;
-    let audio = decode_file(input)?;
+    let audio = decode_file_with(input, &args.limits.limits())?;
     let features = extract(&audio, config).with_context(|| format!("{}", input.display()))?;
     match args.format {
         Format::Npy => write_npy(output, &features.data, args.force),

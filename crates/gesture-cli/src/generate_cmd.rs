@@ -6,7 +6,7 @@ use crate::output::{check_overwrite, write_atomic, write_csv, write_npy};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, ValueEnum};
 use gesture_core::{Bundle, Generator, Stream};
-use gesture_features::decode_file;
+use gesture_features::decode_file_with;
 use ndarray::Array2;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -57,6 +57,10 @@ pub struct GenerateArgs {
     /// would produce; see the streaming section of the README).
     #[arg(long, value_name = "MS", conflicts_with = "from_features")]
     pub stream: Option<u32>,
+    #[command(flatten)]
+    pub audio_limits: crate::limits::AudioLimitArgs,
+    #[command(flatten)]
+    pub bundle_limits: crate::limits::BundleLimitArgs,
 }
 
 /// Output formats of `generate`.
@@ -144,18 +148,17 @@ fn expand(inputs: &[PathBuf], from_features: bool) -> Result<(Vec<PathBuf>, bool
 }
 
 /// Loads the model: a bundle directory, or the built-in one.
-pub fn load_model(model: Option<&Path>) -> Result<Bundle> {
+pub fn load_model(model: Option<&Path>, limits: &gesture_core::BundleLimits) -> Result<Bundle> {
     match model {
-        Some(dir) => {
-            Bundle::load(dir).with_context(|| format!("cannot load the model {}", dir.display()))
-        }
+        Some(dir) => Bundle::load_with(dir, limits)
+            .with_context(|| format!("cannot load the model {}", dir.display())),
         None => crate::default_model::load(),
     }
 }
 
 /// Runs the command; returns the exit code (0 ok, 1 some inputs failed).
 pub fn run(args: GenerateArgs) -> Result<i32> {
-    let bundle = load_model(args.model.as_deref())?;
+    let bundle = load_model(args.model.as_deref(), &args.bundle_limits.limits())?;
     let (files, any_dir) = expand(&args.inputs, args.from_features)?;
     let format = args
         .format
@@ -289,7 +292,7 @@ fn one(
         gen.positions_from_features(&feats)
             .with_context(|| format!("{}", input.display()))?
     } else {
-        let audio = decode_file(input)?;
+        let audio = decode_file_with(input, &args.audio_limits.limits())?;
         for w in gen.input_warnings(&audio) {
             eprintln!("warning: {}: {w}", input.display());
         }

@@ -8,6 +8,7 @@ mod eval_cmd;
 mod eval_plot;
 mod features_cmd;
 mod generate_cmd;
+mod limits;
 mod motion_cmd;
 mod output;
 mod postprocess_opts;

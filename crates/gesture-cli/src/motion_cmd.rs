@@ -64,6 +64,8 @@ pub struct MotionArgs {
     /// Overwrite existing outputs.
     #[arg(long)]
     pub force: bool,
+    #[command(flatten)]
+    pub limits: crate::limits::BvhLimitArgs,
 }
 
 /// The JSON sidecar written beside the `.npy`.
@@ -127,8 +129,8 @@ pub fn run(args: MotionArgs) -> Result<()> {
         check_output(p, args.force)?;
     }
 
-    let take =
-        bvh::read_file(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
+    let take = bvh::read_file_with(&args.input, &args.limits.limits())
+        .with_context(|| format!("reading {}", args.input.display()))?;
     let resampling =
         |e| anyhow::Error::new(e).context(format!("resampling {}", args.input.display()));
     let fk_of = |b: &bvh::Bvh| {

@@ -26,7 +26,9 @@
 mod input;
 mod report;
 
-pub use input::{base_name, collect_inputs, load_sequence, load_set, Sequence};
+pub use input::{
+    base_name, collect_inputs, load_sequence, load_sequence_with, load_set, load_set_with, Sequence,
+};
 pub use report::{
     EvalReport, HellingerReport, HistogramSet, SequenceFigures, SequenceInfo, SystemReport,
 };

@@ -38,6 +38,6 @@ pub mod rotation;
 pub mod skeleton;
 pub mod stream;
 
-pub use bundle::Bundle;
+pub use bundle::{Bundle, BundleLimits};
 pub use generate::Generator;
 pub use stream::{Stream, StreamConfig};

@@ -3,6 +3,7 @@
 //! into the binary (the default model).
 
 pub mod manifest;
+mod sizes;
 
 use crate::network::{Dense, NetworkError, SpeechNet};
 use crate::onnx_split::{self, GruOutput};
@@ -10,8 +11,33 @@ pub use manifest::{Affine, Dim, JointSpec, Manifest, MotionLayout, NetworkSpec, 
 use std::path::{Component, Path, PathBuf};
 use tract_onnx::pb::{self, ModelProto};
 
-/// Largest ONNX file a bundle may hold (bytes); bigger files are refused before reading.
+/// Largest ONNX file a bundle may hold by default (bytes); bigger files are refused before
+/// reading.
 pub const MAX_ONNX_BYTES: u64 = 512 << 20;
+
+/// Bounds on the bundles a runtime loads (files from other people); every one can be raised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BundleLimits {
+    /// Largest ONNX file, in bytes, refused before it is read (default 512 MiB).
+    pub max_onnx_bytes: u64,
+    /// Most elements of any one tensor a graph stores or builds from a constant shape (default
+    /// 2²⁸, 1 GiB of float32), checked before the graph is handed to the runtime.
+    pub max_tensor_elements: u64,
+}
+
+impl BundleLimits {
+    /// 512 MiB graphs, 2²⁸-element tensors.
+    pub const DEFAULT: Self = Self {
+        max_onnx_bytes: MAX_ONNX_BYTES,
+        max_tensor_elements: 1 << 28,
+    };
+}
+
+impl Default for BundleLimits {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
 
 /// Everything that can be wrong with a bundle. Each variant names the file concerned.
 #[derive(Debug, thiserror::Error)]
@@ -60,7 +86,9 @@ pub enum BundleError {
         file: String,
     },
     /// A file is larger than the runtime accepts.
-    #[error("{path}: {size} bytes is larger than the {limit}-byte limit for ONNX graphs")]
+    #[error(
+        "{path}: {size} bytes, more than the max-onnx-mb limit of {limit} bytes for ONNX graphs"
+    )]
     TooLarge {
         /// The file.
         path: PathBuf,
@@ -163,25 +191,43 @@ impl std::fmt::Debug for Bundle {
 }
 
 impl Bundle {
-    /// Loads and validates the bundle in directory `dir`.
+    /// Loads and validates the bundle in directory `dir` within the default [`BundleLimits`].
     pub fn load(dir: impl AsRef<Path>) -> Result<Self, BundleError> {
+        Self::load_with(dir, &BundleLimits::DEFAULT)
+    }
+
+    /// Loads and validates the bundle in directory `dir`; graphs beyond `limits` are refused
+    /// before the runtime sees them.
+    pub fn load_with(dir: impl AsRef<Path>, limits: &BundleLimits) -> Result<Self, BundleError> {
         let dir = dir.as_ref();
-        Self::from_source(Source::Dir(dir.to_path_buf()), dir.display().to_string())
+        Self::from_source(
+            Source::Dir(dir.to_path_buf()),
+            dir.display().to_string(),
+            limits,
+        )
     }
 
     /// Loads a bundle whose files are compiled into the program (name → bytes).
     pub fn from_embedded(
         files: &'static [(&'static str, &'static [u8])],
     ) -> Result<Self, BundleError> {
-        Self::from_source(Source::Embedded(files), "built-in model".into())
+        Self::from_source(
+            Source::Embedded(files),
+            "built-in model".into(),
+            &BundleLimits::DEFAULT,
+        )
     }
 
-    fn from_source(src: Source, origin: String) -> Result<Self, BundleError> {
+    fn from_source(
+        src: Source,
+        origin: String,
+        limits: &BundleLimits,
+    ) -> Result<Self, BundleError> {
         let mpath = src.describe("bundle.json");
         let text = src.read("bundle.json", 64 << 20)?;
         let manifest = parse_manifest(&text, &mpath)?;
         let speech_spec = &manifest.networks.speech;
-        let speech_proto = load_graph(&src, &mpath, speech_spec)?;
+        let speech_proto = load_graph(&src, &mpath, speech_spec, limits)?;
         let spath = src.describe(&speech_spec.file);
         let d = manifest.features.dims();
         let k_speech = last_fixed(&speech_spec.output_shape, &spath)?;
@@ -210,7 +256,7 @@ impl Bundle {
         }
         let decoder = match &manifest.networks.motion_decoder {
             Some(spec) => {
-                let proto = load_graph(&src, &mpath, spec)?;
+                let proto = load_graph(&src, &mpath, spec, limits)?;
                 let p = src.describe(&spec.file);
                 let (i, o) = (
                     last_fixed(&spec.input_shape, &p)?,
@@ -435,9 +481,10 @@ fn load_graph(
     src: &Source,
     manifest: &Path,
     spec: &NetworkSpec,
+    limits: &BundleLimits,
 ) -> Result<ModelProto, BundleError> {
     let path = src.describe(&spec.file);
-    let bytes = src.read(&spec.file, MAX_ONNX_BYTES)?;
+    let bytes = src.read(&spec.file, limits.max_onnx_bytes)?;
     let proto = onnx_split::parse(&bytes).map_err(|e| BundleError::Mismatch {
         path: path.clone(),
         reason: e.to_string(),
@@ -450,6 +497,7 @@ fn load_graph(
         path: path.clone(),
         reason,
     };
+    sizes::check_graph(graph, limits.max_tensor_elements).map_err(bad)?;
     let inputs: Vec<&pb::ValueInfoProto> = graph
         .input
         .iter()
@@ -511,10 +559,10 @@ fn load_graph(
             }
             // Refuse absurd declared sizes before anything is allocated from them.
             let total: u128 = dims.iter().map(|d| d.unwrap_or(1) as u128).product();
-            if total > (1u128 << 31) {
+            if total > u128::from(limits.max_tensor_elements) {
                 return Err(bad(format!(
-                    "{what} '{}' declares {total} elements",
-                    vi.name
+                    "{what} '{}' declares {total} elements, more than the limit of {}",
+                    vi.name, limits.max_tensor_elements
                 )));
             }
         }

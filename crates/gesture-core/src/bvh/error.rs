@@ -25,6 +25,16 @@ pub enum BvhError {
         /// What is wrong.
         kind: ParseErrorKind,
     },
+    /// The file is larger than [`BvhLimits::max_bytes`](super::BvhLimits) allows.
+    #[error("{}: {size} bytes, more than the max-bvh-mb limit of {limit} bytes", path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size.
+        size: u64,
+        /// The limit.
+        limit: u64,
+    },
     /// The motion to write does not fit the skeleton.
     #[error("motion has {got} columns but the skeleton has {expected} channels")]
     ShapeMismatch {
@@ -146,6 +156,16 @@ pub enum ParseErrorKind {
     BadFrameTime {
         /// The value read.
         value: f64,
+    },
+    /// The file is beyond one of the [`BvhLimits`](super::BvhLimits).
+    #[error("{what}, more than the {setting} limit of {limit}")]
+    Limit {
+        /// What the file holds or declares.
+        what: String,
+        /// The limit's name (the CLI option `--{setting}` raises it).
+        setting: &'static str,
+        /// The limit.
+        limit: usize,
     },
     /// The hierarchy breaks a skeleton rule (e.g. duplicate names).
     #[error("{0}")]

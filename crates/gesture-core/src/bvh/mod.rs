@@ -10,11 +10,46 @@ mod read;
 mod write;
 
 pub use error::{BvhError, ParseErrorKind};
-pub use read::{parse_str, read_file};
+pub use read::{parse_str, parse_str_with, read_file, read_file_with};
 pub use write::{format_value, to_string, write_file};
 
 use crate::skeleton::Skeleton;
 use ndarray::Array2;
+
+/// Bounds on the BVH files the parser accepts, against hostile or mistaken input; every one can
+/// be raised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BvhLimits {
+    /// Most joints (end sites included) in the hierarchy (default 2048).
+    pub max_joints: usize,
+    /// Most motion frames, checked against `Frames:` before any is read (default 1 728 000:
+    /// four hours at 120 fps).
+    pub max_frames: usize,
+    /// Largest file, in bytes, checked before reading (default 4 GiB).
+    pub max_bytes: u64,
+}
+
+impl BvhLimits {
+    /// 2048 joints, 1 728 000 frames, 4 GiB.
+    pub const DEFAULT: Self = Self {
+        max_joints: 2048,
+        max_frames: 4 * 3600 * 120,
+        max_bytes: 4 << 30,
+    };
+
+    /// No limits (for trusted input).
+    pub const NONE: Self = Self {
+        max_joints: usize::MAX,
+        max_frames: usize::MAX,
+        max_bytes: u64::MAX,
+    };
+}
+
+impl Default for BvhLimits {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
 
 /// A parsed BVH file: hierarchy plus motion.
 #[derive(Debug, Clone, PartialEq)]

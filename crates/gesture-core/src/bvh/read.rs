@@ -1,7 +1,7 @@
 //! BVH parser: hierarchy by recursive descent over whitespace tokens, then one frame per line.
 
 use super::error::{BvhError, ParseErrorKind};
-use super::Bvh;
+use super::{Bvh, BvhLimits};
 use crate::skeleton::{Channel, Joint, Skeleton};
 use ndarray::Array2;
 use std::collections::HashSet;
@@ -10,23 +10,43 @@ use std::path::Path;
 /// Deepest joint nesting accepted (guards the recursion against hostile files).
 const MAX_DEPTH: usize = 512;
 
-/// Reads and parses a BVH file; errors name the file and the line.
+/// Reads and parses a BVH file within the default [`BvhLimits`]; errors name the file and the
+/// line.
 pub fn read_file(path: impl AsRef<Path>) -> Result<Bvh, BvhError> {
+    read_file_with(path, &BvhLimits::DEFAULT)
+}
+
+/// Reads and parses a BVH file; a file beyond `limits` is refused before its frames are read.
+pub fn read_file_with(path: impl AsRef<Path>, limits: &BvhLimits) -> Result<Bvh, BvhError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| BvhError::Io {
+    let io = |source| BvhError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let size = std::fs::metadata(path).map_err(io)?.len();
+    if size > limits.max_bytes {
+        return Err(BvhError::TooLarge {
+            path: path.to_path_buf(),
+            size,
+            limit: limits.max_bytes,
+        });
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
     let text = String::from_utf8_lossy(&bytes);
-    parse_named(&text, &path.display().to_string())
+    parse_named(&text, &path.display().to_string(), limits)
 }
 
 /// Parses BVH text held in memory (errors name the source `<string>`).
 pub fn parse_str(text: &str) -> Result<Bvh, BvhError> {
-    parse_named(text, "<string>")
+    parse_str_with(text, &BvhLimits::DEFAULT)
 }
 
-fn parse_named(text: &str, name: &str) -> Result<Bvh, BvhError> {
+/// Parses BVH text held in memory within `limits`.
+pub fn parse_str_with(text: &str, limits: &BvhLimits) -> Result<Bvh, BvhError> {
+    parse_named(text, "<string>", limits)
+}
+
+fn parse_named(text: &str, name: &str, limits: &BvhLimits) -> Result<Bvh, BvhError> {
     let mut p = Parser {
         lines: text.lines().collect(),
         li: 0,
@@ -34,6 +54,7 @@ fn parse_named(text: &str, name: &str) -> Result<Bvh, BvhError> {
         ti: 0,
         started: false,
         name,
+        limits,
     };
     p.parse()
 }
@@ -46,6 +67,7 @@ struct Parser<'a> {
     ti: usize,
     started: bool,
     name: &'a str,
+    limits: &'a BvhLimits,
 }
 
 impl<'a> Parser<'a> {
@@ -174,6 +196,16 @@ impl<'a> Parser<'a> {
                 ))
             }
         };
+        if frames > self.limits.max_frames {
+            return Err(self.err(
+                frames_line,
+                ParseErrorKind::Limit {
+                    what: format!("Frames: declares {frames} frames"),
+                    setting: "max-bvh-frames",
+                    limit: self.limits.max_frames,
+                },
+            ));
+        }
         self.expect("Frame")?;
         self.expect("Time:")?;
         let frame_time = self.number("frame time")?;
@@ -276,6 +308,7 @@ impl<'a> Parser<'a> {
             channels = self.channels()?;
         }
         let index = joints.len();
+        self.check_joint_count(index + 1, line)?;
         joints.push(Joint {
             name: name.clone(),
             parent,
@@ -302,6 +335,7 @@ impl<'a> Parser<'a> {
                         k += 1;
                     }
                     names.insert(end_name.clone());
+                    self.check_joint_count(joints.len() + 1, self.line_no())?;
                     joints.push(Joint {
                         name: end_name,
                         parent: Some(index),
@@ -329,6 +363,23 @@ impl<'a> Parser<'a> {
                 }
             }
         }
+    }
+
+    fn check_joint_count(&self, count: usize, line: usize) -> Result<(), BvhError> {
+        if count > self.limits.max_joints {
+            return Err(self.err(
+                line,
+                ParseErrorKind::Limit {
+                    what: format!(
+                        "{} or more joints",
+                        self.limits.max_joints.saturating_add(1)
+                    ),
+                    setting: "max-bvh-joints",
+                    limit: self.limits.max_joints,
+                },
+            ));
+        }
+        Ok(())
     }
 
     fn offset(&mut self) -> Result<[f64; 3], BvhError> {
@@ -427,6 +478,32 @@ mod tests {
         assert_eq!(b.frames(), 2);
         assert!((b.fps() - 20.0).abs() < 1e-12);
         assert_eq!(b.motion[[1, 8]], 6.0);
+    }
+
+    #[test]
+    fn limits_refuse_frames_and_joints_before_reading_them() {
+        let few = BvhLimits {
+            max_frames: 1,
+            ..BvhLimits::DEFAULT
+        };
+        let e = parse_str_with(SMALL, &few).unwrap_err();
+        assert_eq!(e.line(), Some(17));
+        assert!(e.to_string().contains("max-bvh-frames limit of 1"), "{e}");
+        let narrow = BvhLimits {
+            max_joints: 2,
+            ..BvhLimits::DEFAULT
+        };
+        let e = parse_str_with(SMALL, &narrow).unwrap_err();
+        assert!(e.to_string().contains("max-bvh-joints limit of 2"), "{e}");
+        let exact = BvhLimits {
+            max_joints: 3,
+            max_frames: 2,
+            max_bytes: SMALL.len() as u64,
+        };
+        assert_eq!(
+            parse_str_with(SMALL, &exact).unwrap(),
+            parse_str(SMALL).unwrap()
+        );
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Loading position sequences for evaluation: `.npy` arrays with an optional JSON sidecar.
 
 use super::EvalError;
+use crate::bvh::BvhLimits;
 use ndarray::{Array2, ArrayD, Ix2};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -62,13 +63,22 @@ impl SidecarJoint {
 /// Loads one sequence. `.npy` (float32 or float64, `[frames, joints*3]` or `[frames, joints, 3]`)
 /// with an optional `X.json` sidecar; `default_fps` applies when no sidecar gives the rate.
 pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalError> {
+    load_sequence_with(path, default_fps, &BvhLimits::DEFAULT)
+}
+
+/// [`load_sequence`] with BVH files read within `limits`.
+pub fn load_sequence_with(
+    path: &Path,
+    default_fps: f64,
+    limits: &BvhLimits,
+) -> Result<Sequence, EvalError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("npy") => load_npy(path, default_fps),
-        Some("bvh") => load_bvh(path, default_fps),
+        Some("bvh") => load_bvh(path, default_fps, limits),
         _ => Err(EvalError::UnsupportedFormat {
             path: path.to_path_buf(),
         }),
@@ -77,12 +87,12 @@ pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalErro
 
 /// A BVH take: resampled to `fps` in its rotations (as `gesture-cli motion` does), then forward
 /// kinematics (file units, taken as cm).
-fn load_bvh(path: &Path, fps: f64) -> Result<Sequence, EvalError> {
+fn load_bvh(path: &Path, fps: f64, limits: &BvhLimits) -> Result<Sequence, EvalError> {
     let bad = |reason: String| EvalError::Bvh {
         path: path.to_path_buf(),
         reason,
     };
-    let take = crate::bvh::read_file(path).map_err(|e| bad(e.to_string()))?;
+    let take = crate::bvh::read_file_with(path, limits).map_err(|e| bad(e.to_string()))?;
     let resampled = crate::resample::resample_take(&take, fps).map_err(|e| bad(e.to_string()))?;
     let positions = crate::fk::forward_kinematics(&resampled).map_err(|e| bad(e.to_string()))?;
     // Real joints only, as `gesture-cli motion` writes them: end sites are not evaluated.
@@ -274,10 +284,19 @@ pub fn collect_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
 
 /// Loads every sequence of a set (directories expanded); two files with one base name are an error.
 pub fn load_set(paths: &[PathBuf], default_fps: f64) -> Result<Vec<Sequence>, EvalError> {
+    load_set_with(paths, default_fps, &BvhLimits::DEFAULT)
+}
+
+/// [`load_set`] with BVH files read within `limits`.
+pub fn load_set_with(
+    paths: &[PathBuf],
+    default_fps: f64,
+    limits: &BvhLimits,
+) -> Result<Vec<Sequence>, EvalError> {
     let files = collect_inputs(paths)?;
     let mut seqs: Vec<Sequence> = Vec::with_capacity(files.len());
     for f in &files {
-        let seq = load_sequence(f, default_fps)?;
+        let seq = load_sequence_with(f, default_fps, limits)?;
         if let Some(prev) = seqs.iter().find(|s| s.name == seq.name) {
             return Err(EvalError::DuplicateName {
                 name: seq.name,
