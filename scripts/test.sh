@@ -32,5 +32,5 @@ export GESTURE_SHARED="$root/../shared"
 cargo test --workspace
 
 # Python: parity tests against the references, and the training package's tests.
-.venv/bin/python -m ruff check python tests/python
+.venv/bin/python -m ruff check python tests/python tests/malformed
 .venv/bin/python -m pytest -q tests/python python/train/tests

@@ -157,6 +157,12 @@ pub enum ParseErrorKind {
         /// The value read.
         value: f64,
     },
+    /// Joints nest deeper than the parser's recursion allows.
+    #[error("joints nest more than {max} levels deep")]
+    TooDeep {
+        /// The deepest nesting accepted.
+        max: usize,
+    },
     /// The file is beyond one of the [`BvhLimits`](super::BvhLimits).
     #[error("{what}, more than the {setting} limit of {limit}")]
     Limit {

@@ -282,10 +282,7 @@ impl<'a> Parser<'a> {
         if depth > MAX_DEPTH {
             return Err(self.err(
                 line,
-                ParseErrorKind::Unexpected {
-                    expected: format!("at most {MAX_DEPTH} nested joints"),
-                    found: "deeper nesting".into(),
-                },
+                ParseErrorKind::TooDeep { max: MAX_DEPTH },
             ));
         }
         let name = self.rest_of_line().join(" ");
