@@ -5,6 +5,7 @@
 
 use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
+use crate::flac_check::check_flac_metadata;
 use crate::limits::AudioLimits;
 use std::fs::File;
 use std::io::{BufReader, Read};
@@ -54,6 +55,9 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
             }
         }
     } else {
+        if got >= 4 && &head[0..4] == b"fLaC" {
+            check_flac_metadata(path)?;
+        }
         decode_symphonia(path, limits)?
     };
     if audio.samples.is_empty() {

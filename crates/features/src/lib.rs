@@ -12,6 +12,7 @@ pub mod decode;
 pub mod deltas;
 pub mod error;
 pub mod extract;
+mod flac_check;
 pub mod intensity;
 pub mod limits;
 pub mod mel;

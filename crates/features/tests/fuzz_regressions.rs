@@ -46,3 +46,21 @@ fn every_audio_regression_gives_a_result_or_an_error() {
         }
     }
 }
+
+#[test]
+fn flac_comment_declaring_more_than_its_block_is_refused_before_symphonia_allocates_it() {
+    // 287 bytes whose Vorbis comment declares a 4 GB field: Symphonia allocated it before the
+    // pre-check of the metadata blocks.
+    let path = regressions("audio")
+        .into_iter()
+        .find(|p| p.ends_with("flac-comment-declares-4gb.flac"))
+        .expect("the regression input");
+    let msg = gesture_features::decode_file(&path)
+        .expect_err("a damaged file")
+        .to_string();
+    println!("{msg}");
+    assert!(
+        msg.contains("flac-comment-declares-4gb.flac") && msg.contains("FLAC metadata block"),
+        "{msg}"
+    );
+}

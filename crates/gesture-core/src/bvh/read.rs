@@ -280,10 +280,7 @@ impl<'a> Parser<'a> {
     ) -> Result<(), BvhError> {
         let line = self.line_no();
         if depth > MAX_DEPTH {
-            return Err(self.err(
-                line,
-                ParseErrorKind::TooDeep { max: MAX_DEPTH },
-            ));
+            return Err(self.err(line, ParseErrorKind::TooDeep { max: MAX_DEPTH }));
         }
         let name = self.rest_of_line().join(" ");
         if name.is_empty() {

@@ -49,6 +49,11 @@ impl PrincipalBasis {
                 "the sequence has no coordinates".into(),
             ));
         }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(MetricsError::Degenerate(
+                "the sequence holds non-finite values (NaN or infinity)".into(),
+            ));
+        }
         if frames < 2 {
             return Err(MetricsError::TooFewFrames {
                 what: "canonical correlation",
@@ -80,6 +85,11 @@ impl PrincipalBasis {
             .iter()
             .take_while(|&&v| v > options.rank_tolerance * largest)
             .count();
+        if kept == 0 {
+            return Err(MetricsError::Degenerate(
+                "the sequence has no principal component to correlate".into(),
+            ));
+        }
         let basis = Array2::from_shape_fn((dims, kept), |(r, c)| {
             eig.vectors[(r, c)] / eig.values[c].sqrt()
         });
@@ -103,6 +113,11 @@ impl PrincipalBasis {
         }
         let m = self.scores.t().dot(&other.scores);
         let (r, c) = m.dim();
+        if r == 0 || c == 0 {
+            return Err(MetricsError::Degenerate(
+                "a sequence has no principal component to correlate".into(),
+            ));
+        }
         let sv = nalgebra::DMatrix::from_fn(r, c, |i, j| m[(i, j)]).singular_values();
         let top = sv.iter().copied().fold(0.0f64, f64::max);
         Ok(top.min(1.0))
@@ -208,5 +223,20 @@ mod tests {
             first_canonical_correlation(x.view(), still.view(), &CcaOptions::default()),
             Err(MetricsError::Degenerate(_))
         ));
+    }
+
+    #[test]
+    fn non_finite_sequences_are_degenerate_not_a_panic() {
+        // Found by the eval fuzz target: NaN eigenvalues kept no component and nalgebra
+        // panicked on the SVD of an empty matrix.
+        let x = signals(50);
+        for bad in [f64::NAN, f64::INFINITY] {
+            let mut y = signals(50);
+            y[[7, 1]] = bad;
+            assert!(matches!(
+                first_canonical_correlation(x.view(), y.view(), &CcaOptions::default()),
+                Err(MetricsError::Degenerate(_))
+            ));
+        }
     }
 }
