@@ -5,8 +5,8 @@
 
 use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
-use crate::flac_check::check_flac_metadata;
 use crate::limits::AudioLimits;
+use crate::metadata_check;
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::Path;
@@ -55,9 +55,7 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
             }
         }
     } else {
-        if got >= 4 && &head[0..4] == b"fLaC" {
-            check_flac_metadata(path)?;
-        }
+        metadata_check::check(path)?;
         decode_symphonia(path, limits)?
     };
     if audio.samples.is_empty() {
