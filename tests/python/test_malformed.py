@@ -62,3 +62,21 @@ def test_malformed_input_is_refused_with_its_message(group: str, name: str, tmp_
     assert path.name in proc.stderr, f"the message does not name {path.name}: {proc.stderr}"
     assert "panicked" not in proc.stderr
     assert list(out.iterdir()) == [], f"left behind: {list(out.iterdir())}"
+
+
+def test_a_closed_stdout_is_not_a_panic() -> None:
+    """`gesture-cli … | head` closes the pipe early: the write fails with EPIPE, which is not an
+    error of the command (it used to panic in println!)."""
+    import subprocess
+
+    from harness import cli_path
+
+    for args in (["features", "--preset", "mfcc+prosody", "--print-config"],
+                 ["features", "--list"]):
+        proc = subprocess.Popen([str(cli_path()), *args], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE)
+        assert proc.stdout is not None and proc.stderr is not None
+        proc.stdout.close()
+        stderr = proc.stderr.read().decode()
+        assert proc.wait(timeout=60) == 0, stderr
+        assert "panicked" not in stderr, stderr

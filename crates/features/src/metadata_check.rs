@@ -332,7 +332,11 @@ mod tests {
             let r = check(&p);
             assert_eq!(r.is_ok(), ok, "{r:?}");
             if let Err(e) = r {
-                assert!(e.to_string().contains("comment 0 declares 4294967040 bytes"), "{e}");
+                assert!(
+                    e.to_string()
+                        .contains("comment 0 declares 4294967040 bytes"),
+                    "{e}"
+                );
             }
         }
     }

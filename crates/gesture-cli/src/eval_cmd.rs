@@ -146,7 +146,7 @@ pub fn run(args: EvalArgs) -> Result<u8> {
         systems.push(SystemInput { name, sequences });
     }
     let report = eval::evaluate(&reference, &systems, &options)?;
-    print!("{}", render_table(&report));
+    crate::output::print_stdout(&render_table(&report))?;
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
         crate::output::write_atomic(path, args.force, |w| Ok(writeln!(w, "{text}")?))?;

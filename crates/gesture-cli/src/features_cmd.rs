@@ -1,5 +1,6 @@
 //! `gesture-cli features`: audio files → feature matrices (`.npy` float32 `[frames, dims]` or CSV).
 
+use crate::output::print_stdout;
 use crate::output::{write_csv, write_npy};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
@@ -73,20 +74,24 @@ fn load_config(args: &FeaturesArgs) -> Result<FeatureConfig> {
 /// Runs the command; returns the process exit code (0 ok, 1 some inputs failed).
 pub fn run(args: FeaturesArgs) -> Result<i32> {
     if args.list {
-        println!("{:<22} {:>4}  description", "preset", "dims");
+        let mut text = format!("{:<22} {:>4}  description\n", "preset", "dims");
         for (name, about) in PRESETS {
             let dims = preset(name)?.dims();
-            println!("{name:<22} {dims:>4}  {about}");
+            text += &format!("{name:<22} {dims:>4}  {about}\n");
         }
+        print_stdout(&text)?;
         return Ok(0);
     }
     let config = load_config(&args)?;
     if args.print_config {
-        println!("{}", config.to_json());
+        print_stdout(&format!("{}\n", config.to_json()))?;
         return Ok(0);
     }
     if args.print_padding {
-        println!("{}", serde_json::to_string(&silence_vector(&config)?)?);
+        print_stdout(&format!(
+            "{}\n",
+            serde_json::to_string(&silence_vector(&config)?)?
+        ))?;
         return Ok(0);
     }
     if args.inputs.is_empty() {

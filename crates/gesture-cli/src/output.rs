@@ -36,6 +36,18 @@ pub fn remove_partial_files_on_interrupt() {
     }
 }
 
+/// Writes `text` to standard output. A reader that went away (`gesture-cli … | head`) is not an
+/// error: the rest of the command (files it writes) goes on; other write errors are reported.
+pub fn print_stdout(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(e).context("writing to standard output")
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Keeps `path` in the set of files an interrupt removes while the guard lives.
 struct Registered(PathBuf);
 
