@@ -17,7 +17,6 @@ import argparse
 import json
 import shlex
 import sys
-from dataclasses import fields, replace
 from pathlib import Path
 
 import torch
@@ -34,26 +33,21 @@ from gesture_train.dataset import (
 )
 from gesture_train.experiment import ExperimentConfig, run_experiment
 from gesture_train.systems import SYSTEMS, Frames, SystemConfig, train_system
-from gesture_train.training import FitConfig, distributed, init_distributed, is_main_process
+from gesture_train.training import distributed, init_distributed, is_main_process
 
 
 def _config(args: argparse.Namespace) -> SystemConfig:
     settings: dict = json.loads(args.config.read_text()) if args.config else {}
-    fit_keys = {f.name for f in fields(FitConfig)}
-    sys_keys = {f.name for f in fields(SystemConfig)} - {"system", "fit"}
-    unknown = set(settings) - fit_keys - sys_keys
-    if unknown:
-        raise SystemExit(f"{args.config}: unknown settings {', '.join(sorted(unknown))}")
-    fit = FitConfig(**{k: v for k, v in settings.items() if k in fit_keys})
-    for flag in ("epochs", "seed", "device"):
-        if getattr(args, flag) is not None:
-            fit = replace(fit, **{flag: getattr(args, flag)})
     if args.gru is not None:
         settings["gru"] = args.gru
+    overrides: dict = {flag: getattr(args, flag) for flag in ("epochs", "seed", "device")
+                       if getattr(args, flag) is not None}
     if args.checkpoint_dir is not None:
-        fit = replace(fit, checkpoint=args.checkpoint_dir / "checkpoint.pt")
-    return SystemConfig(system=args.system, fit=fit,
-                        **{k: v for k, v in settings.items() if k in sys_keys})
+        overrides["checkpoint"] = args.checkpoint_dir / "checkpoint.pt"
+    try:
+        return SystemConfig.from_settings(args.system, settings, **overrides)
+    except ValueError as e:
+        raise SystemExit(f"{args.config}: {e}") from None
 
 
 def fit_command(args: argparse.Namespace) -> int:

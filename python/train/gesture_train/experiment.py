@@ -20,7 +20,7 @@ import subprocess
 import sys
 import wave
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +35,6 @@ from gesture_train.dataset import (
     split_take,
 )
 from gesture_train.systems import SYSTEMS, Frames, SystemConfig, train_system
-from gesture_train.training import FitConfig
 
 #: Paper Table 1 (Japanese data, MFCC; mean, std over five trainings) as printed; SPEC.md §6:
 #: the original scripts computed per-frame differences, so these are most likely cm/frame.
@@ -110,14 +109,7 @@ def _save_positions(path: Path, positions: np.ndarray, joints: list[str], fps: f
 
 
 def _system_config(system: str, seed: int, settings: dict) -> SystemConfig:
-    fit_keys = set(FitConfig.__dataclass_fields__)
-    sys_keys = set(SystemConfig.__dataclass_fields__) - {"system", "fit"}
-    unknown = set(settings) - fit_keys - sys_keys
-    if unknown:
-        raise ValueError(f"unknown settings {', '.join(sorted(unknown))}")
-    fit = replace(FitConfig(**{k: v for k, v in settings.items() if k in fit_keys}), seed=seed)
-    return SystemConfig(system=system, fit=fit,
-                        **{k: v for k, v in settings.items() if k in sys_keys})
+    return SystemConfig.from_settings(system, settings, seed=seed)
 
 
 def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] | None = None) -> dict:

@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,20 @@ class SystemConfig:
     #: "paper" (bidirectional `nn.GRU` for the window systems) or "released" (the authors'
     #: released code: one direction, hard-sigmoid gates, reset before the recurrent product).
     gru: str = "paper"
+
+    @classmethod
+    def from_settings(cls, system: str, settings: dict, **fit_overrides: object) -> SystemConfig:
+        """A configuration from one flat dict of settings (a `--config` JSON file): the keys of
+        `FitConfig` go to `fit` (then `fit_overrides` replace theirs), the others to the system.
+        Unknown keys raise ValueError naming them."""
+        fit_keys = {f.name for f in fields(FitConfig)}
+        sys_keys = {f.name for f in fields(cls)} - {"system", "fit"}
+        unknown = set(settings) - fit_keys - sys_keys
+        if unknown:
+            raise ValueError(f"unknown settings {', '.join(sorted(unknown))}")
+        fit = FitConfig(**{k: v for k, v in settings.items() if k in fit_keys})
+        fit = replace(fit, **fit_overrides)
+        return cls(system=system, fit=fit, **{k: v for k, v in settings.items() if k in sys_keys})
 
 
 @dataclass
