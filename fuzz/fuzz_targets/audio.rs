@@ -1,11 +1,17 @@
 //! Bytes → a file → the audio decoder (content-detected: WAV through hound, the rest through
-//! Symphonia). A decoded signal must be non-empty and finite; nothing may panic.
+//! Symphonia). A decoded signal must be non-empty and finite; nothing may panic (a panic inside
+//! Symphonia must be caught and become an error).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use std::io::Write;
 
+static QUIET: std::sync::Once = std::sync::Once::new();
+
 fuzz_target!(|data: &[u8]| {
+    // Panics inside Symphonia are caught by decode_file and reported as errors (as in the CLI);
+    // every other panic still reaches libFuzzer's hook.
+    QUIET.call_once(gesture_features::decode::silence_caught_decoder_panics);
     let mut file = tempfile::NamedTempFile::new().expect("temporary file");
     file.write_all(data).expect("write");
     file.flush().expect("flush");

@@ -41,8 +41,14 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
     let audio = if got == 12 && &head[0..4] == b"RIFF" && &head[8..12] == b"WAVE" {
         match decode_wav(path, limits)? {
             Some(a) => a,
+            None if wav_sample_rate(path) == Some(0) => {
+                return Err(FeatureError::Malformed {
+                    path: path.into(),
+                    reason: "the header declares a sample rate of 0 Hz".into(),
+                })
+            }
             None => {
-                decode_symphonia(path, limits).map_err(|e| match (e, wav_format_tag(path)) {
+                decode_guarded(path, limits).map_err(|e| match (e, wav_format_tag(path)) {
                     // Neither decoder reads this WAV: name its codec rather than the container.
                     (FeatureError::UnsupportedFormat { .. }, Some(tag)) => {
                         FeatureError::UnsupportedCodec {
@@ -56,7 +62,7 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
         }
     } else {
         metadata_check::check(path)?;
-        decode_symphonia(path, limits)?
+        decode_guarded(path, limits)?
     };
     if audio.samples.is_empty() {
         return Err(FeatureError::NoSamples {
@@ -86,6 +92,16 @@ fn wav_format_tag(path: &Path) -> Option<u16> {
         return Some(u16::from_le_bytes([sub[0], sub[1]]));
     }
     Some(tag)
+}
+
+/// The sample rate of a WAV file's `fmt ` chunk, if it can be found in the first 4 KiB.
+fn wav_sample_rate(path: &Path) -> Option<u32> {
+    let mut buf = [0u8; 4096];
+    let n = read_prefix(path, &mut buf).ok()?;
+    let buf = &buf[..n];
+    let at = buf.windows(4).position(|w| w == b"fmt ")?;
+    let rate = buf.get(at + 12..at + 16)?;
+    Some(u32::from_le_bytes([rate[0], rate[1], rate[2], rate[3]]))
 }
 
 fn read_prefix(path: &Path, buf: &mut [u8]) -> std::io::Result<usize> {
@@ -209,6 +225,45 @@ fn decode_wav(path: &Path, limits: &AudioLimits) -> Result<Option<Audio>> {
         sample_rate: spec.sample_rate,
         source_channels: channels,
     }))
+}
+
+/// [`decode_symphonia`], with a panic inside Symphonia (it asserts on some damaged headers, e.g.
+/// a sample rate of 0) turned into a malformed-audio error naming the file.
+fn decode_guarded(path: &Path, limits: &AudioLimits) -> Result<Audio> {
+    catching_panics(path, || decode_symphonia(path, limits))
+}
+
+/// Runs `decode`, turning a panic into [`FeatureError::Malformed`] for `path`.
+fn catching_panics<T>(path: &Path, decode: impl FnOnce() -> Result<T>) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode)).unwrap_or_else(|payload| {
+        let what = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "an internal error".into());
+        Err(FeatureError::Malformed {
+            path: path.into(),
+            reason: format!("the decoder cannot read it ({what})"),
+        })
+    })
+}
+
+/// Whether a panic at `file` (a source path from the panic's location) is one of the decoder's,
+/// which [`decode_file`] catches and reports as an error.
+pub fn is_decoder_panic(file: &str) -> bool {
+    file.contains("/symphonia")
+}
+
+/// Keeps the panics [`decode_file`] catches out of standard error: wraps the process's panic hook
+/// so that it stays silent for panics inside the decoder and runs as before for every other.
+/// Call once at start-up (the CLI does).
+pub fn silence_caught_decoder_panics() {
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !info.location().is_some_and(|l| is_decoder_panic(l.file())) {
+            previous(info);
+        }
+    }));
 }
 
 /// Decodes any container/codec Symphonia knows (WAV, FLAC, MP3, Ogg Vorbis, MP4/AAC, MKV, …).
@@ -387,5 +442,24 @@ impl MonoMixer {
     }
     fn finish(self) -> Vec<f32> {
         self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_decoder_panic_becomes_a_malformed_audio_error() {
+        let path = Path::new("x.mkv");
+        let r: Result<()> = catching_panics(path, || panic!("TimeBase cannot have 0 denominator"));
+        let msg = r.unwrap_err().to_string();
+        assert_eq!(
+            msg,
+            "x.mkv: malformed audio: the decoder cannot read it (TimeBase cannot have 0 denominator)"
+        );
+        let r: Result<u8> = catching_panics(path, || panic!("{} channels", 3));
+        assert!(r.unwrap_err().to_string().contains("(3 channels)"));
+        assert_eq!(catching_panics(path, || Ok(5)).unwrap(), 5);
     }
 }

@@ -64,3 +64,17 @@ fn flac_comment_declaring_more_than_its_block_is_refused_before_symphonia_alloca
         "{msg}"
     );
 }
+
+#[test]
+fn wav_with_a_zero_sample_rate_that_hound_declines_is_an_error() {
+    // Found by the audio fuzz target: hound declined the header, Symphonia asserted on the 0 Hz
+    // rate (TimeBase::new panics).
+    let path = regressions("audio")
+        .into_iter()
+        .find(|p| p.ends_with("wav-rate-zero-symphonia-panics.wav"))
+        .expect("the regression input");
+    let msg = gesture_features::decode_file(&path)
+        .expect_err("a damaged file")
+        .to_string();
+    assert!(msg.contains("sample rate of 0 Hz"), "{msg}");
+}

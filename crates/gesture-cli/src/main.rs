@@ -47,6 +47,7 @@ enum Command {
 
 fn main() -> ExitCode {
     output::remove_partial_files_on_interrupt();
+    gesture_features::decode::silence_caught_decoder_panics();
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     // Batch commands report per-file failures themselves (exit 1); their errors are setup errors.
