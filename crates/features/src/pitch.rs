@@ -212,7 +212,7 @@ pub fn pitch_track(
     let mut analyser = FrameAnalyser::new(samples, sample_rate, config)?;
     let mut candidates = Candidates::new(n_frames, config.max_candidates);
     for i in 0..n_frames {
-        analyser.analyse(t1 + i as f64 * time_step, candidates.frame_mut(i))?;
+        candidates.push_frame(|slot| analyser.analyse(t1 + i as f64 * time_step, slot))?;
     }
     let f0 = path::best_path(&candidates, time_step, config);
     Ok(PitchTrack {

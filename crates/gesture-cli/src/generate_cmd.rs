@@ -298,7 +298,8 @@ fn one(
         }
         match args.stream {
             Some(ms) => streamed(gen, &audio, ms),
-            None => gen.positions(&audio),
+            // The recording is not needed afterwards: let it go once resampled.
+            None => gen.positions_owned(audio),
         }
         .with_context(|| format!("{}", input.display()))?
     };

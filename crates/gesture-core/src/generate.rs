@@ -130,6 +130,33 @@ impl Generator {
         self.positions_from_features(&f.data)
     }
 
+    /// [`features`](Self::features) of audio the caller gives up: the recording is dropped as
+    /// soon as it is resampled to the model's rate, so the two copies never live together (an
+    /// hour at 16 kHz is 230 MB beside the 635 MB at 44.1 kHz). Same result.
+    pub fn features_owned(&self, audio: Audio) -> Result<Features, GenerateError> {
+        let cfg = &self.bundle.manifest.features;
+        match cfg.sample_rate {
+            Some(sr) if sr != audio.sample_rate => {
+                let source_rate = audio.sample_rate;
+                let mut at_rate = resample(&audio, sr)?;
+                drop(audio);
+                if self.band_fill && source_rate < sr {
+                    let nyquist = source_rate as f64 / 2.0;
+                    fill_empty_band(&mut at_rate.samples, sr, nyquist, DEFAULT_LEVEL_DB);
+                }
+                Ok(extract(&at_rate, cfg)?)
+            }
+            _ => Ok(extract(&audio, cfg)?),
+        }
+    }
+
+    /// [`positions`](Self::positions) of audio the caller gives up (see
+    /// [`features_owned`](Self::features_owned)).
+    pub fn positions_owned(&self, audio: Audio) -> Result<Array2<f32>, GenerateError> {
+        let f = self.features_owned(audio)?;
+        self.positions_from_features(&f.data)
+    }
+
     /// Joint positions from features already computed with the bundle's configuration.
     pub fn positions_from_features(
         &self,

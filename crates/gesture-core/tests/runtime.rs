@@ -76,6 +76,24 @@ fn generation_on_real_speech_is_one_finite_frame_per_50_ms_and_a_valid_bvh() {
     }
 }
 
+#[test]
+fn owned_features_equal_borrowed_features_at_every_rate() {
+    // 16 kHz (resampled up, band filled), 44.1 kHz (as is), 48 kHz (resampled down).
+    let gen = Generator::new(default_bundle());
+    for rel in [
+        "speech/arctic/arctic_a0007.wav",
+        "speech/trinity/audio3_20sec.wav",
+        "speech/alsa/Front_Center.wav",
+    ] {
+        let audio = decode_file(shared(rel)).unwrap();
+        let rate = audio.sample_rate;
+        let borrowed = gen.features(&audio).unwrap();
+        let owned = gen.features_owned(audio).unwrap();
+        println!("{rel}: {rate} Hz, {} frames", owned.frames());
+        assert_eq!(borrowed, owned, "{rel}");
+    }
+}
+
 /// A copy of the shipped bundle in a temp dir, with `edit` applied to its manifest.
 fn broken(
     edit: impl FnOnce(&mut serde_json::Value, &Path),

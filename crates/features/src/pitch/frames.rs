@@ -30,12 +30,17 @@ pub(super) struct Candidate {
     pub strength: f64,
 }
 
-/// The candidates of every frame, `capacity` slots per frame (slot 0 is the unvoiced one).
+/// The candidates of every frame, stored back to back (slot 0 of each frame is the unvoiced
+/// one): an hour holds about 650 000 frames, and a fixed 15 slots each would be 155 MB where the
+/// candidates found take a third of that.
 pub(super) struct Candidates {
     capacity: usize,
     slots: Vec<Candidate>,
-    counts: Vec<usize>,
+    /// Frame `i`'s candidates are `slots[starts[i]..starts[i + 1]]`.
+    starts: Vec<usize>,
     intensities: Vec<f64>,
+    /// The frame being analysed, `capacity` slots.
+    scratch: Vec<Candidate>,
 }
 
 /// Mutable view of one frame's candidates, filled by [`FrameAnalyser::analyse`].
@@ -48,22 +53,35 @@ pub(super) struct FrameSlot<'a> {
 impl Candidates {
     /// Room for `n_frames` frames of at most `capacity` candidates each.
     pub fn new(n_frames: usize, capacity: usize) -> Self {
+        let mut starts = Vec::with_capacity(n_frames + 1);
+        starts.push(0);
         Self {
             capacity,
-            slots: vec![Candidate::default(); n_frames * capacity],
-            counts: vec![1; n_frames],
-            intensities: vec![0.0; n_frames],
+            slots: Vec::with_capacity(n_frames * 2),
+            starts,
+            intensities: Vec::with_capacity(n_frames),
+            scratch: vec![Candidate::default(); capacity],
         }
     }
 
     /// Number of frames.
     pub fn len(&self) -> usize {
-        self.counts.len()
+        self.intensities.len()
     }
 
     /// Frame `i`'s candidates, the unvoiced one first.
     pub fn frame(&self, i: usize) -> &[Candidate] {
-        &self.slots[i * self.capacity..i * self.capacity + self.counts[i]]
+        &self.slots[self.starts[i]..self.starts[i + 1]]
+    }
+
+    /// Where frame `i`'s candidates start in the back-to-back order (for per-candidate arrays).
+    pub fn offset(&self, i: usize) -> usize {
+        self.starts[i]
+    }
+
+    /// Candidates of all frames together.
+    pub fn total(&self) -> usize {
+        self.slots.len()
     }
 
     /// Frame `i`'s local peak relative to the signal's global peak, in [0, 1].
@@ -76,13 +94,18 @@ impl Candidates {
         self.capacity
     }
 
-    /// Writable view of frame `i`.
-    pub fn frame_mut(&mut self, i: usize) -> FrameSlot<'_> {
-        FrameSlot {
-            list: &mut self.slots[i * self.capacity..(i + 1) * self.capacity],
-            count: &mut self.counts[i],
-            intensity: &mut self.intensities[i],
-        }
+    /// Appends the next frame, whose candidates `fill` writes into a slot of `capacity` places.
+    pub fn push_frame(&mut self, fill: impl FnOnce(FrameSlot<'_>) -> Result<()>) -> Result<()> {
+        let (mut count, mut intensity) = (1, 0.0);
+        fill(FrameSlot {
+            list: &mut self.scratch,
+            count: &mut count,
+            intensity: &mut intensity,
+        })?;
+        self.slots.extend_from_slice(&self.scratch[..count]);
+        self.starts.push(self.slots.len());
+        self.intensities.push(intensity);
+        Ok(())
     }
 }
 

@@ -38,10 +38,12 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
         }
     };
 
-    // log2 of every candidate's frequency once, so the transition costs are differences.
-    let mut log2_f = vec![0.0; n * cap];
+    // log2 of every candidate's frequency once, so the transition costs are differences; this
+    // and the back-pointers are per candidate, in the candidates' back-to-back order.
+    let at = |i: usize| candidates.offset(i);
+    let mut log2_f = vec![0.0; candidates.total()];
     for i in 0..n {
-        for (l, c) in log2_f[i * cap..].iter_mut().zip(candidates.frame(i)) {
+        for (l, c) in log2_f[at(i)..].iter_mut().zip(candidates.frame(i)) {
             *l = if voiced(c.frequency) {
                 c.frequency.log2()
             } else {
@@ -50,7 +52,7 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
         }
     }
 
-    let mut back = vec![0u32; n * cap];
+    let mut back = vec![0u32; candidates.total()];
     let mut score = vec![0.0; cap];
     let mut next_score = vec![0.0; cap];
     let mut here = vec![0.0; cap];
@@ -58,11 +60,11 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
     for i in 1..n {
         let prev = candidates.frame(i - 1);
         let cur = candidates.frame(i);
-        let prev_log2 = &log2_f[(i - 1) * cap..];
+        let prev_log2 = &log2_f[at(i - 1)..];
         local(i, &mut here);
         for (k2, c2) in cur.iter().enumerate() {
             let v2 = voiced(c2.frequency);
-            let log2_f2 = log2_f[i * cap + k2];
+            let log2_f2 = log2_f[at(i) + k2];
             let mut best = f64::NEG_INFINITY;
             let mut from = 0;
             for (k1, (c1, &log2_f1)) in prev.iter().zip(prev_log2).enumerate() {
@@ -79,7 +81,7 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
                 }
             }
             next_score[k2] = best + here[k2];
-            back[i * cap + k2] = from as u32;
+            back[at(i) + k2] = from as u32;
         }
         std::mem::swap(&mut score, &mut next_score);
     }
@@ -96,7 +98,7 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
         let f = candidates.frame(i)[k].frequency;
         f0[i] = if voiced(f) { f } else { 0.0 };
         if i > 0 {
-            k = back[i * cap + k] as usize;
+            k = back[at(i) + k] as usize;
         }
     }
     f0
