@@ -29,6 +29,6 @@ pub use error::{FeatureError, Result};
 pub use audio::Audio;
 pub use config::FeatureConfig;
 pub use decode::{decode_file, decode_file_with};
-pub use extract::{extract, silence_vector, Features};
+pub use extract::{extract, extract_owned, silence_vector, Features};
 pub use limits::AudioLimits;
 pub use presets::preset;
