@@ -41,16 +41,16 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
     let audio = if got == 12 && &head[0..4] == b"RIFF" && &head[8..12] == b"WAVE" {
         match decode_wav(path, limits)? {
             Some(a) => a,
-            None if wav_sample_rate(path) == Some(0) => {
+            None if wav_fmt(path).is_some_and(|(_, rate)| rate == 0) => {
                 return Err(FeatureError::Malformed {
                     path: path.into(),
                     reason: "the header declares a sample rate of 0 Hz".into(),
                 })
             }
             None => {
-                decode_guarded(path, limits).map_err(|e| match (e, wav_format_tag(path)) {
+                decode_guarded(path, limits).map_err(|e| match (e, wav_fmt(path)) {
                     // Neither decoder reads this WAV: name its codec rather than the container.
-                    (FeatureError::UnsupportedFormat { .. }, Some(tag)) => {
+                    (FeatureError::UnsupportedFormat { .. }, Some((tag, _))) => {
                         FeatureError::UnsupportedCodec {
                             path: path.into(),
                             codec: format!("WAV format tag 0x{tag:04x}"),
@@ -78,30 +78,22 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
     Ok(audio)
 }
 
-/// The format tag of a WAV file's `fmt ` chunk, if it can be found in the first 4 KiB.
-fn wav_format_tag(path: &Path) -> Option<u16> {
+/// The format tag and sample rate of a WAV file's `fmt ` chunk, if it can be found in the
+/// first 4 KiB (for messages about WAVs that hound does not read).
+fn wav_fmt(path: &Path) -> Option<(u16, u32)> {
     let mut buf = [0u8; 4096];
     let n = read_prefix(path, &mut buf).ok()?;
     let buf = &buf[..n];
     let at = buf.windows(4).position(|w| w == b"fmt ")?;
-    let tag = buf.get(at + 8..at + 10)?;
-    let tag = u16::from_le_bytes([tag[0], tag[1]]);
+    let field = buf.get(at + 8..at + 16)?;
+    let mut tag = u16::from_le_bytes([field[0], field[1]]);
+    let rate = u32::from_le_bytes([field[4], field[5], field[6], field[7]]);
     if tag == 0xFFFE {
         // WAVE_FORMAT_EXTENSIBLE: the real tag opens the sub-format GUID.
         let sub = buf.get(at + 32..at + 34)?;
-        return Some(u16::from_le_bytes([sub[0], sub[1]]));
+        tag = u16::from_le_bytes([sub[0], sub[1]]);
     }
-    Some(tag)
-}
-
-/// The sample rate of a WAV file's `fmt ` chunk, if it can be found in the first 4 KiB.
-fn wav_sample_rate(path: &Path) -> Option<u32> {
-    let mut buf = [0u8; 4096];
-    let n = read_prefix(path, &mut buf).ok()?;
-    let buf = &buf[..n];
-    let at = buf.windows(4).position(|w| w == b"fmt ")?;
-    let rate = buf.get(at + 12..at + 16)?;
-    Some(u32::from_le_bytes([rate[0], rate[1], rate[2], rate[3]]))
+    Some((tag, rate))
 }
 
 fn read_prefix(path: &Path, buf: &mut [u8]) -> std::io::Result<usize> {
