@@ -225,9 +225,17 @@ fn decode_guarded(path: &Path, limits: &AudioLimits) -> Result<Audio> {
     catching_panics(path, || decode_symphonia(path, limits))
 }
 
+thread_local! {
+    /// Whether this thread is inside [`catching_panics`] (its panics are caught and reported).
+    static DECODING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 /// Runs `decode`, turning a panic into [`FeatureError::Malformed`] for `path`.
 fn catching_panics<T>(path: &Path, decode: impl FnOnce() -> Result<T>) -> Result<T> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode)).unwrap_or_else(|payload| {
+    let was = DECODING.replace(true);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode));
+    DECODING.set(was);
+    r.unwrap_or_else(|payload| {
         let what = payload
             .downcast_ref::<&str>()
             .map(|s| s.to_string())
@@ -240,19 +248,19 @@ fn catching_panics<T>(path: &Path, decode: impl FnOnce() -> Result<T>) -> Result
     })
 }
 
-/// Whether a panic at `file` (a source path from the panic's location) is one of the decoder's,
-/// which [`decode_file`] catches and reports as an error.
-pub fn is_decoder_panic(file: &str) -> bool {
-    file.contains("/symphonia")
+/// Whether the current thread is decoding, so that a panic now is one [`decode_file`] catches
+/// and reports as an error (Symphonia asserts on some damaged headers).
+pub fn in_decoder() -> bool {
+    DECODING.get()
 }
 
 /// Keeps the panics [`decode_file`] catches out of standard error: wraps the process's panic hook
-/// so that it stays silent for panics inside the decoder and runs as before for every other.
-/// Call once at start-up (the CLI does).
+/// so that it stays silent for panics while decoding and runs as before for every other. Call
+/// once at start-up (the CLI does).
 pub fn silence_caught_decoder_panics() {
     let previous = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        if !info.location().is_some_and(|l| is_decoder_panic(l.file())) {
+        if !in_decoder() {
             previous(info);
         }
     }));
@@ -453,5 +461,14 @@ mod tests {
         let r: Result<u8> = catching_panics(path, || panic!("{} channels", 3));
         assert!(r.unwrap_err().to_string().contains("(3 channels)"));
         assert_eq!(catching_panics(path, || Ok(5)).unwrap(), 5);
+    }
+
+    #[test]
+    fn the_decoding_flag_is_set_only_inside_and_cleared_after_a_panic() {
+        assert!(!in_decoder());
+        let inside = catching_panics(Path::new("x"), || Ok(in_decoder())).unwrap();
+        assert!(inside);
+        let _ = catching_panics(Path::new("x"), || -> Result<()> { panic!("boom") });
+        assert!(!in_decoder());
     }
 }
