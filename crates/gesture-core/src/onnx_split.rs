@@ -156,18 +156,23 @@ fn subgraph(
     m
 }
 
+/// The node that computes each tensor of `graph`, by tensor name.
+fn producers(graph: &pb::GraphProto) -> HashMap<&str, usize> {
+    graph
+        .node
+        .iter()
+        .enumerate()
+        .flat_map(|(i, n)| n.output.iter().map(move |o| (o.as_str(), i)))
+        .collect()
+}
+
 /// Evaluates tensor `name` of `model` when it is computed from initializers and constants only
 /// (no graph input among its ancestors), by running that part of the graph with tract.
 fn fold_constant(model: &ModelProto, name: &str) -> Option<(Vec<usize>, Vec<f32>)> {
     use tract_onnx::prelude::*;
     let graph = model.graph.as_ref()?;
     let initializers: HashSet<&str> = graph.initializer.iter().map(|t| t.name.as_str()).collect();
-    let producer: HashMap<&str, usize> = graph
-        .node
-        .iter()
-        .enumerate()
-        .flat_map(|(i, n)| n.output.iter().map(move |o| (o.as_str(), i)))
-        .collect();
+    let producer = producers(graph);
     let mut nodes = HashSet::new();
     let mut stack = vec![name];
     while let Some(t) = stack.pop() {
@@ -415,12 +420,7 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     };
 
     // Pre: ancestors of X. Post: ancestors of the output, stopping at the GRU's outputs.
-    let producer: HashMap<&str, usize> = graph
-        .node
-        .iter()
-        .enumerate()
-        .flat_map(|(i, n)| n.output.iter().map(move |o| (o.as_str(), i)))
-        .collect();
+    let producer = producers(graph);
     let x_name = input_of(0).ok_or_else(|| SplitError::Unsupported("the GRU has no X".into()))?;
     let ancestors = |roots: &[&str], stop: &HashSet<&str>| -> Vec<usize> {
         let mut seen = HashSet::new();
