@@ -196,20 +196,8 @@ impl Gru {
     /// All hidden states of one sequence (batch 1) over the projected frames: `[T, dirs·H]`,
     /// as ONNX's `Y` with the direction axis folded into the columns.
     pub fn sequence(&self, gx: &[Array2<f32>]) -> Array2<f32> {
-        let t = gx[0].nrows();
-        let hid = self.hidden();
-        let mut y = Array2::<f32>::zeros((t, self.directions.len() * hid));
-        let mut scratch = Scratch::new(1, hid);
-        for (di, (d, gxd)) in self.directions.iter().zip(gx).enumerate() {
-            scratch.h.fill(0.0);
-            for k in 0..t {
-                let step = if d.reverse { t - 1 - k } else { k };
-                self.step(d, gxd, &[0], step, &mut scratch);
-                y.slice_mut(s![step, di * hid..(di + 1) * hid])
-                    .assign(&scratch.h.row(0));
-            }
-        }
-        y
+        let mut state = vec![0.0; self.directions.len() * self.hidden()];
+        self.run(gx, &mut state)
     }
 
     /// Whether every direction runs forward in time, so the layer can be run causally in
@@ -224,6 +212,12 @@ impl Gru {
     /// [`Gru::sequence`]. Panics if a direction runs backwards (check [`Gru::is_causal`]).
     pub fn sequence_from(&self, gx: &[Array2<f32>], state: &mut [f32]) -> Array2<f32> {
         assert!(self.is_causal(), "a backward GRU cannot run in pieces");
+        self.run(gx, state)
+    }
+
+    /// Every direction over the whole of `gx` (backward ones from the last frame), starting from
+    /// and leaving its hidden state in `state`.
+    fn run(&self, gx: &[Array2<f32>], state: &mut [f32]) -> Array2<f32> {
         let t = gx[0].nrows();
         let hid = self.hidden();
         let mut y = Array2::<f32>::zeros((t, self.directions.len() * hid));
@@ -235,8 +229,9 @@ impl Gru {
                 .row_mut(0)
                 .assign(&ndarray::ArrayView1::from(&*h0));
             for k in 0..t {
-                self.step(d, gxd, &[0], k, &mut scratch);
-                y.slice_mut(s![k, di * hid..(di + 1) * hid])
+                let step = if d.reverse { t - 1 - k } else { k };
+                self.step(d, gxd, &[0], step, &mut scratch);
+                y.slice_mut(s![step, di * hid..(di + 1) * hid])
                     .assign(&scratch.h.row(0));
             }
             for (dst, src) in h0.iter_mut().zip(scratch.h.row(0)) {
