@@ -20,6 +20,11 @@ fi
 
 # Blender (Debian's package) for the test that imports our BVH into a real client.
 command -v blender >/dev/null || (apt-get update && apt-get install -y --no-install-recommends blender)
+# `gesture-cli render` encodes MP4 with ffmpeg (tests decode with ffprobe); `view` is tested in
+# headless Chromium through Debian's chromedriver.
+command -v ffmpeg >/dev/null || (apt-get update && apt-get install -y --no-install-recommends ffmpeg)
+command -v chromium >/dev/null && command -v chromedriver >/dev/null \
+  || (apt-get update && apt-get install -y --no-install-recommends chromium chromium-driver)
 # `gesture-cli eval --plot` draws its labels with a TrueType font read at run time (DejaVu Sans).
 if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && [ -z "${GESTURE_FONT:-}" ]; then
   apt-get update -q && apt-get install -y -q fonts-dejavu-core

@@ -47,7 +47,7 @@ fn extension(path: &Path) -> Option<String> {
 }
 
 /// Registers a system font as plotters' "sans-serif" once per process.
-fn register_font() -> Result<()> {
+pub(crate) fn register_font() -> Result<()> {
     static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let mut candidates: Vec<String> = std::env::var("GESTURE_FONT").into_iter().collect();

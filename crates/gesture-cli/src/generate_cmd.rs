@@ -57,6 +57,10 @@ pub struct GenerateArgs {
     /// would produce; see the streaming section of the README).
     #[arg(long, value_name = "MS", conflicts_with = "from_features")]
     pub stream: Option<u32>,
+    /// Also write a preview next to each output, with the input speech: `--preview` or
+    /// `--preview=mp4` (skeleton video, needs ffmpeg), `--preview=html` (a page that plays it).
+    #[arg(long, value_enum, num_args = 0..=1, require_equals = true, default_missing_value = "mp4")]
+    pub preview: Option<crate::preview::Preview>,
 }
 
 /// Output formats of `generate`.
@@ -180,11 +184,14 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
             .map(|f| f.with_extension(format.extension()))
             .collect(),
     };
+    if args.preview == Some(crate::preview::Preview::Mp4) {
+        crate::render::video::check_ffmpeg()?;
+    }
     for (f, o) in files.iter().zip(&outputs) {
-        if f == o {
+        if f == o || args.preview.is_some_and(|k| k.path(o) == *f) {
             bail!(
                 "{} would overwrite its own input: choose another -o or --format",
-                o.display()
+                f.display()
             );
         }
     }
@@ -270,6 +277,9 @@ fn one(
     args: &GenerateArgs,
 ) -> Result<()> {
     check_overwrite(output, args.force)?;
+    if let Some(kind) = args.preview {
+        check_overwrite(&kind.path(output), args.force)?;
+    }
     let m = &gen.bundle().manifest;
     let positions = if args.from_features {
         let feats: Array2<f32> = ndarray_npy::read_npy(input).with_context(|| {
@@ -305,7 +315,7 @@ fn one(
         crate::postprocess_opts::apply(gen, positions, args)?
     };
     let joints = &m.motion.joints;
-    match format {
+    let written = match format {
         Format::Npy => write_npy(output, &positions, args.force),
         Format::Csv => {
             let header: Vec<String> = joints
@@ -325,5 +335,11 @@ fn one(
             serde_json::to_writer(w, &doc).map_err(|e| anyhow!(e))
         }),
         Format::Bvh => crate::postprocess_opts::write_bvh(gen, &positions, output, args.force),
+    };
+    written?;
+    if let Some(kind) = args.preview {
+        let audio = (!args.from_features).then_some(input);
+        crate::preview::write(kind, m, &positions, audio, output, args.force)?;
     }
+    Ok(())
 }

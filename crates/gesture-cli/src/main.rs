@@ -11,8 +11,12 @@ mod generate_cmd;
 mod motion_cmd;
 mod output;
 mod postprocess_opts;
+mod preview;
 mod progress;
+mod render;
+mod render_cmd;
 mod usage;
+mod view_cmd;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
@@ -42,6 +46,22 @@ enum Command {
     /// Compare predicted motion with a reference: APE, speed/acc/jerk, speed-histogram
     /// Hellinger distances, CCA (the paper's Tables 1–3).
     Eval(eval_cmd::EvalArgs),
+    /// Draw motion as skeletons (front and side views, several side by side): MP4 with the
+    /// speech (ffmpeg), animated GIF, or a PNG contact sheet.
+    Render(render_cmd::RenderArgs),
+    /// One self-contained HTML page that plays the 3D skeleton in sync with the speech.
+    View(view_cmd::ViewArgs),
+}
+
+/// Exit code of a one-output command: 0, or 2 for usage/setup errors and 1 for a bad input.
+fn single(r: anyhow::Result<()>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(usage::exit_code(&e))
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -59,13 +79,9 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Generate(a) => batch(generate_cmd::run(a)),
         Command::Features(a) => batch(features_cmd::run(a)),
-        Command::Motion(args) => match motion_cmd::run(args) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e:#}");
-                ExitCode::from(usage::exit_code(&e))
-            }
-        },
+        Command::Motion(args) => single(motion_cmd::run(args)),
+        Command::Render(args) => single(render_cmd::run(args)),
+        Command::View(args) => single(view_cmd::run(args)),
         Command::Eval(mut args) => {
             if let Some(m) = matches.subcommand_matches("eval") {
                 args.group_predicted(m);

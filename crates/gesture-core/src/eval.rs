@@ -26,7 +26,7 @@
 mod input;
 mod report;
 
-pub use input::{base_name, collect_inputs, load_sequence, load_set, Sequence};
+pub use input::{base_name, collect_inputs, load_clip, load_sequence, load_set, Clip, Sequence};
 pub use report::{
     EvalReport, HellingerReport, HistogramSet, SequenceFigures, SequenceInfo, SystemReport,
 };

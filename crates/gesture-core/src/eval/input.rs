@@ -1,4 +1,6 @@
-//! Loading position sequences for evaluation: `.npy` arrays with an optional JSON sidecar.
+//! Loading position sequences for evaluation: `.npy` arrays with an optional JSON sidecar, and
+//! BVH takes through forward kinematics. [`load_clip`] also keeps the skeleton's parents, for
+//! drawing (`gesture-cli render` / `view`).
 
 use super::EvalError;
 use ndarray::{Array2, ArrayD, Ix2};
@@ -32,10 +34,23 @@ impl Sequence {
     }
 }
 
+/// A [`Sequence`] with the parent of each joint, when the file tells them (a BVH, or a sidecar
+/// with `parents` or joints as `{"name", "parent"}`).
+#[derive(Debug, Clone)]
+pub struct Clip {
+    /// The positions (cm), names and frame rate.
+    pub sequence: Sequence,
+    /// Parent of each joint as an index into the joints, `None` for a root; absent when unknown.
+    pub parents: Option<Vec<Option<usize>>>,
+}
+
 /// The JSON sidecar `X.json` beside `X.npy`; keys other than these are ignored.
 #[derive(Debug, Deserialize)]
 struct Sidecar {
     joints: Vec<SidecarJoint>,
+    /// Parent index of each joint (as `gesture-cli motion` writes them).
+    #[serde(default)]
+    parents: Option<Vec<Option<usize>>>,
     #[serde(default)]
     fps: Option<f64>,
     /// Unit of the positions: "cm" (default), "m" or "mm"; converted to cm on load.
@@ -47,14 +62,18 @@ struct Sidecar {
 #[derive(Debug, Deserialize)]
 #[serde(untagged)]
 enum SidecarJoint {
-    Named { name: String },
+    Named {
+        name: String,
+        #[serde(default)]
+        parent: Option<usize>,
+    },
     Name(String),
 }
 
 impl SidecarJoint {
     fn name(&self) -> &str {
         match self {
-            SidecarJoint::Named { name } | SidecarJoint::Name(name) => name,
+            SidecarJoint::Named { name, .. } | SidecarJoint::Name(name) => name,
         }
     }
 }
@@ -62,13 +81,23 @@ impl SidecarJoint {
 /// Loads one sequence. `.npy` (float32 or float64, `[frames, joints*3]` or `[frames, joints, 3]`)
 /// with an optional `X.json` sidecar; `default_fps` applies when no sidecar gives the rate.
 pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalError> {
+    load_clip(path, Some(default_fps), default_fps).map(|c| c.sequence)
+}
+
+/// Loads one sequence with its parents. A BVH is resampled to `bvh_fps` in its rotations (`None`:
+/// kept at the file's rate); `default_fps` is the rate of a `.npy` whose sidecar gives none.
+pub fn load_clip(
+    path: &Path,
+    bvh_fps: Option<f64>,
+    default_fps: f64,
+) -> Result<Clip, EvalError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("npy") => load_npy(path, default_fps),
-        Some("bvh") => load_bvh(path, default_fps),
+        Some("bvh") => load_bvh(path, bvh_fps),
         _ => Err(EvalError::UnsupportedFormat {
             path: path.to_path_buf(),
         }),
@@ -77,13 +106,17 @@ pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalErro
 
 /// A BVH take: resampled to `fps` in its rotations (as `gesture-cli motion` does), then forward
 /// kinematics (file units, taken as cm).
-fn load_bvh(path: &Path, fps: f64) -> Result<Sequence, EvalError> {
+fn load_bvh(path: &Path, fps: Option<f64>) -> Result<Clip, EvalError> {
     let bad = |reason: String| EvalError::Bvh {
         path: path.to_path_buf(),
         reason,
     };
     let take = crate::bvh::read_file(path).map_err(|e| bad(e.to_string()))?;
-    let resampled = crate::resample::resample_take(&take, fps).map_err(|e| bad(e.to_string()))?;
+    let resampled = match fps {
+        Some(fps) => crate::resample::resample_take(&take, fps).map_err(|e| bad(e.to_string()))?,
+        None => take.clone(),
+    };
+    let fps = resampled.fps();
     let positions = crate::fk::forward_kinematics(&resampled).map_err(|e| bad(e.to_string()))?;
     // Real joints only, as `gesture-cli motion` writes them: end sites are not evaluated.
     let keep: Vec<usize> = (0..positions.joint_names.len())
@@ -97,7 +130,16 @@ fn load_bvh(path: &Path, fps: f64) -> Result<Sequence, EvalError> {
         .iter()
         .flat_map(|&j| [3 * j, 3 * j + 1, 3 * j + 2])
         .collect();
-    Ok(Sequence {
+    // FK gives one position per skeleton node, in skeleton order; end sites are leaves, so every
+    // kept joint's parent is kept too.
+    let parents = keep
+        .iter()
+        .map(|&j| {
+            let p = take.skeleton.joints().get(j)?.parent?;
+            keep.iter().position(|&k| k == p)
+        })
+        .collect();
+    let sequence = Sequence {
         name: path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -110,10 +152,14 @@ fn load_bvh(path: &Path, fps: f64) -> Result<Sequence, EvalError> {
         ),
         fps,
         source: path.to_path_buf(),
+    };
+    Ok(Clip {
+        sequence,
+        parents: Some(parents),
     })
 }
 
-fn load_npy(path: &Path, default_fps: f64) -> Result<Sequence, EvalError> {
+fn load_npy(path: &Path, default_fps: f64) -> Result<Clip, EvalError> {
     let raw = read_float_array(path)?;
     let shape = raw.shape().to_vec();
     let bad_shape = |reason: &str| EvalError::BadShape {
@@ -152,16 +198,21 @@ fn load_npy(path: &Path, default_fps: f64) -> Result<Sequence, EvalError> {
         source: path.to_path_buf(),
     };
     let sidecar_path = path.with_extension("json");
-    if sidecar_path.is_file() {
-        apply_sidecar(&mut seq, &sidecar_path)?;
-    }
+    let parents = if sidecar_path.is_file() {
+        apply_sidecar(&mut seq, &sidecar_path)?
+    } else {
+        None
+    };
     if !(seq.fps.is_finite() && seq.fps > 0.0) {
         return Err(EvalError::BadFps {
             path: path.to_path_buf(),
             fps: seq.fps,
         });
     }
-    Ok(seq)
+    Ok(Clip {
+        sequence: seq,
+        parents,
+    })
 }
 
 fn read_float_array(path: &Path) -> Result<ArrayD<f64>, EvalError> {
@@ -182,7 +233,11 @@ fn read_float_array(path: &Path) -> Result<ArrayD<f64>, EvalError> {
     }
 }
 
-fn apply_sidecar(seq: &mut Sequence, sidecar_path: &Path) -> Result<(), EvalError> {
+/// Applies the sidecar's names, rate and units; returns its parents, when it has them.
+fn apply_sidecar(
+    seq: &mut Sequence,
+    sidecar_path: &Path,
+) -> Result<Option<Vec<Option<usize>>>, EvalError> {
     let text = std::fs::read_to_string(sidecar_path).map_err(|source| EvalError::Io {
         path: sidecar_path.to_path_buf(),
         source,
@@ -217,6 +272,34 @@ fn apply_sidecar(seq: &mut Sequence, sidecar_path: &Path) -> Result<(), EvalErro
     if let Some(fps) = sidecar.fps {
         seq.fps = fps;
     }
+    let parents = match sidecar.parents {
+        Some(p) => Some(p),
+        None => sidecar
+            .joints
+            .iter()
+            .map(|j| match j {
+                SidecarJoint::Named { parent, .. } => Some(*parent),
+                SidecarJoint::Name(_) => None,
+            })
+            .collect(),
+    };
+    let joints = sidecar.joints.len();
+    let bad_parent = parents.as_ref().and_then(|p: &Vec<Option<usize>>| {
+        if p.len() != joints {
+            return Some(format!("{} \"parents\" for {joints} joints", p.len()));
+        }
+        p.iter()
+            .enumerate()
+            .find(|(_, q)| q.is_some_and(|q| q >= joints))
+            .map(|(i, q)| format!("joint {i} has parent {q:?}, beyond the {joints} joints"))
+    });
+    if let Some(reason) = bad_parent {
+        return Err(EvalError::Sidecar {
+            path: sidecar_path.to_path_buf(),
+            line: 0,
+            reason,
+        });
+    }
     seq.joint_names = Some(
         sidecar
             .joints
@@ -224,7 +307,7 @@ fn apply_sidecar(seq: &mut Sequence, sidecar_path: &Path) -> Result<(), EvalErro
             .map(|j| j.name().to_string())
             .collect(),
     );
-    Ok(())
+    Ok(parents)
 }
 
 /// The pairing key of a file: its name without the extension.

@@ -1,0 +1,68 @@
+//! `generate --preview`: an MP4 (skeleton with the speech) or an HTML viewer written next to each
+//! generated output, from the positions in memory and the model's skeleton.
+
+use crate::render::scene::{Motion, Scene, Timing};
+use crate::render_cmd::{self, Kind};
+use anyhow::{anyhow, Result};
+use clap::ValueEnum;
+use gesture_core::bundle::Manifest;
+use ndarray::Array2;
+use std::path::{Path, PathBuf};
+
+/// What `--preview` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Preview {
+    /// `<output>.mp4`: front and side views with the speech (needs ffmpeg).
+    Mp4,
+    /// `<output>.html`: a self-contained page that plays the skeleton with the speech.
+    Html,
+}
+
+impl Preview {
+    /// Where the preview of `output` goes.
+    pub fn path(self, output: &Path) -> PathBuf {
+        output.with_extension(match self {
+            Preview::Mp4 => "mp4",
+            Preview::Html => "html",
+        })
+    }
+}
+
+/// Writes the preview of `positions` (`[frames, joints*3]` in the model's units) for `output`.
+pub fn write(
+    kind: Preview,
+    manifest: &Manifest,
+    positions: &Array2<f32>,
+    audio: Option<&Path>,
+    output: &Path,
+    force: bool,
+) -> Result<()> {
+    let scale = match manifest.motion.units.as_str() {
+        "m" => 100.0,
+        "mm" => 0.1,
+        _ => 1.0,
+    };
+    let joints = &manifest.motion.joints;
+    if positions.ncols() != 3 * joints.len() {
+        return Err(anyhow!(
+            "preview: {} columns for {} joints",
+            positions.ncols(),
+            joints.len()
+        ));
+    }
+    let motion = Motion {
+        label: output
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        names: joints.iter().map(|j| j.name.clone()).collect(),
+        parents: joints.iter().map(|j| j.parent).collect(),
+        positions: positions.mapv(|v| v * scale),
+    };
+    let scene = Scene::new(vec![motion], manifest.fps, Timing::default())?;
+    let path = kind.path(output);
+    match kind {
+        Preview::Mp4 => render_cmd::write(&scene, Kind::Mp4, (320, 320), audio, 1, &path, force),
+        Preview::Html => crate::view_cmd::write(&scene, audio, &path, force),
+    }
+}

@@ -1,0 +1,261 @@
+//! `gesture-cli view`: one self-contained HTML page (no network access) that plays the 3D
+//! skeleton in sync with the speech: play/pause, scrub, speed, orbit by dragging. The motion is
+//! embedded as compact JSON (integers in 0.1 mm), the audio as a base64 `data:` URI.
+
+use crate::output::{check_overwrite, write_atomic};
+use crate::render::scene::{Scene, Timing};
+use crate::usage::usage;
+use anyhow::{Context, Result};
+use clap::Args;
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The page, with `/*GESTURE_DATA*/` where the JSON goes.
+const TEMPLATE: &str = include_str!("view/viewer.html");
+const PLACEHOLDER: &str = "/*GESTURE_DATA*/";
+
+/// Largest audio file embedded (bytes): base64 adds a third, and the browser holds it in memory.
+pub const MAX_AUDIO_BYTES: u64 = 64 << 20;
+
+/// Arguments of `gesture-cli view`.
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// Motion files (`.bvh`, or `.npy` with its JSON sidecar); several play side by side.
+    #[arg(required = true)]
+    pub motions: Vec<PathBuf>,
+    /// Output `.html` file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Speech to play with the motion (embedded; WAV, MP3, Ogg, FLAC, M4A as given, at most
+    /// 64 MiB).
+    #[arg(long)]
+    pub audio: Option<PathBuf>,
+    /// Label of each motion, in order (default: the file names).
+    #[arg(long)]
+    pub label: Vec<String>,
+    /// Frame rate of the embedded motion (default: the first motion's).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Seconds to skip at the start (of motion and audio).
+    #[arg(long, default_value_t = 0.0)]
+    pub start: f64,
+    /// Seconds to show at most.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Overwrite an existing output.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The JSON the page reads.
+#[derive(Debug, Serialize)]
+struct PageData<'a> {
+    title: String,
+    fps: f64,
+    frames: usize,
+    /// Seconds into the audio of frame 0.
+    start: f64,
+    audio: Option<String>,
+    motions: Vec<PageMotion<'a>>,
+}
+
+#[derive(Debug, Serialize)]
+struct PageMotion<'a> {
+    label: &'a str,
+    names: &'a [String],
+    parents: &'a [Option<usize>],
+    /// `[frame][joint][xyz]` flattened, in 0.1 mm.
+    positions: Vec<i32>,
+}
+
+/// Runs the command.
+pub fn run(args: ViewArgs) -> Result<()> {
+    if !args
+        .output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("html") || e.eq_ignore_ascii_case("htm"))
+    {
+        return Err(usage(format!(
+            "{}: the output must end in .html",
+            args.output.display()
+        )));
+    }
+    if let Some(fps) = args.fps {
+        if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
+            return Err(usage(format!("--fps must be in (0, 240], got {fps}")));
+        }
+    }
+    if !(args.start.is_finite() && args.start >= 0.0) {
+        return Err(usage(format!("--start must be ≥ 0, got {}", args.start)));
+    }
+    if args.duration.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
+        return Err(usage("--duration must be positive"));
+    }
+    check_overwrite(&args.output, args.force)?;
+    let timing = Timing {
+        fps: args.fps,
+        start: args.start,
+        duration: args.duration,
+    };
+    let scene = Scene::load(&args.motions, &args.label, timing)?;
+    write(&scene, args.audio.as_deref(), &args.output, args.force)?;
+    eprintln!(
+        "{}: {} frames at {} fps ({:.2} s){}",
+        args.output.display(),
+        scene.frames(),
+        scene.fps,
+        scene.duration(),
+        if args.audio.is_some() { " with audio" } else { "" }
+    );
+    Ok(())
+}
+
+/// Writes the page for `scene` (with `audio` embedded) to `out`, atomically.
+pub fn write(scene: &Scene, audio: Option<&Path>, out: &Path, force: bool) -> Result<()> {
+    let audio = audio.map(data_uri).transpose()?;
+    let page = page(scene, audio)?;
+    write_atomic(out, force, |w| Ok(w.write_all(page.as_bytes())?))
+}
+
+/// The whole HTML text.
+fn page(scene: &Scene, audio: Option<String>) -> Result<String> {
+    let data = PageData {
+        title: scene
+            .motions
+            .iter()
+            .map(|m| m.label.as_str())
+            .collect::<Vec<_>>()
+            .join(" | "),
+        fps: scene.fps,
+        frames: scene.frames(),
+        start: scene.start,
+        audio,
+        motions: scene
+            .motions
+            .iter()
+            .map(|m| PageMotion {
+                label: &m.label,
+                names: &m.names,
+                parents: &m.parents,
+                positions: m.positions.iter().map(|&v| (v * 100.0).round() as i32).collect(),
+            })
+            .collect(),
+    };
+    let json = serde_json::to_string(&data).context("encoding the motion for the page")?;
+    // Inside <script> the only sequence that can end it early is "</".
+    let json = json.replace("</", "<\\/");
+    Ok(TEMPLATE.replacen(PLACEHOLDER, &json, 1))
+}
+
+/// The audio file as a `data:` URI, its type told by its first bytes (else its extension).
+fn data_uri(path: &Path) -> Result<String> {
+    let size = std::fs::metadata(path)
+        .with_context(|| format!("--audio {}", path.display()))?
+        .len();
+    if size > MAX_AUDIO_BYTES {
+        return Err(usage(format!(
+            "--audio {}: {} MiB is more than the {} MiB a page embeds (cut it, or use render \
+             for an MP4)",
+            path.display(),
+            size >> 20,
+            MAX_AUDIO_BYTES >> 20
+        )));
+    }
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mime = audio_type(&bytes, path).ok_or_else(|| {
+        usage(format!(
+            "--audio {}: not a WAV, MP3, Ogg, FLAC or MP4/M4A file",
+            path.display()
+        ))
+    })?;
+    Ok(format!("data:{mime};base64,{}", base64(&bytes)))
+}
+
+fn audio_type(bytes: &[u8], path: &Path) -> Option<&'static str> {
+    let head = |magic: &[u8]| bytes.starts_with(magic);
+    if head(b"RIFF") && bytes.get(8..12) == Some(b"WAVE") {
+        return Some("audio/wav");
+    }
+    if head(b"OggS") {
+        return Some("audio/ogg");
+    }
+    if head(b"fLaC") {
+        return Some("audio/flac");
+    }
+    if head(b"ID3") || (bytes.len() > 1 && bytes[0] == 0xFF && bytes[1] & 0xE0 == 0xE0) {
+        return Some("audio/mpeg");
+    }
+    if bytes.get(4..8) == Some(b"ftyp") {
+        return Some("audio/mp4");
+    }
+    let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+    match ext.as_str() {
+        "wav" => Some("audio/wav"),
+        "mp3" => Some("audio/mpeg"),
+        "ogg" | "oga" => Some("audio/ogg"),
+        "flac" => Some("audio/flac"),
+        "m4a" | "mp4" | "aac" => Some("audio/mp4"),
+        _ => None,
+    }
+}
+
+/// Standard base64 with padding (RFC 4648).
+fn base64(bytes: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] =
+        b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        for (i, shift) in [18, 12, 6, 0].into_iter().enumerate() {
+            if i <= chunk.len() {
+                out.push(ALPHABET[((n >> shift) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::scene::Motion;
+    use ndarray::Array2;
+
+    #[test]
+    fn base64_matches_rfc_4648() {
+        assert_eq!(base64(b""), "");
+        assert_eq!(base64(b"f"), "Zg==");
+        assert_eq!(base64(b"fo"), "Zm8=");
+        assert_eq!(base64(b"foo"), "Zm9v");
+        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+    }
+
+    #[test]
+    fn page_embeds_rounded_positions_and_cannot_close_its_script() {
+        let motion = Motion {
+            label: "</script><b>".into(),
+            names: vec!["Hips".into()],
+            parents: vec![None],
+            positions: Array2::from_elem((2, 3), 12.34567),
+        };
+        let scene = Scene::new(vec![motion], 20.0, Timing::default()).unwrap();
+        let html = page(&scene, None).unwrap();
+        assert!(!html.contains(PLACEHOLDER));
+        assert!(html.contains("[1235,1235,1235,1235,1235,1235]"));
+        assert_eq!(html.matches("</script>").count(), 2, "only the page's own");
+        assert!(!html.contains("http://") && !html.contains("https://"));
+    }
+
+    #[test]
+    fn audio_types_come_from_the_content() {
+        let wav = b"RIFF\0\0\0\0WAVEfmt ";
+        assert_eq!(audio_type(wav, Path::new("x.bin")), Some("audio/wav"));
+        assert_eq!(audio_type(b"ID3\x04", Path::new("x")), Some("audio/mpeg"));
+        assert_eq!(audio_type(b"????", Path::new("x.flac")), Some("audio/flac"));
+        assert_eq!(audio_type(b"????", Path::new("x.txt")), None);
+    }
+}
