@@ -146,7 +146,15 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     let scene = Scene::load(&args.motions, &args.label, timing)?;
     let audio = args.audio.as_deref();
-    write(&scene, kind, args.size, audio, args.sheet_frames, &args.output, args.force)?;
+    write(
+        &scene,
+        kind,
+        args.size,
+        audio,
+        args.sheet_frames,
+        &args.output,
+        args.force,
+    )?;
     eprintln!(
         "{}: {} frames at {} fps ({:.2} s), {} motion(s)",
         args.output.display(),

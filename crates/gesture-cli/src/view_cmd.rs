@@ -106,7 +106,11 @@ pub fn run(args: ViewArgs) -> Result<()> {
         scene.frames(),
         scene.fps,
         scene.duration(),
-        if args.audio.is_some() { " with audio" } else { "" }
+        if args.audio.is_some() {
+            " with audio"
+        } else {
+            ""
+        }
     );
     Ok(())
 }
@@ -138,7 +142,11 @@ fn page(scene: &Scene, audio: Option<String>) -> Result<String> {
                 label: &m.label,
                 names: &m.names,
                 parents: &m.parents,
-                positions: m.positions.iter().map(|&v| (v * 100.0).round() as i32).collect(),
+                positions: m
+                    .positions
+                    .iter()
+                    .map(|&v| (v * 100.0).round() as i32)
+                    .collect(),
             })
             .collect(),
     };
@@ -202,11 +210,14 @@ fn audio_type(bytes: &[u8], path: &Path) -> Option<&'static str> {
 
 /// Standard base64 with padding (RFC 4648).
 fn base64(bytes: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] =
-        b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
         let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
         for (i, shift) in [18, 12, 6, 0].into_iter().enumerate() {
             if i <= chunk.len() {

@@ -132,7 +132,8 @@ impl<'a> Renderer<'a> {
         let size = self.frame_size();
         let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
         self.draw_on(k, &root)?;
-        root.present().map_err(|e| anyhow!("drawing frame {k}: {e}"))
+        root.present()
+            .map_err(|e| anyhow!("drawing frame {k}: {e}"))
     }
 
     /// Draws frame `k` on `area` (of [`Self::frame_size`]).
@@ -246,10 +247,19 @@ mod tests {
             floor: 0.0,
             scale: 2.0,
         };
-        assert_eq!(cam.project(View::Front, [0.0, 100.0, 0.0], 200, 100), (100, 50));
-        assert_eq!(cam.project(View::Front, [10.0, 110.0, 5.0], 200, 100), (120, 30));
+        assert_eq!(
+            cam.project(View::Front, [0.0, 100.0, 0.0], 200, 100),
+            (100, 50)
+        );
+        assert_eq!(
+            cam.project(View::Front, [10.0, 110.0, 5.0], 200, 100),
+            (120, 30)
+        );
         // The side view looks from +x: +z goes to the left.
-        assert_eq!(cam.project(View::Side, [10.0, 100.0, 5.0], 200, 100), (90, 50));
+        assert_eq!(
+            cam.project(View::Side, [10.0, 100.0, 5.0], 200, 100),
+            (90, 50)
+        );
     }
 
     #[test]

@@ -168,7 +168,10 @@ fn load_motion(path: &Path, label: String, fps: Option<f64>) -> Result<(Motion, 
         rate = out;
     }
     if data.nrows() == 0 {
-        return Err(anyhow::anyhow!("{}: the motion has no frames", path.display()));
+        return Err(anyhow::anyhow!(
+            "{}: the motion has no frames",
+            path.display()
+        ));
     }
     Ok((
         Motion {

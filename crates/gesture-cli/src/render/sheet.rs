@@ -31,7 +31,9 @@ pub fn write(renderer: &Renderer, picks: &[usize], path: &Path) -> Result<()> {
     let (w, h) = renderer.frame_size();
     let root = BitMapBackend::new(path, size(renderer, picks.len())).into_drawing_area();
     for (row, &k) in picks.iter().enumerate() {
-        let area = root.clone().shrink((0, (h as usize * row) as i32), (w as i32, h as i32));
+        let area = root
+            .clone()
+            .shrink((0, (h as usize * row) as i32), (w as i32, h as i32));
         renderer.draw_on(k, &area)?;
     }
     root.present()

@@ -62,11 +62,20 @@ pub fn write(
             cmd.args(["-ss", &format!("{start}")]);
         }
         cmd.arg("-i").arg(path);
-        cmd.args(["-map", "0:v:0", "-map", "1:a:0", "-c:a", "aac", "-b:a", "128k"]);
+        cmd.args([
+            "-map", "0:v:0", "-map", "1:a:0", "-c:a", "aac", "-b:a", "128k",
+        ]);
         cmd.arg("-shortest");
     }
     cmd.args(["-c:v", "libx264", "-preset", "veryfast", "-crf", "20"])
-        .args(["-pix_fmt", "yuv420p", "-movflags", "+faststart", "-f", "mp4"])
+        .args([
+            "-pix_fmt",
+            "yuv420p",
+            "-movflags",
+            "+faststart",
+            "-f",
+            "mp4",
+        ])
         .arg(out)
         .stdin(Stdio::piped())
         .stdout(Stdio::null())

@@ -86,11 +86,7 @@ pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalErro
 
 /// Loads one sequence with its parents. A BVH is resampled to `bvh_fps` in its rotations (`None`:
 /// kept at the file's rate); `default_fps` is the rate of a `.npy` whose sidecar gives none.
-pub fn load_clip(
-    path: &Path,
-    bvh_fps: Option<f64>,
-    default_fps: f64,
-) -> Result<Clip, EvalError> {
+pub fn load_clip(path: &Path, bvh_fps: Option<f64>, default_fps: f64) -> Result<Clip, EvalError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
