@@ -122,7 +122,7 @@ fn check_args(args: &RenderArgs, kind: Kind) -> Result<()> {
             );
         }
     }
-    if kind == Kind::Mp4 && (args.size.0 % 2 != 0 || args.size.1 % 2 != 0) {
+    if kind == Kind::Mp4 && (!args.size.0.is_multiple_of(2) || !args.size.1.is_multiple_of(2)) {
         return Err(usage(format!(
             "--size {}x{}: MP4 needs even sizes",
             args.size.0, args.size.1

@@ -219,15 +219,10 @@ mod tests {
     use ndarray::Array2;
 
     fn two_joint_scene(move_it: bool) -> Scene {
+        let speed = if move_it { 20.0 } else { 0.0 };
         let positions = Array2::from_shape_fn((4, 6), |(t, c)| match c {
             1 => 100.0,
-            3 => {
-                if move_it {
-                    20.0 * t as f32
-                } else {
-                    0.0
-                }
-            }
+            3 => speed * t as f32,
             4 => 150.0,
             _ => 0.0,
         });

@@ -46,7 +46,7 @@ pub fn write(
     out: &Path,
 ) -> Result<()> {
     let (w, h) = renderer.frame_size();
-    if w % 2 != 0 || h % 2 != 0 {
+    if !w.is_multiple_of(2) || !h.is_multiple_of(2) {
         return Err(usage(format!(
             "MP4 frames must have even sizes, got {w}x{h}"
         )));

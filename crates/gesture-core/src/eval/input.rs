@@ -368,3 +368,52 @@ pub fn load_set(paths: &[PathBuf], default_fps: f64) -> Result<Vec<Sequence>, Ev
     }
     Ok(seqs)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clips_keep_the_parents_of_bvh_and_sidecar() {
+        let dir = tempfile::tempdir().unwrap();
+        let bvh = dir.path().join("t.bvh");
+        std::fs::write(
+            &bvh,
+            "HIERARCHY\nROOT Hips\n{\n OFFSET 0 90 0\n CHANNELS 3 Xposition Yposition Zposition\n \
+             JOINT Spine\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  \
+             End Site\n  {\n   OFFSET 0 5 0\n  }\n }\n JOINT LeftLeg\n {\n  OFFSET 5 -3 0\n  \
+             CHANNELS 3 Zrotation Xrotation Yrotation\n }\n}\nMOTION\nFrames: 2\n\
+             Frame Time: 0.05\n0 0 0 0 0 0 0 0 0\n1 0 0 0 0 0 0 0 0\n",
+        )
+        .unwrap();
+        let clip = load_clip(&bvh, None, 20.0).unwrap();
+        assert_eq!(clip.parents, Some(vec![None, Some(0), Some(0)]));
+        assert_eq!(clip.sequence.joint_count(), 3, "end sites left out");
+
+        let npy = dir.path().join("m.npy");
+        let data = Array2::<f32>::zeros((4, 6));
+        ndarray_npy::write_npy(&npy, &data).unwrap();
+        let sidecar = npy.with_extension("json");
+        std::fs::write(
+            &sidecar,
+            r#"{"joints": ["a", "b"], "parents": [null, 0], "fps": 30}"#,
+        )
+        .unwrap();
+        let clip = load_clip(&npy, None, 20.0).unwrap();
+        assert_eq!(clip.parents, Some(vec![None, Some(0)]));
+        assert_eq!(clip.sequence.fps, 30.0);
+        let named = r#"{"joints": [{"name": "a", "parent": null}, {"name": "b", "parent": 0}]}"#;
+        std::fs::write(&sidecar, named).unwrap();
+        assert_eq!(
+            load_clip(&npy, None, 20.0).unwrap().parents,
+            Some(vec![None, Some(0)])
+        );
+        std::fs::write(&sidecar, r#"{"joints": ["a", "b"], "parents": [null, 7]}"#).unwrap();
+        assert!(matches!(
+            load_clip(&npy, None, 20.0),
+            Err(EvalError::Sidecar { .. })
+        ));
+        std::fs::write(&sidecar, r#"{"joints": ["a", "b"]}"#).unwrap();
+        assert_eq!(load_clip(&npy, None, 20.0).unwrap().parents, None);
+    }
+}
