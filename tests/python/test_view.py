@@ -93,6 +93,8 @@ def test_viewer_plays_the_take_with_its_speech(tmp_path: Path, browser: WebDrive
     assert browser.execute_script("return gestureViewer.playing()")
     t1 = browser.execute_script("return gestureViewer.time()")
     assert 0.5 < t1 < 4.0, t1
+    clock = "audio" if browser.execute_script("return gestureViewer.audioClock()") else "fallback"
+    print(f"played {t1:.2f} s in 1.5 s on the {clock} clock")
     browser.find_element(By.ID, "play").click()  # pause
     paused_at = browser.execute_script("return gestureViewer.time()")
     time.sleep(0.3)
@@ -150,3 +152,22 @@ def test_viewer_of_a_still_pose_does_not_move(tmp_path: Path, browser: WebDriver
     b = canvas_png(browser)
     assert differing(a, b) == 0
     assert severe(browser) == []
+
+
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [("extension", "must end in .html"), ("audio", "no such file"), ("not-audio", "not a WAV")],
+)
+def test_view_bad_input_is_a_usage_error(tmp_path: Path, case: str, message: str) -> None:
+    bvh = data_dir() / "paired" / "zeggs" / "067_Speech_2_x_1_0.bvh"
+    text = tmp_path / "notes.txt"
+    text.write_text("not audio")
+    args: list[str | Path] = {
+        "extension": [bvh, "-o", tmp_path / "a.htm5"],
+        "audio": [bvh, "--audio", tmp_path / "none.wav", "-o", tmp_path / "a.html"],
+        "not-audio": [bvh, "--audio", text, "-o", tmp_path / "a.html"],
+    }[case]
+    proc = run_cli("view", *args, check=False)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]

@@ -92,6 +92,9 @@ pub fn run(args: ViewArgs) -> Result<()> {
     if args.duration.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
         return Err(usage("--duration must be positive"));
     }
+    if let Some(a) = args.audio.as_deref().filter(|a| !a.is_file()) {
+        return Err(usage(format!("--audio {}: no such file", a.display())));
+    }
     check_overwrite(&args.output, args.force)?;
     let timing = Timing {
         fps: args.fps,

@@ -109,11 +109,14 @@ fn load_bvh(path: &Path, fps: Option<f64>) -> Result<Clip, EvalError> {
     };
     let take = crate::bvh::read_file(path).map_err(|e| bad(e.to_string()))?;
     let resampled = match fps {
-        Some(fps) => crate::resample::resample_take(&take, fps).map_err(|e| bad(e.to_string()))?,
-        None => take.clone(),
+        Some(fps) => {
+            Some(crate::resample::resample_take(&take, fps).map_err(|e| bad(e.to_string()))?)
+        }
+        None => None,
     };
-    let fps = resampled.fps();
-    let positions = crate::fk::forward_kinematics(&resampled).map_err(|e| bad(e.to_string()))?;
+    let motion = resampled.as_ref().unwrap_or(&take);
+    let fps = motion.fps();
+    let positions = crate::fk::forward_kinematics(motion).map_err(|e| bad(e.to_string()))?;
     // Real joints only, as `gesture-cli motion` writes them: end sites are not evaluated.
     let keep: Vec<usize> = (0..positions.joint_names.len())
         .filter(|&j| {
