@@ -10,18 +10,16 @@ use anyhow::{Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
-/// Arguments of `gesture-cli render`.
+/// The motions and time span `render` and `view` show.
 #[derive(Debug, Args)]
-pub struct RenderArgs {
+pub struct MotionInputs {
     /// Motion files: `.bvh`, or `.npy` positions with their JSON sidecar (as `gesture-cli
-    /// motion` writes them). Several are drawn side by side on one time axis, cut to the
+    /// motion` writes them). Several are shown side by side on one time axis, cut to the
     /// shortest.
     #[arg(required = true)]
     pub motions: Vec<PathBuf>,
-    /// Output: `.mp4` (needs ffmpeg), `.gif` or `.png` (a contact sheet of frames over time).
-    #[arg(short, long)]
-    pub output: PathBuf,
-    /// Speech to mux into the MP4 (frame 0 at --start seconds into it).
+    /// Speech to go with the motion, frame 0 at --start seconds into it (muxed into an MP4,
+    /// embedded in a page).
     #[arg(long)]
     pub audio: Option<PathBuf>,
     /// Label of each motion, in order (default: the file names).
@@ -30,15 +28,53 @@ pub struct RenderArgs {
     /// Output frame rate; motions at other rates are resampled (default: the first motion's).
     #[arg(long)]
     pub fps: Option<f64>,
-    /// Size of one view in pixels, WIDTHxHEIGHT (each motion has a front and a side view).
-    #[arg(long, default_value = "320x320", value_parser = parse_size)]
-    pub size: (u32, u32),
     /// Seconds to skip at the start.
     #[arg(long, default_value_t = 0.0)]
     pub start: f64,
     /// Seconds to show at most (default: up to the end of the shortest motion).
     #[arg(long)]
     pub duration: Option<f64>,
+}
+
+impl MotionInputs {
+    /// Checks the options (usage errors), then loads the motions.
+    pub fn load(&self) -> Result<Scene> {
+        if let Some(fps) = self.fps {
+            if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
+                return Err(usage(format!("--fps must be in (0, 240], got {fps}")));
+            }
+        }
+        if !(self.start.is_finite() && self.start >= 0.0) {
+            return Err(usage(format!("--start must be ≥ 0, got {}", self.start)));
+        }
+        if let Some(d) = self.duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(usage(format!("--duration must be positive, got {d}")));
+            }
+        }
+        if let Some(a) = self.audio.as_deref().filter(|a| !a.is_file()) {
+            return Err(usage(format!("--audio {}: no such file", a.display())));
+        }
+        let timing = Timing {
+            fps: self.fps,
+            start: self.start,
+            duration: self.duration,
+        };
+        Scene::load(&self.motions, &self.label, timing)
+    }
+}
+
+/// Arguments of `gesture-cli render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub inputs: MotionInputs,
+    /// Output: `.mp4` (needs ffmpeg), `.gif` or `.png` (a contact sheet of frames over time).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Size of one view in pixels, WIDTHxHEIGHT (each motion has a front and a side view).
+    #[arg(long, default_value = "320x320", value_parser = parse_size)]
+    pub size: (u32, u32),
     /// Rows of a PNG contact sheet (frames evenly spread over the time shown).
     #[arg(long, default_value_t = 6)]
     pub sheet_frames: usize,
@@ -93,34 +129,16 @@ fn parse_size(text: &str) -> std::result::Result<(u32, u32), String> {
     Ok((w, h))
 }
 
-/// Checks the options that do not depend on the inputs.
+/// Checks the options of the output.
 fn check_args(args: &RenderArgs, kind: Kind) -> Result<()> {
-    if let Some(fps) = args.fps {
-        if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
-            return Err(usage(format!("--fps must be in (0, 240], got {fps}")));
-        }
-    }
-    if !(args.start.is_finite() && args.start >= 0.0) {
-        return Err(usage(format!("--start must be ≥ 0, got {}", args.start)));
-    }
-    if let Some(d) = args.duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(usage(format!("--duration must be positive, got {d}")));
-        }
-    }
     if args.sheet_frames == 0 {
         return Err(usage("--sheet-frames must be at least 1"));
     }
-    if let Some(a) = &args.audio {
-        if !a.is_file() {
-            return Err(usage(format!("--audio {}: no such file", a.display())));
-        }
-        if kind != Kind::Mp4 {
-            eprintln!(
-                "warning: --audio is only muxed into .mp4 output; {} has no sound",
-                args.output.display()
-            );
-        }
+    if args.inputs.audio.is_some() && kind != Kind::Mp4 {
+        eprintln!(
+            "warning: --audio is only muxed into .mp4 output; {} has no sound",
+            args.output.display()
+        );
     }
     if kind == Kind::Mp4 && (!args.size.0.is_multiple_of(2) || !args.size.1.is_multiple_of(2)) {
         return Err(usage(format!(
@@ -139,13 +157,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if kind == Kind::Mp4 {
         video::check_ffmpeg()?;
     }
-    let timing = Timing {
-        fps: args.fps,
-        start: args.start,
-        duration: args.duration,
-    };
-    let scene = Scene::load(&args.motions, &args.label, timing)?;
-    let audio = args.audio.as_deref();
+    let scene = args.inputs.load()?;
+    let audio = args.inputs.audio.as_deref();
     write(
         &scene,
         kind,

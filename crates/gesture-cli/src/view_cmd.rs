@@ -3,7 +3,8 @@
 //! embedded as compact JSON (integers in 0.1 mm), the audio as a base64 `data:` URI.
 
 use crate::output::{check_overwrite, write_atomic};
-use crate::render::scene::{Scene, Timing};
+use crate::render::scene::Scene;
+use crate::render_cmd::MotionInputs;
 use crate::usage::usage;
 use anyhow::{Context, Result};
 use clap::Args;
@@ -21,28 +22,13 @@ pub const MAX_AUDIO_BYTES: u64 = 64 << 20;
 /// Arguments of `gesture-cli view`.
 #[derive(Debug, Args)]
 pub struct ViewArgs {
-    /// Motion files (`.bvh`, or `.npy` with its JSON sidecar); several play side by side.
-    #[arg(required = true)]
-    pub motions: Vec<PathBuf>,
+    // The motions (several play side by side) and the speech, embedded as given (WAV, MP3, Ogg,
+    // FLAC, M4A; at most 64 MiB).
+    #[command(flatten)]
+    pub inputs: MotionInputs,
     /// Output `.html` file.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Speech to play with the motion (embedded; WAV, MP3, Ogg, FLAC, M4A as given, at most
-    /// 64 MiB).
-    #[arg(long)]
-    pub audio: Option<PathBuf>,
-    /// Label of each motion, in order (default: the file names).
-    #[arg(long)]
-    pub label: Vec<String>,
-    /// Frame rate of the embedded motion (default: the first motion's).
-    #[arg(long)]
-    pub fps: Option<f64>,
-    /// Seconds to skip at the start (of motion and audio).
-    #[arg(long, default_value_t = 0.0)]
-    pub start: f64,
-    /// Seconds to show at most.
-    #[arg(long)]
-    pub duration: Option<f64>,
     /// Overwrite an existing output.
     #[arg(long)]
     pub force: bool,
@@ -81,39 +67,17 @@ pub fn run(args: ViewArgs) -> Result<()> {
             args.output.display()
         )));
     }
-    if let Some(fps) = args.fps {
-        if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
-            return Err(usage(format!("--fps must be in (0, 240], got {fps}")));
-        }
-    }
-    if !(args.start.is_finite() && args.start >= 0.0) {
-        return Err(usage(format!("--start must be ≥ 0, got {}", args.start)));
-    }
-    if args.duration.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
-        return Err(usage("--duration must be positive"));
-    }
-    if let Some(a) = args.audio.as_deref().filter(|a| !a.is_file()) {
-        return Err(usage(format!("--audio {}: no such file", a.display())));
-    }
     check_overwrite(&args.output, args.force)?;
-    let timing = Timing {
-        fps: args.fps,
-        start: args.start,
-        duration: args.duration,
-    };
-    let scene = Scene::load(&args.motions, &args.label, timing)?;
-    write(&scene, args.audio.as_deref(), &args.output, args.force)?;
+    let scene = args.inputs.load()?;
+    let audio = args.inputs.audio.as_deref();
+    write(&scene, audio, &args.output, args.force)?;
     eprintln!(
         "{}: {} frames at {} fps ({:.2} s){}",
         args.output.display(),
         scene.frames(),
         scene.fps,
         scene.duration(),
-        if args.audio.is_some() {
-            " with audio"
-        } else {
-            ""
-        }
+        if audio.is_some() { " with audio" } else { "" }
     );
     Ok(())
 }
@@ -236,7 +200,7 @@ fn base64(bytes: &[u8]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::scene::Motion;
+    use crate::render::scene::{Motion, Timing};
     use ndarray::Array2;
 
     #[test]
