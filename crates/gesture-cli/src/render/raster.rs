@@ -35,15 +35,19 @@ pub struct Camera {
     pub floor: f32,
     /// Pixels per cm.
     pub scale: f32,
+    /// 1 when the character faces +z, −1 when it faces −z (turned so the front view shows the
+    /// front).
+    pub facing: f32,
 }
 
 impl Camera {
     /// Pixel coordinates of `p` in `view` of a `w`×`h` area.
     pub fn project(&self, view: View, p: [f32; 3], w: u32, h: u32) -> (i32, i32) {
-        let across = match view {
-            View::Front => p[0] - self.centre[0],
-            View::Side => -(p[2] - self.centre[2]),
-        };
+        let across = self.facing
+            * match view {
+                View::Front => p[0] - self.centre[0],
+                View::Side => -(p[2] - self.centre[2]),
+            };
         let up = p[1] - self.centre[1];
         let x = w as f32 / 2.0 + self.scale * across;
         let y = h as f32 / 2.0 - self.scale * up;
@@ -64,12 +68,39 @@ pub fn fit_cameras(motions: &[Motion], w: u32, h: u32) -> Vec<Camera> {
     let scale = 0.86 * (w as f32 / across).min(h as f32 / up);
     boxes
         .iter()
-        .map(|(lo, hi)| Camera {
+        .zip(motions)
+        .map(|((lo, hi), m)| Camera {
             centre: [0, 1, 2].map(|a| 0.5 * (lo[a] + hi[a])),
             floor: lo[1],
             scale,
+            facing: facing(m),
         })
         .collect()
+}
+
+/// Which way the character faces along z, from its left and right joints: the first frame's
+/// sum of `Left* − Right*` in x points to its left, which is +x when it faces +z (y up).
+/// 1 when no such pair is named.
+pub fn facing(m: &Motion) -> f32 {
+    let bare = |n: &str| n.rsplit(':').next().unwrap_or(n).to_ascii_lowercase();
+    let names: Vec<String> = m.names.iter().map(|n| bare(n)).collect();
+    let mut left_x = 0.0f32;
+    for (j, n) in names.iter().enumerate() {
+        let Some(rest) = n.strip_prefix("left") else {
+            continue;
+        };
+        if let Some(r) = names
+            .iter()
+            .position(|o| o.strip_prefix("right") == Some(rest))
+        {
+            left_x += m.at(0, j)[0] - m.at(0, r)[0];
+        }
+    }
+    if left_x < 0.0 {
+        -1.0
+    } else {
+        1.0
+    }
 }
 
 fn bounding_box(m: &Motion) -> ([f32; 3], [f32; 3]) {
@@ -241,6 +272,7 @@ mod tests {
             centre: [0.0, 100.0, 0.0],
             floor: 0.0,
             scale: 2.0,
+            facing: 1.0,
         };
         assert_eq!(
             cam.project(View::Front, [0.0, 100.0, 0.0], 200, 100),
@@ -255,6 +287,25 @@ mod tests {
             cam.project(View::Side, [10.0, 100.0, 5.0], 200, 100),
             (90, 50)
         );
+        // A character facing −z is turned round: its left (−x) is on the right again.
+        let back = Camera {
+            facing: -1.0,
+            ..cam
+        };
+        assert_eq!(
+            back.project(View::Front, [-10.0, 100.0, 0.0], 200, 100),
+            (120, 50)
+        );
+    }
+
+    #[test]
+    fn facing_comes_from_left_and_right_joints() {
+        let mut m = two_joint_scene(false).motions.remove(0);
+        m.names = vec!["mixamorig:LeftArm".into(), "mixamorig:RightArm".into()];
+        m.positions.row_mut(0)[3] = -20.0; // right arm at −x: faces +z
+        assert_eq!(facing(&m), 1.0);
+        m.positions.row_mut(0)[3] = 20.0;
+        assert_eq!(facing(&m), -1.0);
     }
 
     #[test]
