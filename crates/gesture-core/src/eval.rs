@@ -27,7 +27,8 @@ mod input;
 mod report;
 
 pub use input::{
-    base_name, collect_inputs, load_sequence, load_sequence_with, load_set, load_set_with, Sequence,
+    base_name, collect_inputs, load_clip, load_clip_with, load_sequence, load_sequence_with,
+    load_set, load_set_with, Clip, Sequence,
 };
 pub use report::{
     EvalReport, HellingerReport, HistogramSet, SequenceFigures, SequenceInfo, SystemReport,
