@@ -158,7 +158,29 @@ impl MfccPlan {
     /// MFCCs of `samples` (mono, in [-1, 1]) as a `[frames, numcep]` matrix.
     pub fn compute(&self, samples: &[f32]) -> Array2<f64> {
         let frames = self.frame_count(samples.len());
-        let mut out = Array2::<f64>::zeros((frames, self.numcep));
+        self.compute_range(samples, 0, samples.len(), 0..frames)
+    }
+
+    /// The samples frame `f` reads, as a range of absolute sample indices (the pre-emphasis
+    /// reads the sample before the frame; nothing past `n`).
+    pub fn support(&self, f: usize, n: usize) -> std::ops::Range<usize> {
+        let start = f * self.frame_step;
+        start.saturating_sub(1)..(start + self.frame_len.min(self.nfft)).min(n)
+    }
+
+    /// Frames `frames` of a signal of `n` samples of which `segment` holds those from sample
+    /// `base` on: the rows [`compute`](Self::compute) gives for them, bit for bit, as long as
+    /// `segment` covers every frame's [`support`](Self::support). Long recordings are
+    /// analysed this way piece by piece.
+    pub fn compute_range(
+        &self,
+        segment: &[f32],
+        base: usize,
+        n: usize,
+        frames: std::ops::Range<usize>,
+    ) -> Array2<f64> {
+        let samples = segment;
+        let mut out = Array2::<f64>::zeros((frames.len(), self.numcep));
         let mut input = self.fft.make_input_vec();
         let mut spectrum = self.fft.make_output_vec();
         let mut scratch = self.fft.make_scratch_vec();
@@ -166,17 +188,18 @@ impl MfccPlan {
         let mut power = vec![0.0f64; nbins];
         let mut logfb = vec![0.0f64; self.filters.len()];
         let used = self.frame_len.min(self.nfft);
+        let at = |i: usize| samples[i - base] as f64;
         let x = |i: usize| -> f64 {
             // Pre-emphasised, scaled signal; zero past the end (framesig pads after emphasis).
-            if i >= samples.len() {
+            if i >= n {
                 0.0
             } else if i == 0 {
-                samples[0] as f64 * self.scale
+                at(0) * self.scale
             } else {
-                (samples[i] as f64 - self.preemph * samples[i - 1] as f64) * self.scale
+                (at(i) - self.preemph * at(i - 1)) * self.scale
             }
         };
-        for (f, mut row) in out.rows_mut().into_iter().enumerate() {
+        for (f, mut row) in frames.zip(out.rows_mut()) {
             let start = f * self.frame_step;
             for (k, v) in input.iter_mut().enumerate() {
                 *v = if k < used { x(start + k) } else { 0.0 };

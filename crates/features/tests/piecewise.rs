@@ -1,0 +1,52 @@
+//! Analysing a long recording piece by piece gives exactly the rows of analysing it whole: the
+//! ground work for feature extraction whose memory does not grow with the recording.
+
+use gesture_features::config::FeatureBlock;
+use gesture_features::mfcc::MfccPlan;
+use gesture_features::presets::{paper_mfcc, trinity_mfcc};
+use gesture_features::{decode_file, resample::resample};
+use std::path::PathBuf;
+
+fn data(rel: &str) -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel);
+    assert!(p.exists(), "{} is missing", p.display());
+    p
+}
+
+#[test]
+fn mfcc_in_pieces_equals_mfcc_of_the_whole() {
+    let speech = decode_file(data("paired/zeggs/067_Speech_2_x_1_0.wav")).unwrap();
+    for (block, rate) in [(paper_mfcc(), 16_000), (trinity_mfcc(), 44_100)] {
+        let FeatureBlock::Mfcc(config) = block else {
+            unreachable!("MFCC presets")
+        };
+        let audio = resample(&speech, rate).unwrap();
+        let x = &audio.samples;
+        let n = x.len();
+        let plan = MfccPlan::new(&config, rate).unwrap();
+        let whole = plan.compute(x);
+        let frames = whole.nrows();
+        // Pieces of uneven lengths, each given only the samples its frames read.
+        let mut f0 = 0;
+        let mut piece = 0;
+        for len in [1usize, 7, 333, 1000, 2049].iter().cycle() {
+            if f0 >= frames {
+                break;
+            }
+            let f1 = (f0 + len).min(frames);
+            let lo = plan.support(f0, n).start;
+            let hi = plan.support(f1 - 1, n).end;
+            let part = plan.compute_range(&x[lo..hi], lo, n, f0..f1);
+            assert_eq!(
+                part,
+                whole.slice(ndarray::s![f0..f1, ..]),
+                "frames {f0}..{f1}"
+            );
+            f0 = f1;
+            piece += 1;
+        }
+        println!("{rate} Hz: {frames} frames in {piece} pieces, bit-identical");
+    }
+}
