@@ -128,76 +128,155 @@ pub fn intensity_track(
     config: &IntensityConfig,
 ) -> Result<IntensityTrack> {
     check_input("intensity", samples, sample_rate, time_step)?;
-    if !(config.min_pitch.is_finite() && config.min_pitch > 0.0) {
-        return Err(FeatureError::Config(format!(
-            "intensity: min_pitch must be a positive frequency, got {}",
-            config.min_pitch
-        )));
-    }
-    let dx = 1.0 / sample_rate;
-    let window = 6.4 / config.min_pitch;
-    let Some((n_frames, t1)) = frame_grid(samples.len(), dx, window, time_step) else {
-        return Err(FeatureError::TooShort {
-            reason: format!(
-                "intensity analysis needs at least {:.4} s (6.4 periods of {} Hz), got {:.4} s",
-                window,
-                config.min_pitch,
-                samples.len() as f64 * dx
-            ),
-        });
-    };
+    let plan = IntensityPlan::new(samples.len(), sample_rate, time_step, config)?;
+    let db = plan.frames_range(samples, 0, 0..plan.frames());
+    Ok(plan.track(db))
+}
 
-    // Kaiser–Bessel window over ±half, indexed by offset + half.
-    let half_duration = 0.5 * window;
-    let half = (half_duration / dx).floor() as usize;
-    let weights: Vec<f64> = (0..=2 * half)
-        .map(|k| {
-            let u = (k as f64 - half as f64) * dx / half_duration;
-            let root = 1.0 - u * u;
-            if root <= 0.0 {
-                0.0
-            } else {
-                bessel_i0((2.0 * std::f64::consts::PI * std::f64::consts::PI + 0.5) * root.sqrt())
-            }
+/// The intensity analysis of a signal of known length, planned once: its frame grid and window.
+/// Frames can then be computed piece by piece from segments of the signal
+/// ([`IntensityPlan::frames_range`]), with the same values as [`intensity_track`].
+pub struct IntensityPlan {
+    n: usize,
+    dx: f64,
+    time_step: f64,
+    n_frames: usize,
+    t1: f64,
+    half: usize,
+    weights: Vec<f64>,
+    full_weight: f64,
+    subtract_mean: bool,
+}
+
+impl IntensityPlan {
+    /// Plans the analysis of `n` samples at `sample_rate`; errors as [`intensity_track`].
+    pub fn new(
+        n: usize,
+        sample_rate: f64,
+        time_step: f64,
+        config: &IntensityConfig,
+    ) -> Result<Self> {
+        if !(sample_rate.is_finite() && sample_rate > 0.0) {
+            return Err(FeatureError::Config(format!(
+                "intensity: sample rate must be positive, got {sample_rate}"
+            )));
+        }
+        if !(time_step.is_finite() && time_step > 0.0) {
+            return Err(FeatureError::Config(format!(
+                "intensity: time step must be positive, got {time_step} s"
+            )));
+        }
+        if !(config.min_pitch.is_finite() && config.min_pitch > 0.0) {
+            return Err(FeatureError::Config(format!(
+                "intensity: min_pitch must be a positive frequency, got {}",
+                config.min_pitch
+            )));
+        }
+        let dx = 1.0 / sample_rate;
+        let window = 6.4 / config.min_pitch;
+        let Some((n_frames, t1)) = frame_grid(n, dx, window, time_step) else {
+            return Err(FeatureError::TooShort {
+                reason: format!(
+                    "intensity analysis needs at least {:.4} s (6.4 periods of {} Hz), got {:.4} s",
+                    window,
+                    config.min_pitch,
+                    n as f64 * dx
+                ),
+            });
+        };
+        // Kaiser–Bessel window over ±half, indexed by offset + half.
+        let half_duration = 0.5 * window;
+        let half = (half_duration / dx).floor() as usize;
+        let weights: Vec<f64> = (0..=2 * half)
+            .map(|k| {
+                let u = (k as f64 - half as f64) * dx / half_duration;
+                let root = 1.0 - u * u;
+                if root <= 0.0 {
+                    0.0
+                } else {
+                    bessel_i0(
+                        (2.0 * std::f64::consts::PI * std::f64::consts::PI + 0.5) * root.sqrt(),
+                    )
+                }
+            })
+            .collect();
+        let full_weight = lanes_sum(&weights);
+        Ok(Self {
+            n,
+            dx,
+            time_step,
+            n_frames,
+            t1,
+            half,
+            weights,
+            full_weight,
+            subtract_mean: config.subtract_mean,
         })
-        .collect();
-
-    let full_weight = lanes_sum(&weights);
-
-    // Read as f32 and summed in f64: no f64 copy of the whole signal.
-    let x = samples;
-    let n = x.len();
-    let mut db = Vec::with_capacity(n_frames);
-    for i in 0..n_frames {
-        let t = t1 + i as f64 * time_step;
-        let mid = ((t - 0.5 * dx) / dx + 0.5).floor() as isize;
-        let first = (mid - half as isize).max(0) as usize;
-        let last = ((mid + half as isize) as usize).min(n - 1);
-        let span = &x[first..=last];
-        let mean = if config.subtract_mean {
-            lanes_sum(span) / span.len() as f64
-        } else {
-            0.0
-        };
-        let w = &weights[(first as isize - mid + half as isize) as usize..][..span.len()];
-        let weight = if span.len() == weights.len() {
-            full_weight
-        } else {
-            lanes_sum(w)
-        };
-        let power = weighted_power(span, w, mean);
-        let mean_square = power / weight;
-        db.push(if mean_square > 0.0 {
-            10.0 * (mean_square / REFERENCE_POWER).log10()
-        } else {
-            SILENCE_DB
-        });
     }
-    Ok(IntensityTrack {
-        t1,
-        dt: time_step,
-        db,
-    })
+
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        self.n_frames
+    }
+
+    /// Centre sample of frame `i` and the samples its window reads (absolute indices).
+    fn span(&self, i: usize) -> (isize, std::ops::Range<usize>) {
+        let t = self.t1 + i as f64 * self.time_step;
+        let mid = ((t - 0.5 * self.dx) / self.dx + 0.5).floor() as isize;
+        let first = (mid - self.half as isize).max(0) as usize;
+        let last = ((mid + self.half as isize) as usize).min(self.n - 1);
+        (mid, first..last + 1)
+    }
+
+    /// The samples frame `i` reads, as absolute sample indices.
+    pub fn support(&self, i: usize) -> std::ops::Range<usize> {
+        self.span(i).1
+    }
+
+    /// Intensity in dB of frames `frames`, from `segment`, which holds the samples from `base`
+    /// on and must cover every frame's [`support`](Self::support).
+    pub fn frames_range(
+        &self,
+        segment: &[f32],
+        base: usize,
+        frames: std::ops::Range<usize>,
+    ) -> Vec<f64> {
+        frames
+            .map(|i| {
+                let (mid, range) = self.span(i);
+                let first = range.start;
+                let span = &segment[range.start - base..range.end - base];
+                let mean = if self.subtract_mean {
+                    lanes_sum(span) / span.len() as f64
+                } else {
+                    0.0
+                };
+                let w = &self.weights[(first as isize - mid + self.half as isize) as usize..]
+                    [..span.len()];
+                let weight = if span.len() == self.weights.len() {
+                    self.full_weight
+                } else {
+                    lanes_sum(w)
+                };
+                let power = weighted_power(span, w, mean);
+                let mean_square = power / weight;
+                if mean_square > 0.0 {
+                    10.0 * (mean_square / REFERENCE_POWER).log10()
+                } else {
+                    SILENCE_DB
+                }
+            })
+            .collect()
+    }
+
+    /// The track of all frames' values.
+    pub fn track(&self, db: Vec<f64>) -> IntensityTrack {
+        IntensityTrack {
+            t1: self.t1,
+            dt: self.time_step,
+            db,
+        }
+    }
 }
 
 #[cfg(test)]

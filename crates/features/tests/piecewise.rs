@@ -50,3 +50,33 @@ fn mfcc_in_pieces_equals_mfcc_of_the_whole() {
         println!("{rate} Hz: {frames} frames in {piece} pieces, bit-identical");
     }
 }
+
+#[test]
+fn intensity_in_pieces_equals_intensity_of_the_whole() {
+    use gesture_features::intensity::{intensity_track, IntensityConfig, IntensityPlan};
+    let speech = decode_file(data("paired/zeggs/067_Speech_2_x_1_0.wav")).unwrap();
+    for rate in [16_000, 44_100] {
+        let audio = resample(&speech, rate).unwrap();
+        let x = &audio.samples;
+        let (fs, dt, config) = (f64::from(rate), 0.005, IntensityConfig::default());
+        let whole = intensity_track(x, fs, dt, &config).unwrap();
+        let plan = IntensityPlan::new(x.len(), fs, dt, &config).unwrap();
+        assert_eq!(plan.frames(), whole.db.len());
+        let mut db = Vec::new();
+        let mut f0 = 0;
+        for len in [1usize, 13, 500, 4001].iter().cycle() {
+            if f0 >= plan.frames() {
+                break;
+            }
+            let f1 = (f0 + len).min(plan.frames());
+            let (lo, hi) = (plan.support(f0).start, plan.support(f1 - 1).end);
+            db.extend(plan.frames_range(&x[lo..hi], lo, f0..f1));
+            f0 = f1;
+        }
+        assert_eq!(plan.track(db), whole, "{rate} Hz");
+        println!(
+            "{rate} Hz: {} intensity frames in pieces, bit-identical",
+            whole.db.len()
+        );
+    }
+}
