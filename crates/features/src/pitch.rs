@@ -13,7 +13,7 @@ mod sinc;
 use crate::error::{FeatureError, Result};
 use serde::{Deserialize, Serialize};
 
-use frames::{Candidates, FrameAnalyser};
+use frames::{global_peak, Candidates, FrameAnalyser};
 
 /// Parameters of Praat's "To Pitch (ac)" command. Defaults are Praat's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -194,32 +194,148 @@ pub fn pitch_track(
     config: &PitchConfig,
 ) -> Result<PitchTrack> {
     check_input("pitch", samples, sample_rate, time_step)?;
-    config.validate()?;
-    let dx = 1.0 / sample_rate;
-    let window = 3.0 / config.floor;
-    let Some((n_frames, t1)) = frame_grid(samples.len(), dx, window, time_step) else {
-        return Err(FeatureError::TooShort {
-            reason: format!(
-                "pitch analysis needs at least {:.4} s (3 periods of the {} Hz floor), got {:.4} s",
-                window,
-                config.floor,
-                samples.len() as f64 * dx
-            ),
-        });
-    };
     // The analysis reads the f32 samples directly (an f64 copy of an hour at 44.1 kHz would be
     // 1.3 GB); every sum and product is still done in f64.
-    let mut analyser = FrameAnalyser::new(samples, sample_rate, config)?;
-    let mut candidates = Candidates::new(n_frames, config.max_candidates);
-    for i in 0..n_frames {
-        candidates.push_frame(|slot| analyser.analyse(t1 + i as f64 * time_step, slot))?;
+    let mut plan = PitchPlan::new(
+        samples.len(),
+        sample_rate,
+        time_step,
+        config,
+        global_peak(samples),
+    )?;
+    plan.analyse_range(samples, 0, 0..plan.frames())?;
+    Ok(plan.finish())
+}
+
+/// Running sum, minimum and maximum of a signal read in pieces, for its [`global_peak`] (the
+/// largest deviation from the mean, which sets Praat's voicing scale) before pitch is analysed.
+#[derive(Debug, Clone, Default)]
+pub struct PeakTracker {
+    sum: f64,
+    count: usize,
+    min: f64,
+    max: f64,
+}
+
+impl PeakTracker {
+    /// Adds the next piece of the signal.
+    pub fn push(&mut self, piece: &[f32]) {
+        for &v in piece {
+            let v = f64::from(v);
+            if self.count == 0 {
+                (self.min, self.max) = (v, v);
+            }
+            self.sum += v;
+            self.count += 1;
+            self.min = self.min.min(v);
+            self.max = self.max.max(v);
+        }
     }
-    let f0 = path::best_path(&candidates, time_step, config);
-    Ok(PitchTrack {
-        t1,
-        dt: time_step,
-        f0,
-    })
+
+    /// The largest absolute deviation from the mean of everything pushed (0 for nothing): the
+    /// same value as the whole signal's, as the extremes are the furthest from any mean.
+    pub fn peak(&self) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let mean = self.sum / self.count as f64;
+        (self.max - mean)
+            .abs()
+            .max((self.min - mean).abs())
+            .max(0.0)
+    }
+}
+
+/// The pitch analysis of a signal of known length and global peak, planned once: frames are
+/// analysed piece by piece from segments of the signal ([`PitchPlan::analyse_range`], in order),
+/// then [`PitchPlan::finish`] runs the path finder over all of them — the track
+/// [`pitch_track`] gives, bit for bit. Only the candidates of every frame are kept (≈ 90 MB for an
+/// hour at 5.6 ms steps), not the signal.
+pub struct PitchPlan {
+    analyser: FrameAnalyser,
+    candidates: Candidates,
+    n_frames: usize,
+    t1: f64,
+    time_step: f64,
+    config: PitchConfig,
+}
+
+impl PitchPlan {
+    /// Plans the analysis of `n` samples at `sample_rate` whose global peak is `global_peak`
+    /// ([`PeakTracker`]); errors as [`pitch_track`].
+    pub fn new(
+        n: usize,
+        sample_rate: f64,
+        time_step: f64,
+        config: &PitchConfig,
+        global_peak: f64,
+    ) -> Result<Self> {
+        check_input("pitch", &[], sample_rate, time_step)?;
+        config.validate()?;
+        let dx = 1.0 / sample_rate;
+        let window = 3.0 / config.floor;
+        let Some((n_frames, t1)) = frame_grid(n, dx, window, time_step) else {
+            return Err(FeatureError::TooShort {
+                reason: format!(
+                    "pitch analysis needs at least {:.4} s (3 periods of the {} Hz floor), got \
+                     {:.4} s",
+                    window,
+                    config.floor,
+                    n as f64 * dx
+                ),
+            });
+        };
+        Ok(Self {
+            analyser: FrameAnalyser::new(n, sample_rate, config, global_peak)?,
+            candidates: Candidates::new(n_frames, config.max_candidates),
+            n_frames,
+            t1,
+            time_step,
+            config: config.clone(),
+        })
+    }
+
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        self.n_frames
+    }
+
+    /// The samples frame `i` reads, as absolute indices.
+    pub fn support(&self, i: usize) -> std::ops::Range<usize> {
+        self.analyser.support(self.t1 + i as f64 * self.time_step)
+    }
+
+    /// Analyses frames `frames` (the next ones: they continue where the last call stopped) from
+    /// `segment`, which holds the samples from `base` on and covers the frames' support.
+    pub fn analyse_range(
+        &mut self,
+        segment: &[f32],
+        base: usize,
+        frames: std::ops::Range<usize>,
+    ) -> Result<()> {
+        assert_eq!(
+            frames.start,
+            self.candidates.len(),
+            "frames must come in order"
+        );
+        for i in frames {
+            let t = self.t1 + i as f64 * self.time_step;
+            let analyser = &mut self.analyser;
+            self.candidates
+                .push_frame(|slot| analyser.analyse(segment, base, t, slot))?;
+        }
+        Ok(())
+    }
+
+    /// The track along the best path through every frame's candidates.
+    pub fn finish(self) -> PitchTrack {
+        let f0 = path::best_path(&self.candidates, self.time_step, &self.config);
+        PitchTrack {
+            t1: self.t1,
+            dt: self.time_step,
+            f0,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -80,3 +80,39 @@ fn intensity_in_pieces_equals_intensity_of_the_whole() {
         );
     }
 }
+
+#[test]
+fn pitch_in_pieces_equals_pitch_of_the_whole() {
+    use gesture_features::pitch::{pitch_track, PeakTracker, PitchConfig, PitchPlan};
+    let speech = decode_file(data("paired/zeggs/067_Speech_2_x_1_0.wav")).unwrap();
+    for rate in [16_000, 44_100] {
+        let audio = resample(&speech, rate).unwrap();
+        let x = &audio.samples;
+        let (fs, dt, config) = (f64::from(rate), 0.005, PitchConfig::default());
+        let whole = pitch_track(x, fs, dt, &config).unwrap();
+        // Pass 1: the global peak from pieces of the signal.
+        let mut peak = PeakTracker::default();
+        for piece in x.chunks(10_007) {
+            peak.push(piece);
+        }
+        // Pass 2: frames from segments that hold just their support.
+        let mut plan = PitchPlan::new(x.len(), fs, dt, &config, peak.peak()).unwrap();
+        let mut f0 = 0;
+        for len in [1usize, 17, 640, 3001].iter().cycle() {
+            if f0 >= plan.frames() {
+                break;
+            }
+            let f1 = (f0 + len).min(plan.frames());
+            let (lo, hi) = (plan.support(f0).start, plan.support(f1 - 1).end);
+            plan.analyse_range(&x[lo..hi], lo, f0..f1).unwrap();
+            f0 = f1;
+        }
+        let pieces = plan.finish();
+        assert_eq!(pieces, whole, "{rate} Hz");
+        let voiced = whole.f0.iter().filter(|&&f| f > 0.0).count();
+        println!(
+            "{rate} Hz: {} pitch frames ({voiced} voiced) in pieces, bit-identical",
+            whole.f0.len()
+        );
+    }
+}

@@ -110,8 +110,9 @@ impl Candidates {
 }
 
 /// Autocorrelation analysis of frames of one signal, planned once.
-pub(super) struct FrameAnalyser<'a> {
-    x: &'a [f32],
+pub(super) struct FrameAnalyser {
+    /// Samples in the whole signal (a frame may be analysed from a segment of it).
+    n: usize,
     sample_rate: f64,
     dx: f64,
     floor: f64,
@@ -146,9 +147,10 @@ fn fft_error(e: impl std::fmt::Display) -> FeatureError {
     FeatureError::Config(format!("pitch: internal FFT error: {e}"))
 }
 
-impl<'a> FrameAnalyser<'a> {
+impl FrameAnalyser {
     /// Plans the analysis of `x` (mono) at `sample_rate` with `config`.
-    pub fn new(x: &'a [f32], sample_rate: f64, config: &PitchConfig) -> Result<Self> {
+    /// Plans the analysis of a signal of `n` samples whose [`global_peak`] is `global_peak`.
+    pub fn new(n: usize, sample_rate: f64, config: &PitchConfig, global_peak: f64) -> Result<Self> {
         let dx = 1.0 / sample_rate;
         let periods_per_window = 3.0;
         let raw_len = (periods_per_window / config.floor / dx).floor() as usize;
@@ -183,7 +185,7 @@ impl<'a> FrameAnalyser<'a> {
         let forward = planner.plan_fft_forward(fft_len);
         let inverse = planner.plan_fft_inverse(fft_len);
         let mut analyser = Self {
-            x,
+            n,
             sample_rate,
             dx,
             floor: config.floor,
@@ -195,7 +197,7 @@ impl<'a> FrameAnalyser<'a> {
             max_lag,
             r_max_lag,
             inv_window_r: vec![0.0; r_max_lag + 1],
-            global_peak: global_peak(x),
+            global_peak,
             buffer: forward.make_input_vec(),
             spectrum: forward.make_output_vec(),
             scratch_forward: forward.make_scratch_vec(),
@@ -237,20 +239,40 @@ impl<'a> FrameAnalyser<'a> {
             .map_err(fft_error)
     }
 
-    /// Analyses the frame centred at time `t` (seconds, first sample at `dx / 2`) into `slot`.
-    pub fn analyse(&mut self, t: f64, slot: FrameSlot<'_>) -> Result<()> {
+    /// The samples the frame centred at time `t` reads, as absolute indices.
+    pub fn support(&self, t: f64) -> std::ops::Range<usize> {
         let left = ((t - 0.5 * self.dx) / self.dx).floor() as isize;
         let right = left + 1;
+        let period = self.period_len as isize;
+        let start = (right - period).min(right - (self.window_len / 2) as isize);
+        let end = (left + period + 1).max(start + self.window_len as isize);
+        let n = self.n as isize;
+        start.clamp(0, n) as usize..end.clamp(0, n) as usize
+    }
+
+    /// Analyses the frame centred at time `t` (seconds, first sample at `dx / 2`) into `slot`,
+    /// from `segment`, which holds the signal's samples from `base` on and covers the frame's
+    /// [`support`](Self::support).
+    pub fn analyse(
+        &mut self,
+        segment: &[f32],
+        base: usize,
+        t: f64,
+        slot: FrameSlot<'_>,
+    ) -> Result<()> {
+        let left = ((t - 0.5 * self.dx) / self.dx).floor() as isize;
+        let right = left + 1;
+        let n = self.n;
+        let within = |start: isize, end: isize| within(segment, base, n, start, end);
 
         // Local mean over one floor period each side of the centre (samples outside the signal
         // count as zeros).
         let period = self.period_len as isize;
-        let mean =
-            lanes_sum(within(self.x, right - period, left + period + 1)) / (2 * period) as f64;
+        let mean = lanes_sum(within(right - period, left + period + 1)) / (2 * period) as f64;
 
         let start = right - (self.window_len / 2) as isize;
         let end = start + self.window_len as isize;
-        let inside = within(self.x, start, end);
+        let inside = within(start, end);
         // Where the window sticks out of the signal, the missing samples are zeros.
         let skip = ((-start).max(0) as usize).min(self.window_len);
         let frame = &mut self.buffer[..self.window_len];
@@ -371,15 +393,16 @@ impl<'a> FrameAnalyser<'a> {
     }
 }
 
-/// The part of `x[start..end]` that lies inside `x` (indices may run past either end).
-fn within<T>(x: &[T], start: isize, end: isize) -> &[T] {
-    let n = x.len() as isize;
-    let (a, b) = (start.clamp(0, n), end.clamp(0, n));
-    &x[a as usize..b.max(a) as usize]
+/// The part of samples `start..end` (absolute, may run past either end) that lies inside a
+/// signal of `n` samples, read from `segment`, which holds the samples from `base` on.
+fn within(segment: &[f32], base: usize, n: usize, start: isize, end: isize) -> &[f32] {
+    let n = n as isize;
+    let (a, b) = (start.clamp(0, n) as usize, end.clamp(0, n) as usize);
+    &segment[a - base..b.max(a) - base]
 }
 
 /// Largest absolute deviation of `x` from its mean.
-fn global_peak(x: &[f32]) -> f64 {
+pub(super) fn global_peak(x: &[f32]) -> f64 {
     if x.is_empty() {
         return 0.0;
     }
