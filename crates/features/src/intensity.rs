@@ -156,16 +156,7 @@ impl IntensityPlan {
         time_step: f64,
         config: &IntensityConfig,
     ) -> Result<Self> {
-        if !(sample_rate.is_finite() && sample_rate > 0.0) {
-            return Err(FeatureError::Config(format!(
-                "intensity: sample rate must be positive, got {sample_rate}"
-            )));
-        }
-        if !(time_step.is_finite() && time_step > 0.0) {
-            return Err(FeatureError::Config(format!(
-                "intensity: time step must be positive, got {time_step} s"
-            )));
-        }
+        check_input("intensity", &[], sample_rate, time_step)?;
         if !(config.min_pitch.is_finite() && config.min_pitch > 0.0) {
             return Err(FeatureError::Config(format!(
                 "intensity: min_pitch must be a positive frequency, got {}",
