@@ -6,7 +6,11 @@
 //! white noise high-passed above the old Nyquist at about −33 dB re the recording's RMS brings the
 //! motion much closer to what the full-band recording gives than plain resampling does.
 
+use crate::error::Result;
+use crate::source::{SignalInfo, Sink, Source};
+
 /// One RBJ high-pass biquad (direct form I).
+#[derive(Clone)]
 struct Biquad {
     b: [f64; 3],
     a: [f64; 2],
@@ -51,6 +55,7 @@ fn butterworth_highpass(cutoff: f64, rate: f64) -> Vec<Biquad> {
 }
 
 /// Deterministic white noise (xorshift64*, uniform in [-1, 1)), so results are reproducible.
+#[derive(Clone)]
 struct Noise(u64);
 
 impl Noise {
@@ -69,41 +74,217 @@ pub const DEFAULT_LEVEL_DB: f64 = -33.0;
 /// Adds white noise high-passed above `cutoff_hz` to `samples` (at `rate` Hz), scaled to
 /// `level_db` relative to the samples' RMS. Silent input stays silent.
 pub fn fill_empty_band(samples: &mut [f32], rate: u32, cutoff_hz: f64, level_db: f64) {
-    let n = samples.len();
-    if n == 0 || cutoff_hz >= rate as f64 / 2.0 {
-        return;
+    let mut energy = Energy::default();
+    energy.add(samples);
+    if let Some(mut fill) = BandFill::new(rate, cutoff_hz, level_db, energy) {
+        fill.apply(samples);
     }
-    let rms = (samples.iter().map(|&s| (s as f64).powi(2)).sum::<f64>() / n as f64).sqrt();
-    if rms == 0.0 {
-        return;
-    }
-    // Two passes over the same noise: measure the filtered noise's RMS, then add it scaled.
-    let filtered = |mut f: Box<dyn FnMut(usize, f64) + '_>| {
-        let mut noise = Noise(0x9e37_79b9_7f4a_7c15);
-        let mut chain = butterworth_highpass(cutoff_hz, rate as f64);
-        for i in 0..n {
-            let mut v = noise.next();
-            for b in &mut chain {
-                v = b.run(v);
-            }
-            f(i, v);
+}
+
+/// Count and sum of squares of a signal read in pieces, in order (for its RMS).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Energy {
+    /// Samples added.
+    pub n: usize,
+    /// Sum of their squares, accumulated in f64 in order.
+    pub sum_squares: f64,
+}
+
+impl Energy {
+    /// Adds the next piece.
+    pub fn add(&mut self, x: &[f32]) {
+        for &s in x {
+            self.sum_squares += (s as f64).powi(2);
         }
-    };
-    let mut energy = 0.0;
-    filtered(Box::new(|_, v| energy += v * v));
-    let noise_rms = (energy / n as f64).sqrt();
-    if noise_rms == 0.0 {
-        return;
+        self.n += x.len();
     }
-    let gain = rms * 10f64.powf(level_db / 20.0) / noise_rms;
-    filtered(Box::new(|i, v| {
-        samples[i] = (samples[i] as f64 + gain * v) as f32
-    }));
+
+    fn rms(&self) -> f64 {
+        (self.sum_squares / self.n as f64).sqrt()
+    }
+}
+
+/// The noise floor for one signal, planned from its [`Energy`]: [`BandFill::apply`] to its
+/// samples in order, in pieces or at once, adds what [`fill_empty_band`] adds.
+#[derive(Clone)]
+pub struct BandFill {
+    gain: f64,
+    noise: Noise,
+    chain: Vec<Biquad>,
+}
+
+impl BandFill {
+    /// Plans the floor; `None` when there is nothing to add (silent or empty signal, or a cutoff
+    /// at or above Nyquist).
+    pub fn new(rate: u32, cutoff_hz: f64, level_db: f64, energy: Energy) -> Option<Self> {
+        let n = energy.n;
+        if n == 0 || cutoff_hz >= rate as f64 / 2.0 {
+            return None;
+        }
+        let rms = energy.rms();
+        if rms == 0.0 {
+            return None;
+        }
+        let fresh = Self {
+            gain: 1.0,
+            noise: Noise(0x9e37_79b9_7f4a_7c15),
+            chain: butterworth_highpass(cutoff_hz, rate as f64),
+        };
+        // The filtered noise's RMS over the signal's length sets the gain.
+        let mut probe = fresh.clone();
+        let mut noise_energy = 0.0;
+        for _ in 0..n {
+            let v = probe.next();
+            noise_energy += v * v;
+        }
+        let noise_rms = (noise_energy / n as f64).sqrt();
+        if noise_rms == 0.0 {
+            return None;
+        }
+        Some(Self {
+            gain: rms * 10f64.powf(level_db / 20.0) / noise_rms,
+            ..fresh
+        })
+    }
+
+    fn next(&mut self) -> f64 {
+        let mut v = self.noise.next();
+        for b in &mut self.chain {
+            v = b.run(v);
+        }
+        v
+    }
+
+    /// Adds the floor to the next samples.
+    pub fn apply(&mut self, x: &mut [f32]) {
+        for s in x {
+            let v = self.next();
+            *s = (*s as f64 + self.gain * v) as f32;
+        }
+    }
+}
+
+/// A source with the noise floor in the band above its recording's Nyquist frequency, when
+/// `inner` (e.g. [`crate::resample::Resampled`]) runs at a higher rate than its recording: what
+/// resampling and then [`fill_empty_band`] give, pass after pass. Planning it reads `inner`
+/// once, for its energy.
+pub struct BandFilled<S> {
+    inner: S,
+    fill: Option<BandFill>,
+    info: Option<SignalInfo>,
+}
+
+impl<S: Source> BandFilled<S> {
+    /// Plans the floor at `level_db` re the signal's RMS over one pass of `inner`.
+    pub fn new(mut inner: S, level_db: f64) -> Result<Self> {
+        let mut m = Measure::default();
+        inner.pass(&mut m)?;
+        let fill = m.info.and_then(|info| {
+            (info.source_rate < info.sample_rate).then_some(())?;
+            BandFill::new(
+                info.sample_rate,
+                info.source_rate as f64 / 2.0,
+                level_db,
+                m.energy,
+            )
+        });
+        Ok(Self {
+            inner,
+            fill,
+            info: m.info,
+        })
+    }
+
+    /// Whether a floor is added.
+    pub fn fills(&self) -> bool {
+        self.fill.is_some()
+    }
+
+    /// What the planning pass learnt of the signal.
+    pub fn info(&self) -> Option<SignalInfo> {
+        self.info
+    }
+
+    /// The source inside.
+    pub fn inner(&self) -> &S {
+        &self.inner
+    }
+}
+
+#[derive(Default)]
+struct Measure {
+    info: Option<SignalInfo>,
+    energy: Energy,
+}
+
+impl Sink for Measure {
+    fn begin(&mut self, info: SignalInfo) -> Result<()> {
+        self.info = Some(info);
+        Ok(())
+    }
+
+    fn push(&mut self, samples: &[f32]) -> Result<()> {
+        self.energy.add(samples);
+        Ok(())
+    }
+}
+
+struct FillSink<'a> {
+    fill: Option<BandFill>,
+    buf: Vec<f32>,
+    out: &'a mut dyn Sink,
+}
+
+impl Sink for FillSink<'_> {
+    fn begin(&mut self, info: SignalInfo) -> Result<()> {
+        self.out.begin(info)
+    }
+
+    fn push(&mut self, samples: &[f32]) -> Result<()> {
+        let Some(fill) = &mut self.fill else {
+            return self.out.push(samples);
+        };
+        self.buf.clear();
+        self.buf.extend_from_slice(samples);
+        fill.apply(&mut self.buf);
+        self.out.push(&self.buf)
+    }
+}
+
+impl<S: Source> Source for BandFilled<S> {
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        self.inner.pass(&mut FillSink {
+            fill: self.fill.clone(),
+            buf: Vec::new(),
+            out: sink,
+        })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_floor_added_in_pieces_is_the_floor_added_at_once() {
+        let rate = 44_100;
+        let x: Vec<f32> = (0..30_000)
+            .map(|i| ((i as f32) * 0.013).sin() * 0.2)
+            .collect();
+        let mut whole = x.clone();
+        fill_empty_band(&mut whole, rate, 8000.0, -33.0);
+        let mut energy = Energy::default();
+        for p in x.chunks(777) {
+            energy.add(p);
+        }
+        let mut fill = BandFill::new(rate, 8000.0, -33.0, energy).unwrap();
+        let mut pieces = x.clone();
+        for p in pieces.chunks_mut(1001) {
+            fill.apply(p);
+        }
+        assert_eq!(pieces, whole);
+        assert_ne!(pieces, x);
+    }
 
     #[test]
     fn the_floor_sits_above_the_cutoff_at_the_asked_level() {

@@ -7,6 +7,7 @@ use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
 use crate::limits::AudioLimits;
 use crate::metadata_check;
+use crate::source::{Collect, SignalInfo, Sink, Source, Tee, CHUNK};
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::Path;
@@ -27,6 +28,21 @@ pub fn decode_file(path: impl AsRef<Path>) -> Result<Audio> {
 /// its header before anything is allocated and against the samples as they decode.
 pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<Audio> {
     let path = path.as_ref();
+    let mut all = Collect::new();
+    decode_into(path, limits, &mut all)?;
+    all.finish()
+        .ok_or_else(|| FeatureError::NoSamples { path: path.into() })
+}
+
+/// Decodes the audio file at `path` to mono into `sink`, chunk by chunk, so that only a chunk
+/// of the signal is held at a time; the checks and errors are those of [`decode_file_with`]. An
+/// error can come after some chunks were handed over: the pass as a whole failed.
+pub fn decode_into(
+    path: impl AsRef<Path>,
+    limits: &AudioLimits,
+    sink: &mut dyn Sink,
+) -> Result<()> {
+    let path = path.as_ref();
     let io = |source| FeatureError::Io {
         path: path.to_path_buf(),
         source,
@@ -38,9 +54,9 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
             path: path.to_path_buf(),
         });
     }
-    let audio = if got == 12 && &head[0..4] == b"RIFF" && &head[8..12] == b"WAVE" {
-        match decode_wav(path, limits)? {
-            Some(a) => a,
+    let frames = if got == 12 && &head[0..4] == b"RIFF" && &head[8..12] == b"WAVE" {
+        match decode_wav(path, limits, sink)? {
+            Some(frames) => frames,
             None if wav_fmt(path).is_some_and(|(_, rate)| rate == 0) => {
                 return Err(FeatureError::Malformed {
                     path: path.into(),
@@ -48,7 +64,7 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
                 })
             }
             None => {
-                decode_guarded(path, limits).map_err(|e| match (e, wav_fmt(path)) {
+                decode_guarded(path, limits, sink).map_err(|e| match (e, wav_fmt(path)) {
                     // Neither decoder reads this WAV: name its codec rather than the container.
                     (FeatureError::UnsupportedFormat { .. }, Some((tag, _))) => {
                         FeatureError::UnsupportedCodec {
@@ -62,20 +78,81 @@ pub fn decode_file_with(path: impl AsRef<Path>, limits: &AudioLimits) -> Result<
         }
     } else {
         metadata_check::check(path)?;
-        decode_guarded(path, limits)?
+        decode_guarded(path, limits, sink)?
     };
-    if audio.samples.is_empty() {
+    if frames == 0 {
         return Err(FeatureError::NoSamples {
             path: path.to_path_buf(),
         });
     }
-    if let Some(index) = audio.samples.iter().position(|s| !s.is_finite()) {
-        return Err(FeatureError::NonFinite {
-            path: path.to_path_buf(),
-            index,
-        });
+    Ok(())
+}
+
+/// A file decoded afresh for every pass, except that a recording of at most
+/// [`FileSource::with_memory`] samples is kept from the first pass and replayed: short files are
+/// decoded once, long ones never held whole.
+pub struct FileSource {
+    path: std::path::PathBuf,
+    limits: AudioLimits,
+    keep: usize,
+    kept: Option<Audio>,
+    passes: usize,
+}
+
+impl FileSource {
+    /// Samples kept for replay by default (64 MiB as f32: 6 min at 44.1 kHz).
+    pub const DEFAULT_MEMORY: usize = 16 << 20;
+
+    /// Reads `path` within `limits`.
+    pub fn new(path: impl AsRef<Path>, limits: &AudioLimits) -> Self {
+        Self {
+            path: path.as_ref().to_path_buf(),
+            limits: *limits,
+            keep: Self::DEFAULT_MEMORY,
+            kept: None,
+            passes: 0,
+        }
     }
-    Ok(audio)
+
+    /// Keeps a recording of at most `samples` samples in memory after the first pass (0: decode
+    /// every pass).
+    pub fn with_memory(mut self, samples: usize) -> Self {
+        self.keep = samples;
+        self
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// How many times the file has been decoded.
+    pub fn decodes(&self) -> usize {
+        self.passes
+    }
+}
+
+impl Source for FileSource {
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        if let Some(audio) = &self.kept {
+            return crate::source::replay(audio, CHUNK, sink);
+        }
+        self.passes += 1;
+        if self.passes > 1 || self.keep == 0 {
+            return decode_into(&self.path, &self.limits, sink);
+        }
+        let mut keep = Collect::at_most(self.keep);
+        decode_into(
+            &self.path,
+            &self.limits,
+            &mut Tee {
+                first: sink,
+                second: &mut keep,
+            },
+        )?;
+        self.kept = keep.finish();
+        Ok(())
+    }
 }
 
 /// The format tag and sample rate of a WAV file's `fmt ` chunk, if it can be found in the
@@ -142,8 +219,9 @@ fn check_frames(path: &Path, frames: usize, rate: u32, limits: &AudioLimits) -> 
     Ok(())
 }
 
-/// Decodes a RIFF/WAVE file with hound; `Ok(None)` when hound does not support its layout.
-fn decode_wav(path: &Path, limits: &AudioLimits) -> Result<Option<Audio>> {
+/// Decodes a RIFF/WAVE file with hound into `sink`, giving the frame count; `Ok(None)` (before
+/// anything reaches the sink) when hound does not support its layout.
+fn decode_wav(path: &Path, limits: &AudioLimits, sink: &mut dyn Sink) -> Result<Option<usize>> {
     let file = File::open(path).map_err(|source| FeatureError::Io {
         path: path.into(),
         source,
@@ -179,7 +257,20 @@ fn decode_wav(path: &Path, limits: &AudioLimits) -> Result<Option<Audio>> {
     let frame_bytes = channels * usize::from(spec.bits_per_sample).div_ceil(8).max(1);
     let holds = frames.min(file_len / frame_bytes);
     check_frames(path, holds, spec.sample_rate, limits)?;
-    let mut mono = MonoMixer::new(channels, holds);
+    let supported = match spec.sample_format {
+        hound::SampleFormat::Int => (1..=32).contains(&spec.bits_per_sample),
+        hound::SampleFormat::Float => spec.bits_per_sample == 32,
+    };
+    if !supported {
+        return Ok(None);
+    }
+    let info = SignalInfo {
+        sample_rate: spec.sample_rate,
+        source_rate: spec.sample_rate,
+        source_channels: channels,
+        frames_hint: holds,
+    };
+    let mut mono = MonoMixer::new(path, info, sink)?;
     let map_err = |e: hound::Error, done: usize| match e {
         hound::Error::IoError(_) => malformed(format!(
             "truncated: the data chunk declares {frames} frames, the file ends after {done}"
@@ -188,22 +279,16 @@ fn decode_wav(path: &Path, limits: &AudioLimits) -> Result<Option<Audio>> {
     };
     match spec.sample_format {
         hound::SampleFormat::Int => {
-            if !(1..=32).contains(&spec.bits_per_sample) {
-                return Ok(None);
-            }
             let scale = 1.0 / (1u64 << (spec.bits_per_sample - 1)) as f64;
             for s in reader.into_samples::<i32>() {
                 let done = mono.frames();
-                mono.push(s.map_err(|e| map_err(e, done))? as f64 * scale);
+                mono.push(s.map_err(|e| map_err(e, done))? as f64 * scale)?;
             }
         }
         hound::SampleFormat::Float => {
-            if spec.bits_per_sample != 32 {
-                return Ok(None);
-            }
             for s in reader.into_samples::<f32>() {
                 let done = mono.frames();
-                mono.push(s.map_err(|e| map_err(e, done))? as f64);
+                mono.push(s.map_err(|e| map_err(e, done))? as f64)?;
             }
         }
     }
@@ -212,17 +297,13 @@ fn decode_wav(path: &Path, limits: &AudioLimits) -> Result<Option<Audio>> {
             "the data chunk ends in the middle of a frame".into(),
         ));
     }
-    Ok(Some(Audio {
-        samples: mono.finish(),
-        sample_rate: spec.sample_rate,
-        source_channels: channels,
-    }))
+    mono.finish().map(Some)
 }
 
 /// [`decode_symphonia`], with a panic inside Symphonia (it asserts on some damaged headers, e.g.
 /// a sample rate of 0) turned into a malformed-audio error naming the file.
-fn decode_guarded(path: &Path, limits: &AudioLimits) -> Result<Audio> {
-    catching_panics(path, || decode_symphonia(path, limits))
+fn decode_guarded(path: &Path, limits: &AudioLimits, sink: &mut dyn Sink) -> Result<usize> {
+    catching_panics(path, || decode_symphonia(path, limits, sink))
 }
 
 thread_local! {
@@ -230,12 +311,16 @@ thread_local! {
     static DECODING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// Runs `decode`, turning a panic into [`FeatureError::Malformed`] for `path`.
+/// Runs `decode`, turning a panic into [`FeatureError::Malformed`] for `path`. A panic in the
+/// sink it feeds ([`outside_decoder`]) is not the decoder's and goes on unwinding.
 fn catching_panics<T>(path: &Path, decode: impl FnOnce() -> Result<T>) -> Result<T> {
     let was = DECODING.replace(true);
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode));
-    DECODING.set(was);
+    let in_decoder = DECODING.replace(was);
     r.unwrap_or_else(|payload| {
+        if !in_decoder {
+            std::panic::resume_unwind(payload);
+        }
         let what = payload
             .downcast_ref::<&str>()
             .map(|s| s.to_string())
@@ -246,6 +331,14 @@ fn catching_panics<T>(path: &Path, decode: impl FnOnce() -> Result<T>) -> Result
             reason: format!("the decoder cannot read it ({what})"),
         })
     })
+}
+
+/// Runs `f` (the sink's code) with the decoding mark off, so that its panics are its own.
+fn outside_decoder<T>(f: impl FnOnce() -> T) -> T {
+    let was = DECODING.replace(false);
+    let r = f();
+    DECODING.set(was);
+    r
 }
 
 /// Whether the current thread is decoding, so that a panic now is one [`decode_file`] catches
@@ -267,7 +360,7 @@ pub fn silence_caught_decoder_panics() {
 }
 
 /// Decodes any container/codec Symphonia knows (WAV, FLAC, MP3, Ogg Vorbis, MP4/AAC, MKV, …).
-fn decode_symphonia(path: &Path, limits: &AudioLimits) -> Result<Audio> {
+fn decode_symphonia(path: &Path, limits: &AudioLimits, sink: &mut dyn Sink) -> Result<usize> {
     let file = File::open(path).map_err(|source| FeatureError::Io {
         path: path.into(),
         source,
@@ -320,6 +413,7 @@ fn decode_symphonia(path: &Path, limits: &AudioLimits) -> Result<Audio> {
     let file_len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0) as usize;
     let mut max_frames = usize::MAX;
     let mut mono: Option<MonoMixer> = None;
+    let mut sink = Some(sink);
     let mut buf: Option<SampleBuffer<f32>> = None;
     let (mut good, mut bad) = (0usize, 0usize);
     loop {
@@ -353,10 +447,14 @@ fn decode_symphonia(path: &Path, limits: &AudioLimits) -> Result<Audio> {
             sample_rate = spec.rate;
             check_layout(path, channels, sample_rate, limits)?;
             max_frames = limits.max_frames(sample_rate);
-            mono = Some(MonoMixer::new(
-                ch,
-                declared.min(file_len.saturating_mul(16)).min(max_frames),
-            ));
+            let info = SignalInfo {
+                sample_rate,
+                source_rate: sample_rate,
+                source_channels: ch,
+                frames_hint: declared.min(file_len.saturating_mul(16)).min(max_frames),
+            };
+            let sink = sink.take().expect("the first packet takes the sink");
+            mono = Some(MonoMixer::new(path, info, sink)?);
         } else if ch != channels || spec.rate != sample_rate {
             return Err(malformed(
                 "the channel layout or rate changes mid-stream".into(),
@@ -370,7 +468,7 @@ fn decode_symphonia(path: &Path, limits: &AudioLimits) -> Result<Audio> {
         b.copy_interleaved_ref(decoded);
         let m = mono.as_mut().expect("created above");
         for &s in b.samples() {
-            m.push(s as f64);
+            m.push(s as f64)?;
         }
         if m.frames() > max_frames {
             check_frames(path, m.frames(), sample_rate, limits)?;
@@ -394,11 +492,7 @@ fn decode_symphonia(path: &Path, limits: &AudioLimits) -> Result<Audio> {
             "the stream declares a sample rate of 0 Hz".into(),
         ));
     }
-    Ok(Audio {
-        samples: mono.finish(),
-        sample_rate,
-        source_channels: channels,
-    })
+    mono.finish()
 }
 
 fn codec_name(codec: symphonia::core::codecs::CodecType) -> String {
@@ -407,41 +501,75 @@ fn codec_name(codec: symphonia::core::codecs::CodecType) -> String {
         .map_or_else(|| format!("codec id {codec}"), |d| d.short_name.to_string())
 }
 
-/// Averages interleaved channels to mono in f64 as samples arrive.
-struct MonoMixer {
+/// Averages interleaved channels to mono in f64 as samples arrive, and hands the mono signal
+/// to a sink a chunk at a time, refusing NaN and infinite samples.
+struct MonoMixer<'a> {
+    path: &'a Path,
     channels: usize,
     acc: f64,
     k: usize,
-    out: Vec<f32>,
+    chunk: Vec<f32>,
+    done: usize,
+    sink: &'a mut dyn Sink,
 }
 
-impl MonoMixer {
-    fn new(channels: usize, frames_hint: usize) -> Self {
-        Self {
-            channels,
+impl<'a> MonoMixer<'a> {
+    fn new(path: &'a Path, info: SignalInfo, sink: &'a mut dyn Sink) -> Result<Self> {
+        outside_decoder(|| sink.begin(info))?;
+        Ok(Self {
+            path,
+            channels: info.source_channels,
             acc: 0.0,
             k: 0,
-            out: Vec::with_capacity(frames_hint),
-        }
+            chunk: Vec::with_capacity(CHUNK),
+            done: 0,
+            sink,
+        })
     }
+
     #[inline]
-    fn push(&mut self, s: f64) {
+    fn push(&mut self, s: f64) -> Result<()> {
         self.acc += s;
         self.k += 1;
         if self.k == self.channels {
-            self.out.push((self.acc / self.channels as f64) as f32);
+            self.chunk.push((self.acc / self.channels as f64) as f32);
             self.acc = 0.0;
             self.k = 0;
+            if self.chunk.len() == CHUNK {
+                self.flush()?;
+            }
         }
+        Ok(())
     }
+
+    fn flush(&mut self) -> Result<()> {
+        if let Some(at) = self.chunk.iter().position(|s| !s.is_finite()) {
+            return Err(FeatureError::NonFinite {
+                path: self.path.to_path_buf(),
+                index: self.done + at,
+            });
+        }
+        let (sink, chunk) = (&mut self.sink, &self.chunk);
+        outside_decoder(|| sink.push(chunk))?;
+        self.done += self.chunk.len();
+        self.chunk.clear();
+        Ok(())
+    }
+
     fn frames(&self) -> usize {
-        self.out.len()
+        self.done + self.chunk.len()
     }
+
     fn is_whole_frames(&self) -> bool {
         self.k == 0
     }
-    fn finish(self) -> Vec<f32> {
-        self.out
+
+    /// Hands over what is left; the number of frames in all.
+    fn finish(mut self) -> Result<usize> {
+        if !self.chunk.is_empty() {
+            self.flush()?;
+        }
+        Ok(self.done)
     }
 }
 
@@ -461,6 +589,21 @@ mod tests {
         let r: Result<u8> = catching_panics(path, || panic!("{} channels", 3));
         assert!(r.unwrap_err().to_string().contains("(3 channels)"));
         assert_eq!(catching_panics(path, || Ok(5)).unwrap(), 5);
+    }
+
+    #[test]
+    fn a_panic_in_the_sink_is_not_taken_for_the_decoders() {
+        let outer = std::panic::catch_unwind(|| {
+            let _: Result<()> = catching_panics(Path::new("x.mp3"), || {
+                outside_decoder(|| panic!("a bug in the analysis"))
+            });
+        });
+        let payload = outer.expect_err("the sink's panic goes on unwinding");
+        assert_eq!(
+            payload.downcast_ref::<&str>(),
+            Some(&"a bug in the analysis")
+        );
+        assert!(!in_decoder());
     }
 
     #[test]

@@ -100,6 +100,12 @@ pub enum FeatureError {
         /// What the resampler said.
         reason: String,
     },
+    /// A source read in passes gave a different signal on a later pass.
+    #[error("the audio changed between passes: {reason}")]
+    Unstable {
+        /// What differed.
+        reason: String,
+    },
 }
 
 /// Result alias of this crate.

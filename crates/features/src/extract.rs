@@ -50,10 +50,25 @@ pub fn extract(audio: &Audio, config: &FeatureConfig) -> Result<Features> {
             reason: "the audio has no samples".into(),
         });
     }
+    let natives = config
+        .blocks
+        .iter()
+        .map(|block| native_frames(block, audio))
+        .collect::<Result<Vec<_>>>()?;
+    assemble(config, natives, audio.duration())
+}
+
+/// Adds deltas to each block's native frames, pools them to the output rate, concatenates and
+/// cuts to the shortest block: the last steps of [`extract`] and of
+/// [`crate::passes::extract_from`].
+pub(crate) fn assemble(
+    config: &FeatureConfig,
+    natives: Vec<Array2<f64>>,
+    duration: f64,
+) -> Result<Features> {
     let mut blocks = Vec::with_capacity(config.blocks.len());
     let mut columns = Vec::new();
-    for block in &config.blocks {
-        let native = native_frames(block, audio)?;
+    for (block, native) in config.blocks.iter().zip(natives) {
         let (native, names) = with_deltas(block, native);
         blocks.push(pool(&native, block.pooling()));
         columns.extend(names);
@@ -62,9 +77,8 @@ pub fn extract(audio: &Audio, config: &FeatureConfig) -> Result<Features> {
     if frames == 0 {
         return Err(FeatureError::TooShort {
             reason: format!(
-                "{:.4} s of audio gives no feature frame (prosody needs more than 3 periods of \
-                 the pitch floor and one time step)",
-                audio.duration()
+                "{duration:.4} s of audio gives no feature frame (prosody needs more than 3 \
+                 periods of the pitch floor and one time step)"
             ),
         });
     }

@@ -17,18 +17,21 @@ pub mod limits;
 pub mod mel;
 mod metadata_check;
 pub mod mfcc;
+pub mod passes;
 pub mod pitch;
 pub mod pool;
 pub mod presets;
 pub mod prosody;
 pub mod resample;
+pub mod source;
 mod sums;
 
 pub use error::{FeatureError, Result};
 
 pub use audio::Audio;
 pub use config::FeatureConfig;
-pub use decode::{decode_file, decode_file_with};
+pub use decode::{decode_file, decode_file_with, decode_into, FileSource};
 pub use extract::{extract, extract_owned, silence_vector, Features};
 pub use limits::AudioLimits;
+pub use passes::extract_from;
 pub use presets::preset;

@@ -70,6 +70,19 @@ fn mel_filters(
         .collect()
 }
 
+/// The samples of a signal of `n` from `base` on.
+struct Segment<'a> {
+    x: &'a [f32],
+    base: usize,
+    n: usize,
+}
+
+impl Segment<'_> {
+    fn at(&self, i: usize) -> f32 {
+        self.x[i - self.base]
+    }
+}
+
 /// A planned log-mel analysis for one configuration and sample rate.
 pub struct MelPlan {
     n_fft: usize,
@@ -143,9 +156,48 @@ impl MelPlan {
         }
     }
 
+    /// The samples frame `f` of a signal of `n` samples reads, padding included (a reflected
+    /// sample is read where it lies), as absolute indices.
+    pub fn support(&self, f: usize, n: usize) -> std::ops::Range<usize> {
+        let (start, end) = self.window_span(f);
+        let n_i = n as isize;
+        if start >= 0 && end <= n_i {
+            return start as usize..end as usize;
+        }
+        let clamp = |i: isize| i.clamp(0, n_i) as usize;
+        match self.pad_mode {
+            PadMode::Constant => clamp(start)..clamp(end),
+            // Shorter than a window: the reflections may fold more than once.
+            PadMode::Reflect if n <= self.n_fft => 0..n,
+            PadMode::Reflect => {
+                // One fold each side: -i before the start, 2(n − 1) − i after the end.
+                let mut lo = start.max(0);
+                let mut hi = end.min(n_i);
+                if start < 0 {
+                    hi = hi.max(1 - start);
+                }
+                if end > n_i {
+                    lo = lo.min(2 * n_i - 1 - end);
+                }
+                clamp(lo)..clamp(hi)
+            }
+        }
+    }
+
+    /// First sample of frame `f`'s window and one past its last, relative to the signal's start.
+    fn window_span(&self, f: usize) -> (isize, isize) {
+        let offset = if self.center {
+            (self.n_fft / 2) as isize
+        } else {
+            0
+        };
+        let start = (f * self.hop) as isize - offset;
+        (start, start + self.n_fft as isize)
+    }
+
     /// Sample `i` of the (virtually) padded signal, `i` relative to the original start.
-    fn padded(&self, samples: &[f32], i: isize) -> f64 {
-        let n = samples.len() as isize;
+    fn padded(&self, seg: &Segment<'_>, i: isize) -> f64 {
+        let n = seg.n as isize;
         let idx = if (0..n).contains(&i) {
             i
         } else {
@@ -163,7 +215,7 @@ impl MelPlan {
                 }
             }
         };
-        samples[idx as usize] as f64 * self.scale
+        seg.at(idx as usize) as f64 * self.scale
     }
 
     /// Log mel spectrogram of `samples` as a `[frames, n_mels]` matrix.
@@ -173,13 +225,35 @@ impl MelPlan {
     /// and the paper's window (2048 samples at 44.1 kHz, 743 at 16 kHz — a prime) has no fast
     /// real transform of its own.
     pub fn compute(&self, samples: &[f32]) -> Array2<f64> {
-        let frames = if samples.is_empty() {
-            0
-        } else {
-            self.frame_count(samples.len())
+        let n = samples.len();
+        let frames = if n == 0 { 0 } else { self.frame_count(n) };
+        self.compute_range(samples, 0, n, 0..frames)
+    }
+
+    /// Frames `frames` of a signal of `n` samples of which `segment` holds those from sample
+    /// `base` on: the rows [`compute`](Self::compute) gives for them, bit for bit, as long as
+    /// `segment` covers every frame's [`support`](Self::support). Frames are paired as
+    /// `compute` pairs them, so `frames` must start at an even frame and end at an even one or
+    /// at the last.
+    pub fn compute_range(
+        &self,
+        segment: &[f32],
+        base: usize,
+        n: usize,
+        frames: std::ops::Range<usize>,
+    ) -> Array2<f64> {
+        let total = if n == 0 { 0 } else { self.frame_count(n) };
+        assert!(
+            frames.start % 2 == 0 && (frames.end % 2 == 0 || frames.end == total),
+            "mel frames {frames:?} split a pair"
+        );
+        let seg = Segment {
+            x: segment,
+            base,
+            n,
         };
         let n_mels = self.filters.len();
-        let mut out = Array2::<f64>::zeros((frames, n_mels));
+        let mut out = Array2::<f64>::zeros((frames.len(), n_mels));
         let n = self.n_fft;
         let nbins = n / 2 + 1;
         let mut buffer = vec![Complex::new(0.0, 0.0); n];
@@ -188,11 +262,11 @@ impl MelPlan {
         let mut frame_b = vec![0.0f64; n];
         let mut mag_a = vec![0.0f64; nbins];
         let mut mag_b = vec![0.0f64; nbins];
-        let mut f = 0;
-        while f < frames {
-            let a_silent = self.windowed(samples, f, &mut frame_a);
-            let has_b = f + 1 < frames;
-            let b_silent = !has_b || self.windowed(samples, f + 1, &mut frame_b);
+        let mut f = frames.start;
+        while f < frames.end {
+            let a_silent = self.windowed(&seg, f, &mut frame_a);
+            let has_b = f + 1 < frames.end;
+            let b_silent = !has_b || self.windowed(&seg, f + 1, &mut frame_b);
             // A frame of digital silence is left out of the pair, so its spectrum stays exactly
             // zero (the other frame's rounding would otherwise leak into it).
             for (k, z) in buffer.iter_mut().enumerate() {
@@ -209,9 +283,10 @@ impl MelPlan {
                 mag_a[k] = self.magnitude(pa);
                 mag_b[k] = self.magnitude(pb);
             }
-            self.mel_row(&mag_a, out.row_mut(f));
+            let row = f - frames.start;
+            self.mel_row(&mag_a, out.row_mut(row));
             if has_b {
-                self.mel_row(&mag_b, out.row_mut(f + 1));
+                self.mel_row(&mag_b, out.row_mut(row + 1));
             }
             f += 2;
         }
@@ -219,22 +294,16 @@ impl MelPlan {
     }
 
     /// Writes frame `f`'s windowed samples into `frame`; true when they are all zero.
-    fn windowed(&self, samples: &[f32], f: usize, frame: &mut [f64]) -> bool {
-        let offset = if self.center {
-            (self.n_fft / 2) as isize
-        } else {
-            0
-        };
-        let n = samples.len() as isize;
-        let start = (f * self.hop) as isize - offset;
-        if start >= 0 && start + self.n_fft as isize <= n {
-            let s = &samples[start as usize..start as usize + self.n_fft];
+    fn windowed(&self, seg: &Segment<'_>, f: usize, frame: &mut [f64]) -> bool {
+        let (start, end) = self.window_span(f);
+        if start >= 0 && end <= seg.n as isize {
+            let s = &seg.x[start as usize - seg.base..end as usize - seg.base];
             for ((v, &x), w) in frame.iter_mut().zip(s).zip(&self.window) {
                 *v = x as f64 * self.scale * w;
             }
         } else {
             for (k, (v, w)) in frame.iter_mut().zip(&self.window).enumerate() {
-                *v = self.padded(samples, start + k as isize) * w;
+                *v = self.padded(seg, start + k as isize) * w;
             }
         }
         frame.iter().all(|&v| v == 0.0)
@@ -288,7 +357,12 @@ mod tests {
         };
         let p = MelPlan::new(&cfg, 1000).unwrap();
         let x = [1.0f32, 2.0, 3.0];
-        let got: Vec<f64> = (-4..7).map(|i| p.padded(&x, i)).collect();
+        let seg = Segment {
+            x: &x,
+            base: 0,
+            n: 3,
+        };
+        let got: Vec<f64> = (-4..7).map(|i| p.padded(&seg, i)).collect();
         // numpy.pad([1,2,3], 4, mode="reflect")[0:11] = [1,2,3,2,1,2,3,2,1,2,3]
         assert_eq!(
             got,

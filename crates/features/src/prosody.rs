@@ -40,10 +40,15 @@ pub fn tracks(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Resu
 pub fn raw_pitch(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Result<Array2<f64>> {
     let fs = sample_rate as f64;
     let track = pitch_track(samples, fs, config.time_step, &config.pitch)?;
-    let times = sample_times(samples.len() as f64 / fs, config.time_step);
-    Ok(Array2::from_shape_fn((times.len(), 1), |(i, _)| {
+    Ok(raw_pitch_of(&track, samples.len() as f64 / fs, config))
+}
+
+/// [`raw_pitch`] from the track of a signal lasting `duration` seconds.
+pub fn raw_pitch_of(track: &PitchTrack, duration: f64, config: &ProsodyConfig) -> Array2<f64> {
+    let times = sample_times(duration, config.time_step);
+    Array2::from_shape_fn((times.len(), 1), |(i, _)| {
         track.value_at(times[i]).unwrap_or(0.0)
-    }))
+    })
 }
 
 /// Raw intensity in dB (0 where undefined) on the sampling grid, as a `[n, 1]` matrix.
@@ -54,19 +59,37 @@ pub fn raw_intensity(
 ) -> Result<Array2<f64>> {
     let fs = sample_rate as f64;
     let track = intensity_track(samples, fs, config.time_step, &config.intensity)?;
-    let times = sample_times(samples.len() as f64 / fs, config.time_step);
-    Ok(Array2::from_shape_fn((times.len(), 1), |(i, _)| {
+    Ok(raw_intensity_of(&track, samples.len() as f64 / fs, config))
+}
+
+/// [`raw_intensity`] from the track of a signal lasting `duration` seconds.
+pub fn raw_intensity_of(
+    track: &IntensityTrack,
+    duration: f64,
+    config: &ProsodyConfig,
+) -> Array2<f64> {
+    let times = sample_times(duration, config.time_step);
+    Array2::from_shape_fn((times.len(), 1), |(i, _)| {
         track
             .value_at(times[i])
             .filter(|v| v.is_finite())
             .unwrap_or(0.0)
-    }))
+    })
 }
 
 /// The four normalised prosodic features on the sampling grid, `[n, 4]`.
 pub fn prosody(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Result<Array2<f64>> {
     let t = tracks(samples, sample_rate, config)?;
-    let times = sample_times(samples.len() as f64 / sample_rate as f64, config.time_step);
+    Ok(prosody_of(
+        &t,
+        samples.len() as f64 / sample_rate as f64,
+        config,
+    ))
+}
+
+/// [`prosody`] from the tracks of a signal lasting `duration` seconds.
+pub fn prosody_of(t: &ProsodyTracks, duration: f64, config: &ProsodyConfig) -> Array2<f64> {
+    let times = sample_times(duration, config.time_step);
     let dt_ms = config.time_step * 1000.0;
     let mut out = Array2::<f64>::zeros((times.len(), 4));
     let (mut prev_i, mut prev_p) = (0.0, 0.0);
@@ -92,7 +115,7 @@ pub fn prosody(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Res
         prev_i = int_n;
         prev_p = pitch_n;
     }
-    Ok(out)
+    out
 }
 
 #[cfg(test)]

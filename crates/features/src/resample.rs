@@ -3,6 +3,7 @@
 
 use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
+use crate::source::{SignalInfo, Sink, Source};
 use rubato::{FftFixedInOut, Resampler};
 
 /// Input chunk size asked of the resampler (it rounds to a multiple of the rates' ratio).
@@ -14,40 +15,183 @@ pub fn resample(audio: &Audio, to: u32) -> Result<Audio> {
     if from == to {
         return Ok(audio.clone());
     }
-    let err = |reason: String| FeatureError::Resample { from, to, reason };
-    let mut r = FftFixedInOut::<f64>::new(from as usize, to as usize, CHUNK, 1)
-        .map_err(|e| err(e.to_string()))?;
     let n = audio.samples.len();
-    let expected = ((n as f64) * to as f64 / from as f64).round() as usize;
-    let delay = r.output_delay();
-    let mut out: Vec<f32> = Vec::with_capacity(expected + delay + r.output_frames_max());
-    let mut inbuf = [vec![0f64; r.input_frames_max()]];
-    let mut outbuf = r.output_buffer_allocate(true);
-    let mut pos = 0;
-    while out.len() < expected + delay {
-        let need = r.input_frames_next();
-        let take = need.min(n.saturating_sub(pos));
-        for (dst, src) in inbuf[0][..need].iter_mut().zip(
-            audio.samples[pos..pos + take]
-                .iter()
-                .map(|&s| s as f64)
-                .chain(std::iter::repeat(0.0)),
-        ) {
-            *dst = src;
-        }
-        pos += take;
-        let (_, written) = r
-            .process_into_buffer(&[&inbuf[0][..need]], &mut outbuf, None)
-            .map_err(|e| err(e.to_string()))?;
-        out.extend(outbuf[0][..written].iter().map(|&v| v as f32));
-    }
-    out.drain(..delay);
-    out.truncate(expected);
+    let mut samples = Vec::with_capacity(output_len(n, from, to));
+    let mut r = StreamResampler::new(from, to)?;
+    let mut keep = |y: &[f32]| {
+        samples.extend_from_slice(y);
+        Ok(())
+    };
+    r.push(&audio.samples, &mut keep)?;
+    r.finish(&mut keep)?;
     Ok(Audio {
-        samples: out,
+        samples,
         sample_rate: to,
         source_channels: audio.source_channels,
     })
+}
+
+/// Output length for `n` input samples: `round(n · to / from)`.
+fn output_len(n: usize, from: u32, to: u32) -> usize {
+    ((n as f64) * to as f64 / from as f64).round() as usize
+}
+
+/// [`resample`] of a signal that arrives in pieces: the samples it hands on, all pieces taken
+/// together, are exactly those of resampling the whole at once.
+pub struct StreamResampler {
+    from: u32,
+    to: u32,
+    r: FftFixedInOut<f64>,
+    staged: Vec<f64>,
+    outbuf: Vec<Vec<f64>>,
+    out: Vec<f32>,
+    /// Output samples still to drop for the filter's delay.
+    delay_left: usize,
+    taken: usize,
+    /// Output samples handed on (after the delay).
+    given: usize,
+}
+
+impl StreamResampler {
+    /// Converts from `from` Hz to `to` Hz.
+    pub fn new(from: u32, to: u32) -> Result<Self> {
+        let r = FftFixedInOut::<f64>::new(from as usize, to as usize, CHUNK, 1).map_err(|e| {
+            FeatureError::Resample {
+                from,
+                to,
+                reason: e.to_string(),
+            }
+        })?;
+        let delay = r.output_delay();
+        Ok(Self {
+            from,
+            to,
+            staged: Vec::with_capacity(r.input_frames_max()),
+            outbuf: r.output_buffer_allocate(true),
+            out: Vec::with_capacity(r.output_frames_max()),
+            delay_left: delay,
+            taken: 0,
+            given: 0,
+            r,
+        })
+    }
+
+    /// Takes the next input samples, handing on to `out` whatever output is complete.
+    pub fn push(&mut self, mut x: &[f32], out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
+        self.taken += x.len();
+        while !x.is_empty() {
+            let need = self.r.input_frames_next() - self.staged.len();
+            let (now, rest) = x.split_at(need.min(x.len()));
+            self.staged.extend(now.iter().map(|&s| s as f64));
+            x = rest;
+            if self.staged.len() == self.r.input_frames_next() {
+                self.process(usize::MAX, out)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Ends the input: hands on the rest, so that `round(n · to / from)` samples were given in
+    /// all for the `n` taken.
+    pub fn finish(mut self, out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
+        let expected = output_len(self.taken, self.from, self.to);
+        debug_assert!(self.given <= expected, "pieces gave more than the whole");
+        // As resampling the whole: chunks until the filter's delay and `expected` samples are out.
+        while self.given < expected + self.delay_left {
+            // Zeros after the end, as many chunks as the filter's delay needs.
+            self.staged.resize(self.r.input_frames_next(), 0.0);
+            self.process(expected, out)?;
+        }
+        Ok(())
+    }
+
+    /// Resamples the staged chunk and hands on its output, at most up to `limit` samples given.
+    fn process(&mut self, limit: usize, out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
+        let (_, written) = self
+            .r
+            .process_into_buffer(&[&self.staged[..]], &mut self.outbuf, None)
+            .map_err(|e| FeatureError::Resample {
+                from: self.from,
+                to: self.to,
+                reason: e.to_string(),
+            })?;
+        self.staged.clear();
+        let produced = &self.outbuf[0][..written];
+        let skip = self.delay_left.min(produced.len());
+        self.delay_left -= skip;
+        let room = limit.saturating_sub(self.given);
+        let take = (produced.len() - skip).min(room);
+        self.out.clear();
+        self.out
+            .extend(produced[skip..skip + take].iter().map(|&v| v as f32));
+        self.given += take;
+        if !self.out.is_empty() {
+            out(&self.out)?;
+        }
+        Ok(())
+    }
+}
+
+/// A source read at another rate: every pass resamples `inner` to `to` Hz as it goes (a pass
+/// through when the rates match). [`SignalInfo::source_rate`] keeps the recording's rate.
+pub struct Resampled<S> {
+    inner: S,
+    to: u32,
+}
+
+impl<S: Source> Resampled<S> {
+    /// `inner` at `to` Hz.
+    pub fn new(inner: S, to: u32) -> Self {
+        Self { inner, to }
+    }
+
+    /// The source resampled.
+    pub fn inner(&self) -> &S {
+        &self.inner
+    }
+}
+
+struct ResampleSink<'a> {
+    to: u32,
+    r: Option<StreamResampler>,
+    out: &'a mut dyn Sink,
+}
+
+impl Sink for ResampleSink<'_> {
+    fn begin(&mut self, info: SignalInfo) -> Result<()> {
+        self.r = if info.sample_rate == self.to {
+            None
+        } else {
+            Some(StreamResampler::new(info.sample_rate, self.to)?)
+        };
+        self.out.begin(SignalInfo {
+            sample_rate: self.to,
+            frames_hint: output_len(info.frames_hint, info.sample_rate.max(1), self.to),
+            ..info
+        })
+    }
+
+    fn push(&mut self, samples: &[f32]) -> Result<()> {
+        match &mut self.r {
+            None => self.out.push(samples),
+            Some(r) => r.push(samples, &mut |y| self.out.push(y)),
+        }
+    }
+}
+
+impl<S: Source> Source for Resampled<S> {
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        let mut rs = ResampleSink {
+            to: self.to,
+            r: None,
+            out: sink,
+        };
+        self.inner.pass(&mut rs)?;
+        match rs.r.take() {
+            Some(r) => r.finish(&mut |y| rs.out.push(y)),
+            None => Ok(()),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -61,6 +205,52 @@ mod tests {
                 (2.0 * std::f64::consts::PI * freq * i as f64 / rate as f64).sin() as f32 * 0.5
             })
             .collect()
+    }
+
+    /// Rubato driven over the whole signal in one loop, zeros after the end: the reference.
+    fn whole_at_once(x: &[f32], from: u32, to: u32) -> Vec<f32> {
+        let mut r = FftFixedInOut::<f64>::new(from as usize, to as usize, CHUNK, 1).unwrap();
+        let expected = output_len(x.len(), from, to);
+        let delay = r.output_delay();
+        let mut out = Vec::new();
+        let mut outbuf = r.output_buffer_allocate(true);
+        let mut pos = 0;
+        while out.len() < expected + delay {
+            let need = r.input_frames_next();
+            let chunk: Vec<f64> = (pos..pos + need)
+                .map(|i| x.get(i).map_or(0.0, |&s| s as f64))
+                .collect();
+            pos += need;
+            let (_, written) = r.process_into_buffer(&[&chunk], &mut outbuf, None).unwrap();
+            out.extend(outbuf[0][..written].iter().map(|&v| v as f32));
+        }
+        out.drain(..delay);
+        out.truncate(expected);
+        out
+    }
+
+    #[test]
+    fn pieces_resample_exactly_as_the_whole() {
+        for (from, to) in [(16000, 44100), (44100, 16000), (48000, 44100)] {
+            for secs in [0.0, 0.0001, 0.31, 1.3] {
+                let a = Audio::new(sine(440.0, from, secs), from);
+                let whole = resample(&a, to).unwrap();
+                assert_eq!(whole.samples, whole_at_once(&a.samples, from, to));
+                for piece in [1usize, 100, 4095, 70_000] {
+                    let mut got = Vec::new();
+                    let mut r = StreamResampler::new(from, to).unwrap();
+                    let mut keep = |y: &[f32]| {
+                        got.extend_from_slice(y);
+                        Ok(())
+                    };
+                    for p in a.samples.chunks(piece) {
+                        r.push(p, &mut keep).unwrap();
+                    }
+                    r.finish(&mut keep).unwrap();
+                    assert_eq!(got, whole.samples, "{from}->{to}, {secs} s in {piece}s");
+                }
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,394 @@
+//! Feature extraction in two passes over a [`Source`], holding only a short stretch of the
+//! signal: the first pass finds its length and peak (Praat's pitch needs the global peak, and
+//! every analysis its frame grid, which depends on the length); the second keeps a window of
+//! samples and computes each frame as soon as the samples it reads have arrived. The features
+//! equal [`crate::extract`]'s on the whole signal, bit for bit.
+
+use crate::config::{FeatureBlock, FeatureConfig, ProsodyConfig};
+use crate::error::{FeatureError, Result};
+use crate::extract::{assemble, Features};
+use crate::intensity::IntensityPlan;
+use crate::mel::MelPlan;
+use crate::mfcc::MfccPlan;
+use crate::pitch::{PeakTracker, PitchPlan};
+use crate::prosody::{self, ProsodyTracks};
+use crate::resample::Resampled;
+use crate::source::{SignalInfo, Sink, Source};
+use ndarray::Array2;
+use std::ops::Range;
+
+/// Computes the features `config` describes on the signal `source` gives (resampled to the
+/// configuration's rate as it is read), reading it twice; also what the source said of itself.
+/// Memory holds a few analysis windows of samples, the features, and Praat's pitch candidates.
+pub fn extract_from(
+    source: &mut dyn Source,
+    config: &FeatureConfig,
+) -> Result<(Features, SignalInfo)> {
+    config.validate()?;
+    let mut source: Box<dyn Source + '_> = match config.sample_rate {
+        Some(sr) => Box::new(Resampled::new(source, sr)),
+        None => Box::new(source),
+    };
+    let needs_peak = config
+        .blocks
+        .iter()
+        .any(|b| matches!(b, FeatureBlock::Prosody(_) | FeatureBlock::Pitch(_)));
+    let mut survey = Survey {
+        peak: needs_peak.then(PeakTracker::default),
+        ..Survey::default()
+    };
+    source.pass(&mut survey)?;
+    let info = survey
+        .info
+        .filter(|_| survey.n > 0)
+        .ok_or_else(|| FeatureError::TooShort {
+            reason: "the audio has no samples".into(),
+        })?;
+    let (n, rate) = (survey.n, info.sample_rate);
+    let peak = survey.peak.as_ref().map_or(0.0, PeakTracker::peak);
+    let blocks = config
+        .blocks
+        .iter()
+        .map(|b| BlockPass::plan(b, n, rate, peak, survey.non_finite))
+        .collect::<Result<Vec<_>>>()?;
+    let mut frames = Frames {
+        n,
+        buffer: Vec::new(),
+        base: 0,
+        blocks,
+    };
+    source.pass(&mut frames)?;
+    if frames.base + frames.buffer.len() != n {
+        return Err(FeatureError::Unstable {
+            reason: format!(
+                "{n} samples on the first pass, {} on the second",
+                frames.base + frames.buffer.len()
+            ),
+        });
+    }
+    frames.advance()?;
+    let duration = n as f64 / f64::from(rate);
+    let natives = frames
+        .blocks
+        .into_iter()
+        .map(|b| b.finish(duration))
+        .collect::<Vec<_>>();
+    Ok((assemble(config, natives, duration)?, info))
+}
+
+impl<T: Source + ?Sized> Source for &mut T {
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        (**self).pass(sink)
+    }
+}
+
+impl<T: Source + ?Sized> Source for Box<T> {
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        (**self).pass(sink)
+    }
+}
+
+/// The first pass: length, peak, and the first non-finite sample.
+#[derive(Default)]
+struct Survey {
+    info: Option<SignalInfo>,
+    n: usize,
+    peak: Option<PeakTracker>,
+    non_finite: Option<usize>,
+}
+
+impl Sink for Survey {
+    fn begin(&mut self, info: SignalInfo) -> Result<()> {
+        self.info = Some(info);
+        Ok(())
+    }
+
+    fn push(&mut self, samples: &[f32]) -> Result<()> {
+        if self.non_finite.is_none() {
+            if let Some(i) = samples.iter().position(|s| !s.is_finite()) {
+                self.non_finite = Some(self.n + i);
+            }
+        }
+        if let Some(p) = &mut self.peak {
+            p.push(samples);
+        }
+        self.n += samples.len();
+        Ok(())
+    }
+}
+
+/// One block's analysis during the second pass.
+enum BlockPass {
+    Mfcc {
+        plan: MfccPlan,
+        rows: FrameRows,
+    },
+    Mel {
+        plan: MelPlan,
+        rows: FrameRows,
+    },
+    /// Praat's analyses: pitch and/or intensity, then the block's columns from the tracks.
+    Praat {
+        config: ProsodyConfig,
+        pitch: Option<(PitchPlan, usize)>,
+        intensity: Option<(IntensityPlan, Vec<f64>)>,
+        kind: PraatKind,
+    },
+}
+
+#[derive(Clone, Copy)]
+enum PraatKind {
+    Prosody,
+    Pitch,
+    Intensity,
+}
+
+/// Native rows computed so far, flat, and the next frame to compute.
+struct FrameRows {
+    data: Vec<f64>,
+    cols: usize,
+    next: usize,
+    total: usize,
+}
+
+impl FrameRows {
+    fn new(cols: usize, total: usize) -> Self {
+        Self {
+            data: Vec::with_capacity(cols * total),
+            cols,
+            next: 0,
+            total,
+        }
+    }
+
+    fn push(&mut self, rows: Array2<f64>) {
+        self.cols = rows.ncols();
+        self.next += rows.nrows();
+        self.data.extend(rows.iter());
+    }
+
+    fn finish(self) -> Array2<f64> {
+        Array2::from_shape_vec((self.next, self.cols), self.data).expect("whole rows")
+    }
+}
+
+/// The error [`crate::pitch::pitch_track`] and [`crate::intensity::intensity_track`] give for a
+/// non-finite sample.
+fn non_finite(what: &str, index: Option<usize>) -> Result<()> {
+    match index {
+        Some(index) => Err(FeatureError::Config(format!(
+            "{what}: input sample {index} is NaN or infinite"
+        ))),
+        None => Ok(()),
+    }
+}
+
+impl BlockPass {
+    /// Plans `block` for `n` samples at `rate` whose global peak is `peak`, with the errors
+    /// [`crate::extract`] gives.
+    fn plan(
+        block: &FeatureBlock,
+        n: usize,
+        rate: u32,
+        peak: f64,
+        bad: Option<usize>,
+    ) -> Result<Self> {
+        let fs = f64::from(rate);
+        let praat = |config: &ProsodyConfig, kind: PraatKind| -> Result<Self> {
+            let pitch = match kind {
+                PraatKind::Intensity => None,
+                _ => {
+                    non_finite("pitch", bad)?;
+                    let plan = PitchPlan::new(n, fs, config.time_step, &config.pitch, peak)?;
+                    Some((plan, 0))
+                }
+            };
+            let intensity = match kind {
+                PraatKind::Pitch => None,
+                _ => {
+                    non_finite("intensity", bad)?;
+                    let plan = IntensityPlan::new(n, fs, config.time_step, &config.intensity)?;
+                    let frames = plan.frames();
+                    Some((plan, Vec::with_capacity(frames)))
+                }
+            };
+            Ok(Self::Praat {
+                config: config.clone(),
+                pitch,
+                intensity,
+                kind,
+            })
+        };
+        Ok(match block {
+            FeatureBlock::Mfcc(c) => {
+                let plan = MfccPlan::new(c, rate)?;
+                let total = plan.frame_count(n);
+                Self::Mfcc {
+                    rows: FrameRows::new(c.numcep, total),
+                    plan,
+                }
+            }
+            FeatureBlock::MelSpectrogram(c) => {
+                let plan = MelPlan::new(c, rate)?;
+                let total = plan.frame_count(n);
+                Self::Mel {
+                    rows: FrameRows::new(c.n_mels, total),
+                    plan,
+                }
+            }
+            FeatureBlock::Prosody(c) => praat(c, PraatKind::Prosody)?,
+            FeatureBlock::Pitch(c) => praat(c, PraatKind::Pitch)?,
+            FeatureBlock::Intensity(c) => praat(c, PraatKind::Intensity)?,
+        })
+    }
+
+    /// The first sample any frame still to compute reads (`n` when all are done).
+    fn needed_from(&self, n: usize) -> usize {
+        let mut from = n;
+        match self {
+            Self::Mfcc { plan, rows } if rows.next < rows.total => {
+                from = plan.support(rows.next, n).start;
+            }
+            Self::Mel { plan, rows } if rows.next < rows.total => {
+                from = plan.support(rows.next, n).start;
+            }
+            Self::Praat {
+                pitch, intensity, ..
+            } => {
+                if let Some((p, next)) = pitch {
+                    if *next < p.frames() {
+                        from = from.min(p.support(*next).start);
+                    }
+                }
+                if let Some((i, db)) = intensity {
+                    if db.len() < i.frames() {
+                        from = from.min(i.support(db.len()).start);
+                    }
+                }
+            }
+            _ => {}
+        }
+        from
+    }
+
+    /// Computes every frame whose samples `buffer` (the samples from `base` on) holds.
+    fn advance(&mut self, buffer: &[f32], base: usize, n: usize) -> Result<()> {
+        let end = base + buffer.len();
+        match self {
+            Self::Mfcc { plan, rows } => {
+                let ready = ready(rows.next..rows.total, |f| plan.support(f, n).end <= end);
+                if !ready.is_empty() {
+                    rows.push(plan.compute_range(buffer, base, n, ready));
+                }
+            }
+            Self::Mel { plan, rows } => {
+                let mut ready = ready(rows.next..rows.total, |f| plan.support(f, n).end <= end);
+                // Frames go through the FFT in pairs: never split one.
+                if ready.end < rows.total && ready.end % 2 == 1 {
+                    ready.end -= 1;
+                }
+                if !ready.is_empty() {
+                    rows.push(plan.compute_range(buffer, base, n, ready));
+                }
+            }
+            Self::Praat {
+                pitch, intensity, ..
+            } => {
+                if let Some((p, next)) = pitch {
+                    let r = ready(*next..p.frames(), |i| p.support(i).end <= end);
+                    *next = r.end;
+                    p.analyse_range(buffer, base, r)?;
+                }
+                if let Some((i, db)) = intensity {
+                    let r = ready(db.len()..i.frames(), |f| i.support(f).end <= end);
+                    db.extend(i.frames_range(buffer, base, r));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The block's native frames, as [`crate::extract`] computes them.
+    fn finish(self, duration: f64) -> Array2<f64> {
+        match self {
+            Self::Mfcc { rows, .. } | Self::Mel { rows, .. } => rows.finish(),
+            Self::Praat {
+                config,
+                pitch,
+                intensity,
+                kind,
+            } => {
+                let pitch = pitch.map(|(p, _)| p.finish());
+                let intensity = intensity.map(|(plan, db)| plan.track(db));
+                match (kind, pitch, intensity) {
+                    (PraatKind::Prosody, Some(pitch), Some(intensity)) => {
+                        prosody::prosody_of(&ProsodyTracks { pitch, intensity }, duration, &config)
+                    }
+                    (PraatKind::Pitch, Some(pitch), _) => {
+                        prosody::raw_pitch_of(&pitch, duration, &config)
+                    }
+                    (PraatKind::Intensity, _, Some(intensity)) => {
+                        prosody::raw_intensity_of(&intensity, duration, &config)
+                    }
+                    _ => unreachable!("planned with the tracks its kind needs"),
+                }
+            }
+        }
+    }
+}
+
+/// The frames from `range.start` on whose support has arrived (supports move forward with the
+/// frame index).
+fn ready(range: Range<usize>, arrived: impl Fn(usize) -> bool) -> Range<usize> {
+    let mut end = range.start;
+    while end < range.end && arrived(end) {
+        end += 1;
+    }
+    range.start..end
+}
+
+/// The second pass: a window of the signal, and the blocks computing frames from it.
+struct Frames {
+    n: usize,
+    buffer: Vec<f32>,
+    base: usize,
+    blocks: Vec<BlockPass>,
+}
+
+impl Frames {
+    fn advance(&mut self) -> Result<()> {
+        for b in &mut self.blocks {
+            b.advance(&self.buffer, self.base, self.n)?;
+        }
+        // Let go of the samples no frame still needs, once there are enough to be worth moving.
+        let keep = self
+            .blocks
+            .iter()
+            .map(|b| b.needed_from(self.n))
+            .min()
+            .unwrap_or(self.n)
+            .max(self.base);
+        let drop = keep - self.base;
+        if drop > 0 && drop >= self.buffer.len() / 2 {
+            self.buffer.drain(..drop);
+            self.base = keep;
+        }
+        Ok(())
+    }
+}
+
+impl Sink for Frames {
+    fn begin(&mut self, _: SignalInfo) -> Result<()> {
+        Ok(())
+    }
+
+    fn push(&mut self, samples: &[f32]) -> Result<()> {
+        if self.base + self.buffer.len() + samples.len() > self.n {
+            return Err(FeatureError::Unstable {
+                reason: format!("more than the {} samples of the first pass", self.n),
+            });
+        }
+        self.buffer.extend_from_slice(samples);
+        self.advance()
+    }
+}

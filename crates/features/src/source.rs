@@ -1,0 +1,182 @@
+//! Signals read chunk by chunk, from the start, as many times as an analysis needs: a long
+//! recording is analysed in passes (its length and peak first, then its frames) without ever
+//! being held whole. Decoding ([`crate::decode::FileSource`]), resampling
+//! ([`crate::resample::Resampled`]) and the band floor ([`crate::bandfill::BandFilled`]) are
+//! sources; [`crate::passes::extract_from`] reads one.
+
+use crate::audio::Audio;
+use crate::error::Result;
+
+/// Samples a pass hands over at a time when it chooses the size.
+pub const CHUNK: usize = 1 << 16;
+
+/// What a sink learns before the first chunk of a pass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SignalInfo {
+    /// Rate of the samples that follow.
+    pub sample_rate: u32,
+    /// Rate of the recording before any resampling.
+    pub source_rate: u32,
+    /// Channels of the recording before mixing to mono.
+    pub source_channels: usize,
+    /// How many samples are likely to follow (a hint for reserving, never trusted as a length).
+    pub frames_hint: usize,
+}
+
+/// Receives a mono signal chunk by chunk.
+pub trait Sink {
+    /// Called once, before the first chunk.
+    fn begin(&mut self, info: SignalInfo) -> Result<()>;
+    /// The next samples, in order.
+    fn push(&mut self, samples: &[f32]) -> Result<()>;
+}
+
+/// A mono signal that can be read from its start as often as needed.
+pub trait Source {
+    /// Reads the whole signal into `sink`: [`Sink::begin`] once, then every sample in order
+    /// through [`Sink::push`]. Every pass gives the same samples.
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()>;
+}
+
+/// Decoded audio in memory as a source, handed over in chunks of `chunk` samples.
+pub struct AudioSource<'a> {
+    audio: &'a Audio,
+    chunk: usize,
+}
+
+impl<'a> AudioSource<'a> {
+    /// Reads `audio` in chunks of [`CHUNK`] samples.
+    pub fn new(audio: &'a Audio) -> Self {
+        Self::with_chunk(audio, CHUNK)
+    }
+
+    /// Reads `audio` in chunks of `chunk` samples (at least 1): small chunks test the passes.
+    pub fn with_chunk(audio: &'a Audio, chunk: usize) -> Self {
+        Self {
+            audio,
+            chunk: chunk.max(1),
+        }
+    }
+}
+
+impl Source for AudioSource<'_> {
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        replay(self.audio, self.chunk, sink)
+    }
+}
+
+/// Hands `audio` to `sink` in chunks of `chunk` samples.
+pub(crate) fn replay(audio: &Audio, chunk: usize, sink: &mut dyn Sink) -> Result<()> {
+    sink.begin(SignalInfo {
+        sample_rate: audio.sample_rate,
+        source_rate: audio.sample_rate,
+        source_channels: audio.source_channels,
+        frames_hint: audio.samples.len(),
+    })?;
+    for piece in audio.samples.chunks(chunk) {
+        sink.push(piece)?;
+    }
+    Ok(())
+}
+
+/// A sink that keeps everything: the whole signal as [`Audio`].
+#[derive(Debug, Default)]
+pub struct Collect {
+    audio: Option<Audio>,
+    /// Stop keeping samples beyond this many (`None`: keep all).
+    budget: Option<usize>,
+    over: bool,
+}
+
+impl Collect {
+    /// Keeps every sample.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Keeps at most `samples` samples: beyond that it lets go of what it holds and
+    /// [`Collect::finish`] gives `None`.
+    pub fn at_most(samples: usize) -> Self {
+        Self {
+            budget: Some(samples),
+            ..Self::default()
+        }
+    }
+
+    /// The signal received, unless nothing began or the budget was exceeded.
+    pub fn finish(self) -> Option<Audio> {
+        self.audio.filter(|_| !self.over)
+    }
+}
+
+impl Sink for Collect {
+    fn begin(&mut self, info: SignalInfo) -> Result<()> {
+        let reserve = self
+            .budget
+            .map_or(info.frames_hint, |b| info.frames_hint.min(b));
+        self.audio = Some(Audio {
+            samples: Vec::with_capacity(reserve),
+            sample_rate: info.sample_rate,
+            source_channels: info.source_channels,
+        });
+        self.over = false;
+        Ok(())
+    }
+
+    fn push(&mut self, samples: &[f32]) -> Result<()> {
+        if self.over {
+            return Ok(());
+        }
+        let Some(audio) = self.audio.as_mut() else {
+            return Ok(());
+        };
+        if self
+            .budget
+            .is_some_and(|b| audio.samples.len() + samples.len() > b)
+        {
+            self.over = true;
+            audio.samples = Vec::new();
+            return Ok(());
+        }
+        audio.samples.extend_from_slice(samples);
+        Ok(())
+    }
+}
+
+/// Passes every call on to two sinks.
+pub(crate) struct Tee<'a, 'b> {
+    pub first: &'a mut dyn Sink,
+    pub second: &'b mut dyn Sink,
+}
+
+impl Sink for Tee<'_, '_> {
+    fn begin(&mut self, info: SignalInfo) -> Result<()> {
+        self.first.begin(info)?;
+        self.second.begin(info)
+    }
+
+    fn push(&mut self, samples: &[f32]) -> Result<()> {
+        self.first.push(samples)?;
+        self.second.push(samples)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_source_replays_in_chunks_and_collects_back() {
+        let audio = Audio::new((0..10).map(|i| i as f32).collect(), 8000);
+        let mut src = AudioSource::with_chunk(&audio, 3);
+        let mut all = Collect::new();
+        src.pass(&mut all).unwrap();
+        assert_eq!(all.finish().unwrap(), audio);
+        let mut small = Collect::at_most(9);
+        src.pass(&mut small).unwrap();
+        assert!(small.finish().is_none());
+        let mut enough = Collect::at_most(10);
+        src.pass(&mut enough).unwrap();
+        assert_eq!(enough.finish().unwrap(), audio);
+    }
+}

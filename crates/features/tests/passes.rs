@@ -1,0 +1,166 @@
+//! Features computed in two passes over a source, holding only a window of the signal, equal the
+//! features of the whole signal in memory bit for bit: for every preset, at 16, 44.1 and 48 kHz,
+//! in chunks of awkward sizes, decoded from the file on every pass or replayed from memory.
+
+use gesture_features::bandfill::{fill_empty_band, BandFilled, DEFAULT_LEVEL_DB};
+use gesture_features::resample::{resample, Resampled};
+use gesture_features::source::{AudioSource, SignalInfo, Sink, Source};
+use gesture_features::{
+    decode_file, extract, extract_from, preset, Audio, AudioLimits, FeatureConfig, FileSource,
+};
+use std::path::PathBuf;
+
+fn data(rel: &str) -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel);
+    assert!(p.exists(), "{} is missing", p.display());
+    p
+}
+
+const PRESETS: [&str; 8] = [
+    "mfcc",
+    "spectrogram",
+    "prosody",
+    "mfcc+prosody",
+    "spectrogram+prosody",
+    "mfcc+spectrogram",
+    "all",
+    "trinity-demo",
+];
+
+/// `config` without its rate: the analysis runs at the recording's own rate.
+fn at_own_rate(mut config: FeatureConfig) -> FeatureConfig {
+    config.sample_rate = None;
+    config
+}
+
+#[test]
+fn every_preset_in_passes_equals_the_whole_signal() {
+    // 4 s at 16 kHz, 1.4 s at 48 kHz, 20 s of stereo at 44.1 kHz.
+    for file in [
+        "speech/arctic/arctic_a0007.wav",
+        "speech/alsa/Front_Center.wav",
+        "speech/trinity/audio3_20sec.wav",
+    ] {
+        let audio = decode_file(data(file)).unwrap();
+        for name in PRESETS {
+            let config = preset(name).unwrap();
+            let whole = extract(&audio, &config).unwrap();
+            for chunk in [4093, 1 << 16] {
+                let mut src = AudioSource::with_chunk(&audio, chunk);
+                let (got, info) = extract_from(&mut src, &config).unwrap();
+                assert_eq!(got, whole, "{file}, {name}, chunks of {chunk}");
+                assert_eq!(info.source_rate, audio.sample_rate);
+                assert_eq!(info.sample_rate, config.sample_rate.unwrap());
+            }
+        }
+        println!("{file}: {} presets bit-identical in passes", PRESETS.len());
+    }
+}
+
+#[test]
+fn passes_at_the_recordings_own_rate_equal_the_whole_signal() {
+    // Resampling aside: the mel frames' reflected ends at 48 kHz, and Praat's analyses at 16 kHz
+    // on a minute of speech (its peak, grid and path over 11 000 frames).
+    for (file, names) in [
+        ("speech/alsa/Front_Center.wav", &PRESETS[..]),
+        ("speech/beat/2_scott_0_103_103.wav", &["all"][..]),
+    ] {
+        let audio = decode_file(data(file)).unwrap();
+        for name in names {
+            let config = at_own_rate(preset(name).unwrap());
+            let whole = match extract(&audio, &config) {
+                Ok(f) => f,
+                // Some presets' hops are not whole samples at this rate: both must say so.
+                Err(e) => {
+                    let mut src = AudioSource::new(&audio);
+                    let streamed = extract_from(&mut src, &config).unwrap_err();
+                    assert_eq!(streamed.to_string(), e.to_string());
+                    continue;
+                }
+            };
+            let mut src = AudioSource::with_chunk(&audio, 10_007);
+            let (got, _) = extract_from(&mut src, &config).unwrap();
+            assert_eq!(got, whole, "{file}, {name}");
+        }
+    }
+}
+
+#[test]
+fn a_file_decoded_on_every_pass_gives_the_same_features() {
+    let path = data("paired/zeggs/067_Speech_2_x_1_0.wav");
+    let audio = decode_file(&path).unwrap();
+    let config = preset("trinity-demo").unwrap();
+    let whole = extract(&audio, &config).unwrap();
+    let mut file = FileSource::new(&path, &AudioLimits::DEFAULT).with_memory(0);
+    let (got, info) = extract_from(&mut file, &config).unwrap();
+    assert_eq!(got, whole);
+    assert_eq!(file.decodes(), 2);
+    assert_eq!((info.source_rate, info.sample_rate), (16_000, 44_100));
+    // A short file is decoded once and replayed.
+    let mut kept = FileSource::new(&path, &AudioLimits::DEFAULT);
+    let (again, _) = extract_from(&mut kept, &config).unwrap();
+    assert_eq!(again, whole);
+    assert_eq!(kept.decodes(), 1);
+    println!(
+        "69 s at 16 kHz → 44.1 kHz: {} frames equal; decoded twice / once",
+        got.frames()
+    );
+}
+
+#[test]
+fn band_filled_passes_equal_filling_the_whole_signal() {
+    // The shipped model's path for 16 kHz speech: upsample, add the floor, analyse.
+    let path = data("speech/arctic/arctic_a0007.wav");
+    let audio = decode_file(&path).unwrap();
+    let config = preset("trinity-demo").unwrap();
+    let mut up = resample(&audio, 44_100).unwrap();
+    fill_empty_band(&mut up.samples, 44_100, 8000.0, DEFAULT_LEVEL_DB);
+    let whole = extract(&up, &config).unwrap();
+    let file = FileSource::new(&path, &AudioLimits::DEFAULT).with_memory(0);
+    let mut filled = BandFilled::new(Resampled::new(file, 44_100), DEFAULT_LEVEL_DB).unwrap();
+    assert!(filled.fills());
+    let (got, _) = extract_from(&mut filled, &config).unwrap();
+    assert_eq!(got, whole);
+    assert_eq!(filled.inner().inner().decodes(), 3);
+    // At the model's rate already there is nothing to fill.
+    let trinity = FileSource::new(
+        data("speech/trinity/audio3_20sec.wav"),
+        &AudioLimits::DEFAULT,
+    );
+    let same = BandFilled::new(Resampled::new(trinity, 44_100), DEFAULT_LEVEL_DB).unwrap();
+    assert!(!same.fills());
+}
+
+/// Gives a different signal on its second pass.
+struct Shrinking {
+    audio: Audio,
+    passes: usize,
+}
+
+impl Source for Shrinking {
+    fn pass(&mut self, sink: &mut dyn Sink) -> gesture_features::Result<()> {
+        self.passes += 1;
+        let n = self.audio.samples.len() - if self.passes > 1 { 100 } else { 0 };
+        sink.begin(SignalInfo {
+            sample_rate: self.audio.sample_rate,
+            source_rate: self.audio.sample_rate,
+            source_channels: 1,
+            frames_hint: n,
+        })?;
+        sink.push(&self.audio.samples[..n])
+    }
+}
+
+#[test]
+fn a_source_that_changes_between_passes_is_an_error() {
+    let audio = decode_file(data("speech/arctic/arctic_a0009.wav")).unwrap();
+    let mut src = Shrinking { audio, passes: 0 };
+    let e = extract_from(&mut src, &preset("mfcc").unwrap()).unwrap_err();
+    assert!(e.to_string().contains("changed between passes"), "{e}");
+    let nothing = Audio::new(Vec::new(), 16_000);
+    let mut empty = AudioSource::new(&nothing);
+    let e = extract_from(&mut empty, &preset("mfcc").unwrap()).unwrap_err();
+    assert!(e.to_string().contains("no samples"), "{e}");
+}
