@@ -108,5 +108,23 @@ pub enum FeatureError {
     },
 }
 
+impl FeatureError {
+    /// The file the error is about, when it names one (decoding errors do; analysis errors
+    /// come from samples, not a file).
+    pub fn path(&self) -> Option<&std::path::Path> {
+        match self {
+            Self::Io { path, .. }
+            | Self::EmptyFile { path }
+            | Self::UnsupportedFormat { path, .. }
+            | Self::UnsupportedCodec { path, .. }
+            | Self::Malformed { path, .. }
+            | Self::NoSamples { path }
+            | Self::NonFinite { path, .. }
+            | Self::Limit { path, .. } => Some(path),
+            _ => None,
+        }
+    }
+}
+
 /// Result alias of this crate.
 pub type Result<T, E = FeatureError> = std::result::Result<T, E>;

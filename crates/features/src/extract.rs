@@ -93,20 +93,6 @@ pub(crate) fn assemble(
     })
 }
 
-/// [`extract`] of audio the caller gives up: when `config` resamples, the recording is dropped
-/// once resampled, so the two copies never live together. Same result.
-pub fn extract_owned(audio: Audio, config: &FeatureConfig) -> Result<Features> {
-    match config.sample_rate {
-        Some(sr) if sr != audio.sample_rate => {
-            config.validate()?;
-            let at_rate = resample(&audio, sr)?;
-            drop(audio);
-            extract(&at_rate, config)
-        }
-        _ => extract(&audio, config),
-    }
-}
-
 /// The feature vector of silence: what `config` computes on an all-zero signal. Models pad their
 /// context windows with it at the start and end of a recording.
 pub fn silence_vector(config: &FeatureConfig) -> Result<Vec<f32>> {

@@ -31,7 +31,7 @@ pub use error::{FeatureError, Result};
 pub use audio::Audio;
 pub use config::FeatureConfig;
 pub use decode::{decode_file, decode_file_with, decode_into, FileSource};
-pub use extract::{extract, extract_owned, silence_vector, Features};
+pub use extract::{extract, silence_vector, Features};
 pub use limits::AudioLimits;
 pub use passes::extract_from;
 pub use presets::preset;

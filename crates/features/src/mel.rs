@@ -244,7 +244,7 @@ impl MelPlan {
     ) -> Array2<f64> {
         let total = if n == 0 { 0 } else { self.frame_count(n) };
         assert!(
-            frames.start % 2 == 0 && (frames.end % 2 == 0 || frames.end == total),
+            frames.start.is_multiple_of(2) && (frames.end.is_multiple_of(2) || frames.end == total),
             "mel frames {frames:?} split a pair"
         );
         let seg = Segment {

@@ -130,7 +130,7 @@ enum BlockPass {
     /// Praat's analyses: pitch and/or intensity, then the block's columns from the tracks.
     Praat {
         config: ProsodyConfig,
-        pitch: Option<(PitchPlan, usize)>,
+        pitch: Option<(Box<PitchPlan>, usize)>,
         intensity: Option<(IntensityPlan, Vec<f64>)>,
         kind: PraatKind,
     },
@@ -200,7 +200,7 @@ impl BlockPass {
                 _ => {
                     non_finite("pitch", bad)?;
                     let plan = PitchPlan::new(n, fs, config.time_step, &config.pitch, peak)?;
-                    Some((plan, 0))
+                    Some((Box::new(plan), 0))
                 }
             };
             let intensity = match kind {

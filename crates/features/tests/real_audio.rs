@@ -70,15 +70,3 @@ fn empty_audio_is_a_clear_error() {
     let e = extract(&Audio::new(vec![], 16_000), &preset("mfcc").unwrap()).unwrap_err();
     assert!(matches!(e, FeatureError::TooShort { .. }), "{e}");
 }
-
-#[test]
-fn owned_extraction_equals_borrowed_extraction() {
-    // 44.1 kHz speech into the paper's 16 kHz presets (resampled) and the 44.1 kHz one (as is).
-    let audio = decode_file(data("speech/trinity/audio3_20sec.wav")).unwrap();
-    for name in ["mfcc+prosody", "trinity-demo"] {
-        let config = preset(name).unwrap();
-        let borrowed = extract(&audio, &config).unwrap();
-        let owned = gesture_features::extract_owned(audio.clone(), &config).unwrap();
-        assert_eq!(borrowed, owned, "{name}");
-    }
-}

@@ -5,7 +5,7 @@ use crate::output::{write_csv, write_npy};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use gesture_features::presets::{preset, PRESETS};
-use gesture_features::{decode_file_with, extract_owned, silence_vector, FeatureConfig};
+use gesture_features::{extract_from, silence_vector, FeatureConfig, FileSource};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `gesture-cli features`.
@@ -139,8 +139,12 @@ pub fn run(args: FeaturesArgs) -> Result<i32> {
 
 fn one(input: &Path, output: &Path, config: &FeatureConfig, args: &FeaturesArgs) -> Result<()> {
     crate::output::check_overwrite(output, args.force)?;
-    let audio = decode_file_with(input, &args.limits.limits())?;
-    let features = extract_owned(audio, config).with_context(|| format!("{}", input.display()))?;
+    // In two passes over the file: an hour of speech is never held whole.
+    let mut file = FileSource::new(input, &args.limits.limits());
+    let (features, _) = extract_from(&mut file, config).map_err(|e| match e.path() {
+        Some(_) => anyhow::Error::new(e),
+        None => anyhow::Error::new(e).context(input.display().to_string()),
+    })?;
     match args.format {
         Format::Npy => write_npy(output, &features.data, args.force),
         Format::Csv => write_csv(output, &features.columns, &features.data, args.force),

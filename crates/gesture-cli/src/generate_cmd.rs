@@ -5,8 +5,9 @@
 use crate::output::{check_overwrite, write_atomic, write_csv, write_npy};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, ValueEnum};
+use gesture_core::generate::GenerateError;
 use gesture_core::{Bundle, Generator, Stream};
-use gesture_features::decode_file_with;
+use gesture_features::{decode_file_with, FileSource};
 use ndarray::Array2;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -272,6 +273,14 @@ fn streamed(
     Ok(ndarray::concatenate(ndarray::Axis(0), &views).expect("same width"))
 }
 
+/// A generation error for `input`, naming the file once: decoding errors already name it.
+fn with_file(e: GenerateError, input: &Path) -> anyhow::Error {
+    match e {
+        GenerateError::Features(f) if f.path().is_some() => f.into(),
+        e => anyhow::Error::new(e).context(input.display().to_string()),
+    }
+}
+
 fn one(
     gen: &Generator,
     input: &Path,
@@ -302,16 +311,28 @@ fn one(
         gen.positions_from_features(&feats)
             .with_context(|| format!("{}", input.display()))?
     } else {
-        let audio = decode_file_with(input, &args.audio_limits.limits())?;
-        for w in gen.input_warnings(&audio) {
-            eprintln!("warning: {}: {w}", input.display());
-        }
+        let limits = args.audio_limits.limits();
+        let warn = |rate: u32| {
+            for w in gen.input_warnings_at(rate) {
+                eprintln!("warning: {}: {w}", input.display());
+            }
+        };
         match args.stream {
-            Some(ms) => streamed(gen, &audio, ms),
-            // The recording is not needed afterwards: let it go once resampled.
-            None => gen.positions_owned(audio),
+            Some(ms) => {
+                let audio = decode_file_with(input, &limits)?;
+                warn(audio.sample_rate);
+                streamed(gen, &audio, ms).with_context(|| format!("{}", input.display()))?
+            }
+            // In passes over the file: an hour of speech is never held whole.
+            None => {
+                let mut file = FileSource::new(input, &limits);
+                let (positions, info) = gen
+                    .positions_from(&mut file)
+                    .map_err(|e| with_file(e, input))?;
+                warn(info.source_rate);
+                positions
+            }
         }
-        .with_context(|| format!("{}", input.display()))?
     };
     let positions = if args.raw {
         positions

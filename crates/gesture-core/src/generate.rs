@@ -8,9 +8,10 @@ use crate::network::NetworkError;
 use crate::postprocess::{PostProcess, PostProcessError};
 use crate::retarget::{positions_to_bvh, RetargetError};
 use crate::skeleton::SkeletonError;
-use gesture_features::bandfill::{fill_empty_band, DEFAULT_LEVEL_DB};
-use gesture_features::resample::resample;
-use gesture_features::{extract, Audio, FeatureError, Features};
+use gesture_features::bandfill::{fill_empty_band, BandFilled, DEFAULT_LEVEL_DB};
+use gesture_features::resample::{resample, Resampled};
+use gesture_features::source::{SignalInfo, Source};
+use gesture_features::{extract, extract_from, Audio, FeatureError, Features};
 use ndarray::{s, Array2, Axis};
 
 /// Errors of generation.
@@ -85,14 +86,19 @@ impl Generator {
 
     /// Warnings about `audio` being unlike the model's training audio (empty for a match).
     pub fn input_warnings(&self, audio: &Audio) -> Vec<String> {
+        self.input_warnings_at(audio.sample_rate)
+    }
+
+    /// [`input_warnings`](Self::input_warnings) for a recording at `sample_rate` Hz.
+    pub fn input_warnings_at(&self, sample_rate: u32) -> Vec<String> {
         let mut w = Vec::new();
         if let Some(sr) = self.bundle.manifest.features.sample_rate {
-            if audio.sample_rate < sr {
+            if sample_rate < sr {
                 w.push(format!(
                     "the audio is {} Hz but the model was trained on {sr} Hz speech: the band \
                      above {} Hz is missing, which changes the motion{} (see the model card)",
-                    audio.sample_rate,
-                    audio.sample_rate / 2,
+                    sample_rate,
+                    sample_rate / 2,
                     if self.band_fill {
                         "; a noise floor stands in for it"
                     } else {
@@ -130,31 +136,32 @@ impl Generator {
         self.positions_from_features(&f.data)
     }
 
-    /// [`features`](Self::features) of audio the caller gives up: the recording is dropped as
-    /// soon as it is resampled to the model's rate, so the two copies never live together (an
-    /// hour at 16 kHz is 230 MB beside the 635 MB at 44.1 kHz). Same result.
-    pub fn features_owned(&self, audio: Audio) -> Result<Features, GenerateError> {
+    /// The bundle's features of the recording `source` reads, computed in passes over it
+    /// ([`gesture_features::passes`]) so that memory does not grow with its length: the result
+    /// of [`features`](Self::features) on the decoded audio, bit for bit, and what the source
+    /// said of itself ([`SignalInfo::source_rate`] for [`input_warnings_at`](Self::input_warnings_at)).
+    pub fn features_from(
+        &self,
+        source: &mut dyn Source,
+    ) -> Result<(Features, SignalInfo), GenerateError> {
         let cfg = &self.bundle.manifest.features;
         match cfg.sample_rate {
-            Some(sr) if sr != audio.sample_rate => {
-                let source_rate = audio.sample_rate;
-                let mut at_rate = resample(&audio, sr)?;
-                drop(audio);
-                if self.band_fill && source_rate < sr {
-                    let nyquist = source_rate as f64 / 2.0;
-                    fill_empty_band(&mut at_rate.samples, sr, nyquist, DEFAULT_LEVEL_DB);
-                }
-                Ok(extract(&at_rate, cfg)?)
+            Some(sr) if self.band_fill => {
+                let mut filled = BandFilled::new(Resampled::new(source, sr), DEFAULT_LEVEL_DB)?;
+                Ok(extract_from(&mut filled, cfg)?)
             }
-            _ => Ok(extract(&audio, cfg)?),
+            _ => Ok(extract_from(source, cfg)?),
         }
     }
 
-    /// [`positions`](Self::positions) of audio the caller gives up (see
-    /// [`features_owned`](Self::features_owned)).
-    pub fn positions_owned(&self, audio: Audio) -> Result<Array2<f32>, GenerateError> {
-        let f = self.features_owned(audio)?;
-        self.positions_from_features(&f.data)
+    /// [`positions`](Self::positions) of the recording `source` reads, in bounded memory (see
+    /// [`features_from`](Self::features_from)).
+    pub fn positions_from(
+        &self,
+        source: &mut dyn Source,
+    ) -> Result<(Array2<f32>, SignalInfo), GenerateError> {
+        let (f, info) = self.features_from(source)?;
+        Ok((self.positions_from_features(&f.data)?, info))
     }
 
     /// Joint positions from features already computed with the bundle's configuration.

@@ -79,7 +79,8 @@ impl Dense {
         })
     }
 
-    /// Runs the graph on every row of `x`.
+    /// Runs the graph on every row of `x`, [`CHUNK`] rows at a time: the rows are independent,
+    /// and an hour of frames at once would hold every layer's activations for all of them.
     pub fn run(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         if x.ncols() != self.input {
             return Err(NetworkError::Shape(format!(
@@ -88,6 +89,19 @@ impl Dense {
                 self.input
             )));
         }
+        if x.nrows() <= CHUNK {
+            return self.run_rows(x);
+        }
+        let mut out = Array2::<f32>::zeros((x.nrows(), self.output));
+        for start in (0..x.nrows()).step_by(CHUNK) {
+            let end = (start + CHUNK).min(x.nrows());
+            let y = self.run_rows(x.slice(s![start..end, ..]))?;
+            out.slice_mut(s![start..end, ..]).assign(&y);
+        }
+        Ok(out)
+    }
+
+    fn run_rows(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         let x = x.as_standard_layout();
         let (shape, v) = run(
             &self.plan,
@@ -262,7 +276,19 @@ impl SpeechNet {
     }
 
     /// One output per frame of `x` from a causal pass over the whole sequence (Aud2Motion).
+    /// A forward-only GRU runs [`CHUNK`] frames at a time, carrying its state, so that a long
+    /// recording's input projections are never held whole.
     pub fn sequence(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
+        if self.gru.is_causal() && x.nrows() > CHUNK {
+            let mut state = vec![0.0; self.state_len()];
+            let mut out = Array2::<f32>::zeros((x.nrows(), self.output));
+            for start in (0..x.nrows()).step_by(CHUNK) {
+                let end = (start + CHUNK).min(x.nrows());
+                let y = self.sequence_from(x.slice(s![start..end, ..]), &mut state)?;
+                out.slice_mut(s![start..end, ..]).assign(&y);
+            }
+            return Ok(out);
+        }
         let frames = self.frames(x)?;
         let gx = self.gru.project(frames.view());
         self.head_per_step(self.gru.sequence(&gx))

@@ -77,8 +77,10 @@ fn generation_on_real_speech_is_one_finite_frame_per_50_ms_and_a_valid_bvh() {
 }
 
 #[test]
-fn owned_features_equal_borrowed_features_at_every_rate() {
-    // 16 kHz (resampled up, band filled), 44.1 kHz (as is), 48 kHz (resampled down).
+fn features_in_passes_over_the_file_equal_features_of_the_decoded_audio() {
+    // 16 kHz (resampled up, band filled), 44.1 kHz (as is), 48 kHz (resampled down); each file
+    // decoded afresh on every pass, as an hour-long one would be.
+    use gesture_features::{AudioLimits, FileSource};
     let gen = Generator::new(default_bundle());
     for rel in [
         "speech/arctic/arctic_a0007.wav",
@@ -86,11 +88,19 @@ fn owned_features_equal_borrowed_features_at_every_rate() {
         "speech/alsa/Front_Center.wav",
     ] {
         let audio = decode_file(shared(rel)).unwrap();
-        let rate = audio.sample_rate;
-        let borrowed = gen.features(&audio).unwrap();
-        let owned = gen.features_owned(audio).unwrap();
-        println!("{rel}: {rate} Hz, {} frames", owned.frames());
-        assert_eq!(borrowed, owned, "{rel}");
+        let whole = gen.features(&audio).unwrap();
+        let mut file = FileSource::new(shared(rel), &AudioLimits::DEFAULT).with_memory(0);
+        let (passes, info) = gen.features_from(&mut file).unwrap();
+        println!(
+            "{rel}: {} Hz, {} frames, {} decodes",
+            info.source_rate,
+            passes.frames(),
+            file.decodes()
+        );
+        assert_eq!(info.source_rate, audio.sample_rate);
+        assert_eq!(whole, passes, "{rel}");
+        let (positions, _) = gen.positions_from(&mut file).unwrap();
+        assert_eq!(positions, gen.positions(&audio).unwrap(), "{rel}");
     }
 }
 
