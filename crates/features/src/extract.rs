@@ -53,9 +53,21 @@ pub fn extract(audio: &Audio, config: &FeatureConfig) -> Result<Features> {
     let natives = config
         .blocks
         .iter()
-        .map(|block| native_frames(block, audio))
+        .map(|block| {
+            native_frames(block, audio).map(|frames| Native {
+                frames,
+                pooled: false,
+            })
+        })
         .collect::<Result<Vec<_>>>()?;
     assemble(config, natives, audio.duration())
+}
+
+/// One block's frames at its native rate, or already pooled (by the same arithmetic as
+/// [`pool`]) when it has no deltas.
+pub(crate) struct Native {
+    pub frames: Array2<f64>,
+    pub pooled: bool,
 }
 
 /// Adds deltas to each block's native frames, pools them to the output rate, concatenates and
@@ -63,14 +75,18 @@ pub fn extract(audio: &Audio, config: &FeatureConfig) -> Result<Features> {
 /// [`crate::passes::extract_from`].
 pub(crate) fn assemble(
     config: &FeatureConfig,
-    natives: Vec<Array2<f64>>,
+    natives: Vec<Native>,
     duration: f64,
 ) -> Result<Features> {
     let mut blocks = Vec::with_capacity(config.blocks.len());
     let mut columns = Vec::new();
     for (block, native) in config.blocks.iter().zip(natives) {
-        let (native, names) = with_deltas(block, native);
-        blocks.push(pool(&native, block.pooling()));
+        let (frames, names) = with_deltas(block, native.frames);
+        blocks.push(if native.pooled {
+            frames
+        } else {
+            pool(&frames, block.pooling())
+        });
         columns.extend(names);
     }
     let frames = blocks.iter().map(|b| b.nrows()).min().unwrap_or(0);

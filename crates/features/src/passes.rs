@@ -5,12 +5,14 @@
 //! equal [`crate::extract`]'s on the whole signal, bit for bit.
 
 use crate::config::{FeatureBlock, FeatureConfig, ProsodyConfig};
+use crate::config::{PoolMode, Pooling};
 use crate::error::{FeatureError, Result};
-use crate::extract::{assemble, Features};
+use crate::extract::{assemble, Features, Native};
 use crate::intensity::IntensityPlan;
 use crate::mel::MelPlan;
 use crate::mfcc::MfccPlan;
 use crate::pitch::{PeakTracker, PitchPlan};
+use crate::pool::pooled_len;
 use crate::prosody::{self, ProsodyTracks};
 use crate::resample::Resampled;
 use crate::source::{SignalInfo, Sink, Source};
@@ -143,32 +145,80 @@ enum PraatKind {
     Intensity,
 }
 
-/// Native rows computed so far, flat, and the next frame to compute.
+/// Rows computed so far, flat, and the next native frame to compute. A block without deltas
+/// is pooled as its rows arrive ([`crate::pool::pool`]'s arithmetic: the first row of each
+/// group, or the group's sum in order divided by its size), so its native rows are never all
+/// held: an hour of 60 fps MFCCs is 45 MB.
 struct FrameRows {
     data: Vec<f64>,
     cols: usize,
     next: usize,
     total: usize,
+    pooling: Option<Pooling>,
+    sum: Vec<f64>,
+    in_group: usize,
 }
 
 impl FrameRows {
-    fn new(cols: usize, total: usize) -> Self {
+    fn new(cols: usize, total: usize, deltas: bool, pooling: Pooling) -> Self {
+        // A single column is summed by ndarray in another order: leave that to `pool`.
+        let pooling = (!deltas && cols >= 2 && pooling.factor > 1).then_some(pooling);
+        let kept = pooling.map_or(total, |p| pooled_len(total, p));
         Self {
-            data: Vec::with_capacity(cols * total),
+            data: Vec::with_capacity(cols * kept),
             cols,
             next: 0,
             total,
+            pooling,
+            sum: vec![0.0; cols],
+            in_group: 0,
         }
     }
 
     fn push(&mut self, rows: Array2<f64>) {
-        self.cols = rows.ncols();
+        debug_assert_eq!(rows.ncols(), self.cols);
+        let first = self.next;
         self.next += rows.nrows();
-        self.data.extend(rows.iter());
+        let Some(p) = self.pooling else {
+            self.data.extend(rows.iter());
+            return;
+        };
+        for (j, row) in rows.rows().into_iter().enumerate() {
+            match p.mode {
+                PoolMode::Decimate => {
+                    if (first + j) % p.factor == 0 {
+                        self.data.extend(row.iter());
+                    }
+                }
+                PoolMode::Mean => {
+                    for (s, &v) in self.sum.iter_mut().zip(row.iter()) {
+                        *s = *s + v;
+                    }
+                    self.in_group += 1;
+                    if self.in_group == p.factor {
+                        self.end_group();
+                    }
+                }
+            }
+        }
     }
 
-    fn finish(self) -> Array2<f64> {
-        Array2::from_shape_vec((self.next, self.cols), self.data).expect("whole rows")
+    fn end_group(&mut self) {
+        let k = self.in_group as f64;
+        self.data.extend(self.sum.iter().map(|&s| s / k));
+        self.sum.fill(0.0);
+        self.in_group = 0;
+    }
+
+    fn finish(mut self) -> Native {
+        if self.in_group > 0 {
+            self.end_group();
+        }
+        let rows = self.data.len() / self.cols.max(1);
+        Native {
+            frames: Array2::from_shape_vec((rows, self.cols), self.data).expect("whole rows"),
+            pooled: self.pooling.is_some(),
+        }
     }
 }
 
@@ -224,7 +274,7 @@ impl BlockPass {
                 let plan = MfccPlan::new(c, rate)?;
                 let total = plan.frame_count(n);
                 Self::Mfcc {
-                    rows: FrameRows::new(c.numcep, total),
+                    rows: FrameRows::new(c.numcep, total, c.deltas.is_some(), c.pool),
                     plan,
                 }
             }
@@ -232,7 +282,7 @@ impl BlockPass {
                 let plan = MelPlan::new(c, rate)?;
                 let total = plan.frame_count(n);
                 Self::Mel {
-                    rows: FrameRows::new(c.n_mels, total),
+                    rows: FrameRows::new(c.n_mels, total, c.deltas.is_some(), c.pool),
                     plan,
                 }
             }
@@ -308,10 +358,10 @@ impl BlockPass {
         Ok(())
     }
 
-    /// The block's native frames, as [`crate::extract`] computes them.
-    fn finish(self, duration: f64) -> Array2<f64> {
-        match self {
-            Self::Mfcc { rows, .. } | Self::Mel { rows, .. } => rows.finish(),
+    /// The block's frames, as [`crate::extract`] computes them (native, or pooled already).
+    fn finish(self, duration: f64) -> Native {
+        let frames = match self {
+            Self::Mfcc { rows, .. } | Self::Mel { rows, .. } => return rows.finish(),
             Self::Praat {
                 config,
                 pitch,
@@ -333,6 +383,10 @@ impl BlockPass {
                     _ => unreachable!("planned with the tracks its kind needs"),
                 }
             }
+        };
+        Native {
+            frames,
+            pooled: false,
         }
     }
 }

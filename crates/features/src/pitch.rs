@@ -69,9 +69,9 @@ impl PitchConfig {
                 self.ceiling, self.floor
             ));
         }
-        if self.max_candidates < 2 {
+        if !(2..=1000).contains(&self.max_candidates) {
             return bad(&format!(
-                "max_candidates must be at least 2 (one is the unvoiced candidate), got {}",
+                "max_candidates must be from 2 (one is the unvoiced candidate) to 1000, got {}",
                 self.max_candidates
             ));
         }

@@ -27,6 +27,18 @@ use std::process::ExitCode;
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// mimalloc's `mi_option_purge_delay` (position 15 of `mi_option_t` in its v2 and v3 headers).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Hands freed memory back to the system at once rather than after mimalloc's default 10 ms:
+/// generation goes through stages (features, networks, BVH) that each free the last one's
+/// arrays, and delayed pages were still counted (an hour of speech: 282 → 219 MiB at peak,
+/// no slower; benches/peak_memory.sh).
+fn purge_freed_memory_at_once() {
+    // SAFETY: sets a plain integer option; mimalloc allows it at any time.
+    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, 0) };
+}
+
 /// Speech-driven 3D co-speech gesture generation (Aud2Repr2Pose and baselines) and its
 /// evaluation.
 #[derive(Parser, Debug)]
@@ -66,6 +78,7 @@ fn single(r: anyhow::Result<()>) -> ExitCode {
 }
 
 fn main() -> ExitCode {
+    purge_freed_memory_at_once();
     output::remove_partial_files_on_interrupt();
     gesture_features::decode::silence_caught_decoder_panics();
     let matches = Cli::command().get_matches();

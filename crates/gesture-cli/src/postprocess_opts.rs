@@ -7,7 +7,6 @@ use clap::ValueEnum;
 use gesture_core::postprocess::{PostProcess, Smoothing};
 use gesture_core::Generator;
 use ndarray::Array2;
-use std::io::Write;
 use std::path::Path;
 
 /// The post-processing to apply: the bundle's, with `--smooth` / `--hip-center` on top.
@@ -44,8 +43,8 @@ pub fn write_bvh(
     force: bool,
 ) -> Result<()> {
     let bvh = gen.to_bvh(positions)?;
-    let text = gesture_core::bvh::to_string(&bvh)?;
-    write_atomic(output, force, |w| Ok(w.write_all(text.as_bytes())?))
+    // A frame at a time into the temporary file (removed if the motion is refused).
+    write_atomic(output, force, |w| Ok(gesture_core::bvh::write_to(&bvh, w)?))
 }
 
 #[cfg(test)]

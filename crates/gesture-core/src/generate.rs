@@ -3,10 +3,9 @@
 
 use crate::bundle::{Bundle, System};
 use crate::bvh::Bvh;
-use crate::fk::Positions;
 use crate::network::NetworkError;
 use crate::postprocess::{PostProcess, PostProcessError};
-use crate::retarget::{positions_to_bvh, RetargetError};
+use crate::retarget::{rows_to_bvh, RetargetError};
 use crate::skeleton::SkeletonError;
 use gesture_features::bandfill::{fill_empty_band, BandFilled, DEFAULT_LEVEL_DB};
 use gesture_features::resample::{resample, Resampled};
@@ -256,39 +255,39 @@ impl Generator {
         let skeleton = m.motion.skeleton()?;
         // Order the position columns as the BVH skeleton orders its joints.
         let names = skeleton.names();
-        let mut data = Array2::<f64>::zeros((positions.nrows(), names.len() * 3));
-        for (k, name) in names.iter().enumerate() {
-            let src = m.motion.joints.iter().position(|j| &j.name == name);
-            for t in 0..positions.nrows() {
-                for a in 0..3 {
-                    data[[t, 3 * k + a]] = match src {
-                        Some(j) => positions[[t, 3 * j + a]] as f64,
-                        None => f64::NAN,
-                    };
-                }
-            }
-        }
-        // End sites are not generated: place them along their parent's bone.
-        for (k, joint) in skeleton.joints().iter().enumerate() {
-            if joint.end_site {
-                let p = joint.parent.expect("end sites have parents");
-                let gp = skeleton.joints()[p]
-                    .parent
-                    .expect("leaf joints have parents");
-                for t in 0..positions.nrows() {
+        let src: Vec<Option<usize>> = names
+            .iter()
+            .map(|name| m.motion.joints.iter().position(|j| &j.name == name))
+            .collect();
+        let joints = skeleton.joints();
+        // A frame at a time: an hour of f64 positions for every joint would be 120 MB.
+        Ok(rows_to_bvh(
+            &skeleton,
+            &names,
+            m.fps,
+            positions.nrows(),
+            |t, row| {
+                for (k, s) in src.iter().enumerate() {
                     for a in 0..3 {
-                        let (pp, gpp) = (data[[t, 3 * p + a]], data[[t, 3 * gp + a]]);
-                        data[[t, 3 * k + a]] = pp + (pp - gpp) / 3.0;
+                        row[3 * k + a] = match s {
+                            Some(j) => positions[[t, 3 * j + a]] as f64,
+                            None => f64::NAN,
+                        };
                     }
                 }
-            }
-        }
-        let pos = Positions {
-            fps: m.fps,
-            joint_names: names,
-            data,
-        };
-        Ok(positions_to_bvh(&skeleton, &pos)?)
+                // End sites are not generated: place them along their parent's bone.
+                for (k, joint) in joints.iter().enumerate() {
+                    if joint.end_site {
+                        let p = joint.parent.expect("end sites have parents");
+                        let gp = joints[p].parent.expect("leaf joints have parents");
+                        for a in 0..3 {
+                            let (pp, gpp) = (row[3 * p + a], row[3 * gp + a]);
+                            row[3 * k + a] = pp + (pp - gpp) / 3.0;
+                        }
+                    }
+                }
+            },
+        )?)
     }
 
     /// `y = y_n · scale + mean`, keeping the position columns only.
@@ -296,7 +295,12 @@ impl Generator {
         let m = &self.bundle.manifest;
         let norm = &m.output_norm;
         let k = m.motion.position_dims();
-        let mut out = raw.slice(s![.., ..k]).to_owned();
+        // In place when the output is positions only (an hour of them is 40 MB).
+        let mut out = if raw.ncols() == k && raw.is_standard_layout() {
+            raw
+        } else {
+            raw.slice(s![.., ..k]).to_owned()
+        };
         for mut row in out.axis_iter_mut(Axis(0)) {
             for (j, v) in row.iter_mut().enumerate() {
                 *v = *v * norm.scale[j] + norm.mean[j];

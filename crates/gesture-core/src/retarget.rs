@@ -102,85 +102,170 @@ fn unwrap_angles(raw: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
 /// Writes `positions` (matched to `skeleton` joints by name; every joint needs one) as BVH
 /// motion on `skeleton`: root with 6 channels, other joints 3 rotation channels, end sites none.
 pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bvh, RetargetError> {
-    if !(positions.fps.is_finite() && positions.fps > 0.0) {
-        return Err(RetargetError::BadRate(positions.fps));
-    }
     if positions.data.ncols() != 3 * positions.joint_names.len() {
         return Err(RetargetError::ShapeMismatch {
             joints: positions.joint_names.len(),
             got: positions.data.ncols(),
         });
     }
-    if let Some(((frame, c), _)) = positions.data.indexed_iter().find(|(_, v)| !v.is_finite()) {
-        return Err(RetargetError::NonFinite {
-            joint: positions.joint_names[c / 3].clone(),
-            frame,
-        });
+    rows_to_bvh(
+        skeleton,
+        &positions.joint_names,
+        positions.fps,
+        positions.data.nrows(),
+        |f, row| {
+            for (r, &v) in row.iter_mut().zip(positions.data.row(f)) {
+                *r = v;
+            }
+        },
+    )
+}
+
+/// [`positions_to_bvh`] of `frames` frames whose positions `fill(frame, row)` writes (in
+/// `joint_names` order, x y z each) one frame at a time, so that only the BVH motion is held.
+pub fn rows_to_bvh(
+    skeleton: &Skeleton,
+    joint_names: &[String],
+    fps: f64,
+    frames: usize,
+    mut fill: impl FnMut(usize, &mut [f64]),
+) -> Result<Bvh, RetargetError> {
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(RetargetError::BadRate(fps));
     }
-    let joints = skeleton.joints();
-    let col: Vec<usize> = joints
-        .iter()
-        .map(|j| {
-            positions
-                .joint_names
-                .iter()
-                .position(|n| *n == j.name)
-                .ok_or_else(|| RetargetError::MissingJoint {
-                    name: j.name.clone(),
-                })
-        })
-        .collect::<Result<_, _>>()?;
-
-    // Output skeleton: same hierarchy and offsets, our channels.
-    let orders: Vec<[usize; 3]> = joints.iter().map(order_of).collect();
-    let translated: Vec<bool> = joints
-        .iter()
-        .map(|j| !j.end_site && (j.parent.is_none() || j.channels.iter().any(|c| !c.is_rotation())))
-        .collect();
-    let out_joints: Vec<Joint> = joints
-        .iter()
-        .zip(&orders)
-        .zip(&translated)
-        .map(|((j, order), &translated)| {
-            let mut channels = Vec::new();
-            if !j.end_site {
-                if translated {
-                    channels.extend([Channel::Xposition, Channel::Yposition, Channel::Zposition]);
-                }
-                channels.extend(order.iter().map(|&a| axis_channel(a)));
-            }
-            Joint {
-                channels,
-                ..j.clone()
-            }
-        })
-        .collect();
-    let out_skel = Skeleton::new(out_joints)?;
-    let first_col = out_skel.channel_offsets();
-
-    // Swing child and twist children of every joint.
-    let children = skeleton.children();
-    let drivers: Vec<Vec<usize>> = children
-        .iter()
-        .map(|cs| {
-            cs.iter()
-                .copied()
-                .filter(|&c| rotation::norm(&joints[c].offset) > 1e-9)
-                .collect()
-        })
-        .collect();
-
-    let frames = positions.data.nrows();
-    let mut motion = Array2::<f64>::zeros((frames, out_skel.channel_count()));
-    let n = joints.len();
-    let mut prev_g: Vec<Mat3> = vec![rotation::IDENTITY; n];
-    let mut g: Vec<Mat3> = vec![rotation::IDENTITY; n];
-    let mut prev_angles: Vec<Option<[f64; 3]>> = vec![None; n];
-    let mut recon: Vec<Vec3> = vec![[0.0; 3]; n];
-    let mut pairs: Vec<(Vec3, Vec3)> = Vec::new();
-
+    let mut rt = Retargeter::new(skeleton, joint_names)?;
+    let mut motion = Array2::<f64>::zeros((frames, rt.out_skel.channel_count()));
+    let mut row = vec![0.0; 3 * joint_names.len()];
+    let mut out = vec![0.0; motion.ncols()];
     for f in 0..frames {
-        let row = positions.data.row(f);
+        fill(f, &mut row);
+        if let Some(c) = row.iter().position(|v| !v.is_finite()) {
+            return Err(RetargetError::NonFinite {
+                joint: joint_names[c / 3].clone(),
+                frame: f,
+            });
+        }
+        rt.frame(&row, &mut out);
+        for (m, &v) in motion.row_mut(f).iter_mut().zip(&out) {
+            *m = v;
+        }
+    }
+    Ok(Bvh {
+        skeleton: rt.out_skel,
+        frame_time: 1.0 / fps,
+        motion,
+    })
+}
+
+/// The rotations of one skeleton from joint positions, frame after frame: each frame's
+/// rotations start from the last frame's (so bones turn the short way and angles unwrap).
+struct Retargeter<'a> {
+    joints: &'a [Joint],
+    col: Vec<usize>,
+    orders: Vec<[usize; 3]>,
+    translated: Vec<bool>,
+    out_skel: Skeleton,
+    first_col: Vec<usize>,
+    drivers: Vec<Vec<usize>>,
+    prev_g: Vec<Mat3>,
+    g: Vec<Mat3>,
+    prev_angles: Vec<Option<[f64; 3]>>,
+    recon: Vec<Vec3>,
+    pairs: Vec<(Vec3, Vec3)>,
+}
+
+impl<'a> Retargeter<'a> {
+    fn new(skeleton: &'a Skeleton, joint_names: &[String]) -> Result<Self, RetargetError> {
+        let joints = skeleton.joints();
+        let col: Vec<usize> = joints
+            .iter()
+            .map(|j| {
+                joint_names
+                    .iter()
+                    .position(|n| *n == j.name)
+                    .ok_or_else(|| RetargetError::MissingJoint {
+                        name: j.name.clone(),
+                    })
+            })
+            .collect::<Result<_, _>>()?;
+
+        // Output skeleton: same hierarchy and offsets, our channels.
+        let orders: Vec<[usize; 3]> = joints.iter().map(order_of).collect();
+        let translated: Vec<bool> = joints
+            .iter()
+            .map(|j| {
+                !j.end_site && (j.parent.is_none() || j.channels.iter().any(|c| !c.is_rotation()))
+            })
+            .collect();
+        let out_joints: Vec<Joint> = joints
+            .iter()
+            .zip(&orders)
+            .zip(&translated)
+            .map(|((j, order), &translated)| {
+                let mut channels = Vec::new();
+                if !j.end_site {
+                    if translated {
+                        channels.extend([
+                            Channel::Xposition,
+                            Channel::Yposition,
+                            Channel::Zposition,
+                        ]);
+                    }
+                    channels.extend(order.iter().map(|&a| axis_channel(a)));
+                }
+                Joint {
+                    channels,
+                    ..j.clone()
+                }
+            })
+            .collect();
+        let out_skel = Skeleton::new(out_joints)?;
+        let first_col = out_skel.channel_offsets();
+
+        // Swing child and twist children of every joint.
+        let children = skeleton.children();
+        let drivers: Vec<Vec<usize>> = children
+            .iter()
+            .map(|cs| {
+                cs.iter()
+                    .copied()
+                    .filter(|&c| rotation::norm(&joints[c].offset) > 1e-9)
+                    .collect()
+            })
+            .collect();
+        let n = joints.len();
+        Ok(Self {
+            joints,
+            col,
+            orders,
+            translated,
+            out_skel,
+            first_col,
+            drivers,
+            prev_g: vec![rotation::IDENTITY; n],
+            g: vec![rotation::IDENTITY; n],
+            prev_angles: vec![None; n],
+            recon: vec![[0.0; 3]; n],
+            pairs: Vec::new(),
+        })
+    }
+
+    /// The next frame: `row` holds its positions, `motion` gets its channel values.
+    fn frame(&mut self, row: &[f64], motion: &mut [f64]) {
+        let Self {
+            joints,
+            col,
+            orders,
+            translated,
+            first_col,
+            drivers,
+            prev_g,
+            g,
+            prev_angles,
+            recon,
+            pairs,
+            ..
+        } = self;
         let pos = |j: usize| -> Vec3 {
             let c = 3 * col[j];
             [row[c], row[c + 1], row[c + 2]]
@@ -245,21 +330,16 @@ pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bv
                     }
                 };
                 for v in t {
-                    motion[[f, k]] = v;
+                    motion[k] = v;
                     k += 1;
                 }
             }
             for a in angles {
-                motion[[f, k]] = a;
+                motion[k] = a;
                 k += 1;
             }
         }
     }
-    Ok(Bvh {
-        skeleton: out_skel,
-        frame_time: 1.0 / positions.fps,
-        motion,
-    })
 }
 
 fn transpose(m: &Mat3) -> Mat3 {

@@ -2,7 +2,7 @@
 //!
 //! [`FrameAnalyser`] holds everything planned once per call (the FFTs, the Hann window and its
 //! autocorrelation, the global peak) and the scratch buffers, so analysing a frame allocates
-//! nothing. [`Candidates`] stores every frame's candidate list in one flat buffer.
+//! nothing. [`Candidates`] stores every frame's candidate list back to back, in blocks.
 
 use std::sync::Arc;
 
@@ -32,16 +32,21 @@ pub(super) struct Candidate {
 
 /// The candidates of every frame, stored back to back (slot 0 of each frame is the unvoiced
 /// one): an hour holds about 650 000 frames, and a fixed 15 slots each would be 155 MB where the
-/// candidates found take a third of that.
+/// candidates found take a third of that. They are kept in blocks of [`BLOCK`] slots, a frame
+/// never split across two, so the store grows without a doubling vector's slack and copies.
 pub(super) struct Candidates {
     capacity: usize,
-    slots: Vec<Candidate>,
-    /// Frame `i`'s candidates are `slots[starts[i]..starts[i + 1]]`.
+    blocks: Vec<Vec<Candidate>>,
+    /// Frame `i`'s candidates start at slot `starts[i]` (block `starts[i] / BLOCK`).
     starts: Vec<usize>,
+    counts: Vec<u16>,
     intensities: Vec<f64>,
     /// The frame being analysed, `capacity` slots.
     scratch: Vec<Candidate>,
 }
+
+/// Slots in a block of [`Candidates`] (1 MiB).
+const BLOCK: usize = 1 << 16;
 
 /// Mutable view of one frame's candidates, filled by [`FrameAnalyser::analyse`].
 pub(super) struct FrameSlot<'a> {
@@ -51,50 +56,54 @@ pub(super) struct FrameSlot<'a> {
 }
 
 impl Candidates {
-    /// Room for `n_frames` frames of at most `capacity` candidates each.
+    /// Room for `n_frames` frames of at most `capacity` candidates.
     pub fn new(n_frames: usize, capacity: usize) -> Self {
-        let mut starts = Vec::with_capacity(n_frames + 1);
-        starts.push(0);
         Self {
-            capacity,
-            slots: Vec::with_capacity(n_frames * 2),
-            starts,
+            capacity: capacity.min(BLOCK),
+            blocks: Vec::new(),
+            starts: Vec::with_capacity(n_frames),
+            counts: Vec::with_capacity(n_frames),
             intensities: Vec::with_capacity(n_frames),
-            scratch: vec![Candidate::default(); capacity],
+            scratch: vec![Candidate::default(); capacity.min(BLOCK)],
         }
     }
 
-    /// Number of frames.
+    /// Frames stored.
     pub fn len(&self) -> usize {
         self.intensities.len()
     }
 
-    /// Frame `i`'s candidates, the unvoiced one first.
+    /// Frame `i`'s candidates.
     pub fn frame(&self, i: usize) -> &[Candidate] {
-        &self.slots[self.starts[i]..self.starts[i + 1]]
+        let (start, count) = (self.starts[i], usize::from(self.counts[i]));
+        let at = start % BLOCK;
+        &self.blocks[start / BLOCK][at..at + count]
     }
 
-    /// Where frame `i`'s candidates start in the back-to-back order (for per-candidate arrays).
+    /// Slot index of frame `i`'s first candidate, below [`Candidates::total`]: per-candidate
+    /// arrays are indexed by it.
     pub fn offset(&self, i: usize) -> usize {
         self.starts[i]
     }
 
-    /// Candidates of all frames together.
+    /// One past the last slot index in use.
     pub fn total(&self) -> usize {
-        self.slots.len()
+        self.blocks
+            .last()
+            .map_or(0, |b| (self.blocks.len() - 1) * BLOCK + b.len())
     }
 
-    /// Frame `i`'s local peak relative to the signal's global peak, in [0, 1].
+    /// Frame `i`'s intensity (its local peak relative to the global peak).
     pub fn intensity(&self, i: usize) -> f64 {
         self.intensities[i]
     }
 
-    /// The most candidates any frame can hold.
+    /// The most candidates a frame has.
     pub fn capacity(&self) -> usize {
         self.capacity
     }
 
-    /// Appends the next frame, whose candidates `fill` writes into a slot of `capacity` places.
+    /// Appends a frame filled by `fill`.
     pub fn push_frame(&mut self, fill: impl FnOnce(FrameSlot<'_>) -> Result<()>) -> Result<()> {
         let (mut count, mut intensity) = (1, 0.0);
         fill(FrameSlot {
@@ -102,14 +111,20 @@ impl Candidates {
             count: &mut count,
             intensity: &mut intensity,
         })?;
-        self.slots.extend_from_slice(&self.scratch[..count]);
-        self.starts.push(self.slots.len());
+        if self.blocks.last().is_none_or(|b| b.len() + count > BLOCK) {
+            self.blocks.push(Vec::with_capacity(BLOCK));
+        }
+        let block = self.blocks.len() - 1;
+        let last = &mut self.blocks[block];
+        self.starts.push(block * BLOCK + last.len());
+        self.counts
+            .push(u16::try_from(count).expect("at most BLOCK candidates"));
+        last.extend_from_slice(&self.scratch[..count]);
         self.intensities.push(intensity);
         Ok(())
     }
 }
 
-/// Autocorrelation analysis of frames of one signal, planned once.
 pub(super) struct FrameAnalyser {
     /// Samples in the whole signal (a frame may be analysed from a segment of it).
     n: usize,

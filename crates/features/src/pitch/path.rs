@@ -38,19 +38,21 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
         }
     };
 
-    // log2 of every candidate's frequency once, so the transition costs are differences; this
-    // and the back-pointers are per candidate, in the candidates' back-to-back order.
-    let at = |i: usize| candidates.offset(i);
-    let mut log2_f = vec![0.0; candidates.total()];
-    for i in 0..n {
-        for (l, c) in log2_f[at(i)..].iter_mut().zip(candidates.frame(i)) {
+    // log2 of every candidate's frequency once, so the transition costs are differences: the
+    // previous frame's and this frame's are all the path needs at a time.
+    let log2_of = |i: usize, out: &mut [f64]| {
+        for (l, c) in out.iter_mut().zip(candidates.frame(i)) {
             *l = if voiced(c.frequency) {
                 c.frequency.log2()
             } else {
                 0.0
             };
         }
-    }
+    };
+    let at = |i: usize| candidates.offset(i);
+    let mut prev_log2 = vec![0.0; cap];
+    let mut cur_log2 = vec![0.0; cap];
+    log2_of(0, &mut prev_log2);
 
     let mut back = vec![0u32; candidates.total()];
     let mut score = vec![0.0; cap];
@@ -60,14 +62,14 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
     for i in 1..n {
         let prev = candidates.frame(i - 1);
         let cur = candidates.frame(i);
-        let prev_log2 = &log2_f[at(i - 1)..];
+        log2_of(i, &mut cur_log2);
         local(i, &mut here);
         for (k2, c2) in cur.iter().enumerate() {
             let v2 = voiced(c2.frequency);
-            let log2_f2 = log2_f[at(i) + k2];
+            let log2_f2 = cur_log2[k2];
             let mut best = f64::NEG_INFINITY;
             let mut from = 0;
-            for (k1, (c1, &log2_f1)) in prev.iter().zip(prev_log2).enumerate() {
+            for (k1, (c1, &log2_f1)) in prev.iter().zip(&prev_log2).enumerate() {
                 let v1 = voiced(c1.frequency);
                 let cost = match (v1, v2) {
                     (false, false) => 0.0,
@@ -84,6 +86,7 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
             back[at(i) + k2] = from as u32;
         }
         std::mem::swap(&mut score, &mut next_score);
+        std::mem::swap(&mut prev_log2, &mut cur_log2);
     }
 
     let last = candidates.frame(n - 1).len();

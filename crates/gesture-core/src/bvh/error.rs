@@ -43,6 +43,9 @@ pub enum BvhError {
         /// Columns of the motion.
         got: usize,
     },
+    /// The BVH text could not be written out.
+    #[error("cannot write the BVH: {0}")]
+    Write(#[source] std::io::Error),
     /// A value to write is NaN or infinite.
     #[error("motion value at frame {frame}, column {column} is not finite ({value})")]
     NonFinite {

@@ -11,7 +11,7 @@ mod write;
 
 pub use error::{BvhError, ParseErrorKind};
 pub use read::{parse_str, parse_str_with, read_file, read_file_with};
-pub use write::{format_value, to_string, write_file};
+pub use write::{format_value, to_string, write_file, write_to};
 
 use crate::skeleton::Skeleton;
 use ndarray::Array2;

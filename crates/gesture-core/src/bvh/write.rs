@@ -33,6 +33,14 @@ pub fn format_value(v: f64) -> String {
 /// The BVH text of `bvh`. End-site joints become `End Site` blocks (their names are dropped).
 /// NaN or infinite motion values are an error.
 pub fn to_string(bvh: &Bvh) -> Result<String, BvhError> {
+    let mut out = Vec::with_capacity(64 * bvh.skeleton.len() + bvh.motion.len() * 12);
+    write_to(bvh, &mut out)?;
+    Ok(String::from_utf8(out).expect("the writer writes UTF-8"))
+}
+
+/// Writes the text [`to_string`] gives to `w`, a frame at a time (an hour of motion is about
+/// 90 MB of text, never held whole). Checked before anything is written.
+pub fn write_to(bvh: &Bvh, w: &mut dyn std::io::Write) -> Result<(), BvhError> {
     let skel = &bvh.skeleton;
     let channels = skel.channel_count();
     if bvh.motion.ncols() != channels {
@@ -49,7 +57,7 @@ pub fn to_string(bvh: &Bvh) -> Result<String, BvhError> {
             value,
         });
     }
-    let mut out = String::with_capacity(64 * skel.len() + bvh.motion.len() * 12);
+    let mut out = String::with_capacity(64 * skel.len());
     out.push_str("HIERARCHY\n");
     write_joint(skel, &skel.children(), 0, 0, &mut out);
     out.push_str("MOTION\n");
@@ -62,7 +70,9 @@ pub fn to_string(bvh: &Bvh) -> Result<String, BvhError> {
         let n = skel.joints()[i].channels.len();
         columns.extend(offsets[i]..offsets[i] + n);
     }
+    w.write_all(out.as_bytes()).map_err(BvhError::Write)?;
     for row in bvh.motion.rows() {
+        out.clear();
         for (k, &c) in columns.iter().enumerate() {
             if k > 0 {
                 out.push(' ');
@@ -70,8 +80,9 @@ pub fn to_string(bvh: &Bvh) -> Result<String, BvhError> {
             out.push_str(&format_value(row[c]));
         }
         out.push('\n');
+        w.write_all(out.as_bytes()).map_err(BvhError::Write)?;
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Joint indices in depth-first pre-order from the root (the order of a BVH hierarchy).
