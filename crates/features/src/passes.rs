@@ -415,13 +415,15 @@ impl Frames {
             b.advance(&self.buffer, self.base, self.n)?;
         }
         // Let go of the samples no frame still needs, once there are enough to be worth moving.
+        // A frame may start past what has arrived (a hop longer than the window): keep nothing.
+        let end = self.base + self.buffer.len();
         let keep = self
             .blocks
             .iter()
             .map(|b| b.needed_from(self.n))
             .min()
             .unwrap_or(self.n)
-            .max(self.base);
+            .clamp(self.base, end);
         let drop = keep - self.base;
         if drop > 0 && drop >= self.buffer.len() / 2 {
             self.buffer.drain(..drop);

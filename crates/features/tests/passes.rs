@@ -88,6 +88,28 @@ fn passes_at_the_recordings_own_rate_equal_the_whole_signal() {
 }
 
 #[test]
+fn hops_longer_than_the_window_skip_samples_no_frame_reads() {
+    // MFCC windows of 10 ms every 50 ms: most samples are read by no frame, and a frame can
+    // start beyond everything a chunk brought.
+    use gesture_features::config::{FeatureBlock, Pooling};
+    let audio = decode_file(data("speech/alsa/Front_Center.wav")).unwrap();
+    let FeatureBlock::Mfcc(mut c) = gesture_features::presets::paper_mfcc() else {
+        unreachable!("an MFCC preset")
+    };
+    (c.winlen, c.winstep, c.pool) = (0.01, 0.05, Pooling::NONE);
+    let config = FeatureConfig {
+        sample_rate: None,
+        fps: 20.0,
+        blocks: vec![FeatureBlock::Mfcc(c)],
+    };
+    let whole = extract(&audio, &config).unwrap();
+    for chunk in [1000, 2400, 2401, 4093] {
+        let (got, _) = extract_from(&mut AudioSource::with_chunk(&audio, chunk), &config).unwrap();
+        assert_eq!(got, whole, "chunks of {chunk}");
+    }
+}
+
+#[test]
 fn a_file_decoded_on_every_pass_gives_the_same_features() {
     let path = data("paired/zeggs/067_Speech_2_x_1_0.wav");
     let audio = decode_file(&path).unwrap();
