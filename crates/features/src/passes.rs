@@ -186,13 +186,13 @@ impl FrameRows {
         for (j, row) in rows.rows().into_iter().enumerate() {
             match p.mode {
                 PoolMode::Decimate => {
-                    if (first + j) % p.factor == 0 {
+                    if (first + j).is_multiple_of(p.factor) {
                         self.data.extend(row.iter());
                     }
                 }
                 PoolMode::Mean => {
                     for (s, &v) in self.sum.iter_mut().zip(row.iter()) {
-                        *s = *s + v;
+                        *s += v;
                     }
                     self.in_group += 1;
                     if self.in_group == p.factor {
