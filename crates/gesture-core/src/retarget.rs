@@ -307,7 +307,7 @@ impl<'a> Retargeter<'a> {
                         .iter()
                         .map(|&c| (joints[c].offset, sub(&pos(c), &pj))),
                 );
-                if let Some(best) = rotation::best_fit(&pairs) {
+                if let Some(best) = rotation::best_fit(pairs) {
                     gj = best;
                 }
             }
