@@ -209,3 +209,33 @@ def test_generate_preview_writes_an_mp4_next_to_the_output(tmp_path: Path) -> No
     run_cli("generate", wav, "-o", out, "--preview=html", "--force")
     html = out.with_suffix(".html").read_text()
     assert "data:audio/wav;base64," in html and "https://" not in html
+
+
+def test_generated_npy_carries_a_sidecar_that_render_and_eval_read(tmp_path: Path) -> None:
+    """`generate --format npy` writes `X.json` beside `X.npy` (joints, parents, rate, units), so
+    `render` draws bones and `eval` knows the joints; an existing sidecar is never overwritten
+    without --force."""
+    wav = data_dir() / "speech" / "arctic" / "arctic_a0007.wav"
+    npy = tmp_path / "a.npy"
+    run_cli("generate", wav, "-o", npy, "--format", "npy")
+    x = np.load(npy)
+    side = json.loads(npy.with_suffix(".json").read_text())
+    assert side["shape"] == list(x.shape) and side["frames"] == x.shape[0]
+    assert 3 * len(side["joints"]) == x.shape[1]
+    assert side["fps"] == 20.0 and side["units"] == "cm"
+    parents = side["parents"]
+    assert parents[0] is None and sum(p is None for p in parents) == 1
+    assert all(p is None or 0 <= p < len(parents) for p in parents)
+    proc = run_cli("render", npy, "-o", tmp_path / "a.png")
+    assert "dots only" not in proc.stderr, proc.stderr
+    # eval reads the pair with the sidecar's joints: a motion against itself has zero error.
+    report = tmp_path / "r.json"
+    run_cli("eval", "--reference", npy, "--predicted", npy, "--json", report)
+    (system,) = json.loads(report.read_text())["systems"]
+    assert system["ape"]["mean"] == 0.0 and system["speed"]["mean"] > 1.0
+    assert json.loads(report.read_text())["joint_count"] == len(side["joints"])
+    (tmp_path / "b.json").write_text("{}")
+    proc = run_cli("generate", wav, "-o", tmp_path / "b.npy", "--format", "npy", check=False)
+    assert proc.returncode == 1 and "b.json already exists" in proc.stderr, proc.stderr
+    assert not (tmp_path / "b.npy").exists()
+    assert (tmp_path / "b.json").read_text() == "{}"

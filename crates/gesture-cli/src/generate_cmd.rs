@@ -292,6 +292,16 @@ fn one(
     if let Some(kind) = args.preview {
         check_overwrite(&kind.path(output), args.force)?;
     }
+    let sidecar = (format == Format::Npy).then(|| output.with_extension("json"));
+    if let Some(side) = &sidecar {
+        if side == output {
+            bail!(
+                "{}: an .npy output cannot be named .json (its sidecar takes that name)",
+                output.display()
+            );
+        }
+        check_overwrite(side, args.force)?;
+    }
     let m = &gen.bundle().manifest;
     let positions = if args.from_features {
         let feats: Array2<f32> = ndarray_npy::read_npy(input).with_context(|| {
@@ -341,7 +351,25 @@ fn one(
     };
     let joints = &m.motion.joints;
     let written = match format {
-        Format::Npy => write_npy(output, &positions, args.force),
+        Format::Npy => write_npy(output, &positions, args.force).and_then(|()| {
+            // Joint names, parents, rate and units beside it, as `gesture-cli motion` writes
+            // them: `render`, `view` and `eval` then know the skeleton.
+            let doc = serde_json::json!({
+                "format": "gesture-generated/1",
+                "model": m.name,
+                "fps": m.fps,
+                "units": m.motion.units,
+                "frames": positions.nrows(),
+                "dtype": "float32",
+                "shape": [positions.nrows(), positions.ncols()],
+                "joints": joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
+                "parents": joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
+            });
+            let side = sidecar.as_deref().expect("planned for npy");
+            write_atomic(side, args.force, |w| {
+                serde_json::to_writer_pretty(w, &doc).map_err(|e| anyhow!(e))
+            })
+        }),
         Format::Csv => {
             let header: Vec<String> = joints
                 .iter()

@@ -37,11 +37,7 @@ pub fn write(
     output: &Path,
     force: bool,
 ) -> Result<()> {
-    let scale = match manifest.motion.units.as_str() {
-        "m" => 100.0,
-        "mm" => 0.1,
-        _ => 1.0,
-    };
+    // Bundles hold positions in cm (loading refuses any other unit), as the drawing expects.
     let joints = &manifest.motion.joints;
     if positions.ncols() != 3 * joints.len() {
         return Err(anyhow!(
@@ -57,7 +53,7 @@ pub fn write(
             .unwrap_or_default(),
         names: joints.iter().map(|j| j.name.clone()).collect(),
         parents: joints.iter().map(|j| j.parent).collect(),
-        positions: positions.mapv(|v| v * scale),
+        positions: positions.clone(),
     };
     let scene = Scene::new(vec![motion], manifest.fps, Timing::default())?;
     let path = kind.path(output);

@@ -110,6 +110,9 @@ pub enum EvalError {
         /// The rate.
         fps: f64,
     },
+    /// A BVH file could not be read (the reader's message names the file and line).
+    #[error(transparent)]
+    BvhFile(crate::bvh::BvhError),
     /// A BVH input could not be read or turned into positions.
     #[error("{}: {reason}", path.display())]
     Bvh {

@@ -147,8 +147,8 @@ fn load_motion(
     if !path.is_file() {
         return Err(usage(format!("{}: no such file", path.display())));
     }
-    let clip = load_clip_with(path, fps, DEFAULT_NPY_FPS, limits)
-        .with_context(|| format!("reading the motion {}", path.display()))?;
+    // Loading errors name the file.
+    let clip = load_clip_with(path, fps, DEFAULT_NPY_FPS, limits)?;
     let seq = clip.sequence;
     let joints = seq.joint_count();
     let names = seq

@@ -70,6 +70,14 @@ impl BvhError {
         }
     }
 
+    /// Whether the message names the file already (read and parse errors do).
+    pub fn names_file(&self) -> bool {
+        matches!(
+            self,
+            BvhError::Io { .. } | BvhError::Parse { .. } | BvhError::TooLarge { .. }
+        )
+    }
+
     /// The kind of a parse error.
     pub fn parse_kind(&self) -> Option<&ParseErrorKind> {
         match self {

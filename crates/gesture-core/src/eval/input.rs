@@ -127,7 +127,10 @@ fn load_bvh(path: &Path, fps: Option<f64>, limits: &BvhLimits) -> Result<Clip, E
         path: path.to_path_buf(),
         reason,
     };
-    let take = crate::bvh::read_file_with(path, limits).map_err(|e| bad(e.to_string()))?;
+    let take = crate::bvh::read_file_with(path, limits).map_err(|e| match e.names_file() {
+        true => EvalError::BvhFile(e),
+        false => bad(e.to_string()),
+    })?;
     let resampled = match fps {
         Some(fps) => {
             Some(crate::resample::resample_take(&take, fps).map_err(|e| bad(e.to_string()))?)
