@@ -1,6 +1,6 @@
 """Per-output-frame latency of the paper-size speech network (3 × dense 256, bidirectional GRU
-256, 61-frame windows, 26 MFCC inputs), random weights: onnxruntime running the ONNX graph on
-every window (batched, one thread) against `gesture-cli generate --from-features --raw` (shared
+256, 61-frame windows, 26 MFCC inputs), random weights: onnxruntime running the ONNX graph
+window by window (the issue's baseline) and on batches of 64 windows, one thread, against `gesture-cli generate --from-features --raw` (shared
 frame-wise work + our batched GRU kernel, one thread), on one minute of features. Prints the ratio.
 
 Run from the repository root after `cargo build --release -p gesture-cli`:
@@ -103,6 +103,11 @@ def main() -> int:
         ref = np.concatenate([sess.run(None, {"features": win[i:i + 64]})[0]
                               for i in range(0, len(win), 64)])
         t_ort = time.perf_counter() - t0
+        # The issue's baseline: the same ONNX window by window (one inference run per window).
+        t0 = time.perf_counter()
+        one = np.concatenate([sess.run(None, {"features": win[i:i + 1]})[0]
+                              for i in range(len(win))])
+        t_ort1 = time.perf_counter() - t0
         cmd = [str(CLI), "generate", str(root / "feats.npy"), "--from-features", "--raw",
                "--model", str(root), "-o", str(root / "ours.npy"), "--format", "npy", "--force"]
         env = dict(os.environ, RAYON_NUM_THREADS="1")
@@ -113,11 +118,31 @@ def main() -> int:
             subprocess.run(cmd, check=True, env=env)
             best = min(best, time.perf_counter() - t0)
         ours = np.load(root / "ours.npy")
-    diff = float(np.abs(ours - ref).max())
+        # The process's fixed cost (start, bundle load, tract's graph optimisation), which the
+        # onnxruntime figures leave out (its session is made before timing): the same command
+        # on one frame of features.
+        np.save(root / "one.npy", feats[:1])
+        one_cmd = [str(CLI), "generate", str(root / "one.npy"), "--from-features", "--raw",
+                   "--model", str(root), "-o", str(root / "one-out.npy"), "--format", "npy",
+                   "--force"]
+        load = float("inf")
+        for _ in range(5):
+            t0 = time.perf_counter()
+            subprocess.run(one_cmd, check=True, env=env)
+            load = min(load, time.perf_counter() - t0)
+    diff = float(max(np.abs(ours - ref).max(), np.abs(ours - one).max()))
     print(f"paper-size network, {FRAMES} output frames (1 min at 20 fps), one thread")
+    print(f"onnxruntime, window by window: {t_ort1 / FRAMES * 1e3:.3f} ms per frame")
     print(f"onnxruntime, all windows in batches of 64: {t_ort / FRAMES * 1e3:.3f} ms per frame")
     print(f"gesture-cli (whole process, load included): {best / FRAMES * 1e3:.3f} ms per frame")
-    print(f"speed-up {t_ort / best:.1f}x; max |ours - onnxruntime| = {diff:.2e}")
+    compute = best - load
+    print(f"gesture-cli without its fixed {load * 1e3:.0f} ms (the same run on one frame): "
+          f"{compute / FRAMES * 1e3:.3f} ms per frame")
+    print(f"speed-up over window by window: {t_ort1 / best:.2f}x whole process, "
+          f"{t_ort1 / compute:.2f}x without the load")
+    print(f"speed-up over batches of 64: {t_ort / best:.2f}x whole process, "
+          f"{t_ort / compute:.2f}x without the load")
+    print(f"max |ours - onnxruntime| = {diff:.2e}")
     return 0
 
 
