@@ -38,7 +38,10 @@ fn main() {
         let sum = unsafe { chains(iters) };
         let s = t.elapsed().as_secs_f64();
         let flops = iters as f64 * 10.0 * 8.0 * 2.0;
-        println!("single-core f32 FMA peak: {:.1} GFLOP/s ({s:.3} s, checksum {sum:.3})", flops / s / 1e9);
+        println!(
+            "single-core f32 FMA peak: {:.1} GFLOP/s ({s:.3} s, checksum {sum:.3})",
+            flops / s / 1e9
+        );
         println!(
             "floor for 48 MFLOP per output frame at that peak: {:.2} ms",
             48e6 / (flops / s) * 1e3
