@@ -2,7 +2,9 @@
 //!
 //! The main types are [`Audio`] (decoded mono samples), [`FeatureConfig`] (every parameter of a
 //! feature set, serde-serialisable so model bundles carry it) and [`Features`] (a `[frames, dims]`
-//! matrix at the motion frame rate). Presets name the paper's settings.
+//! matrix at the motion frame rate). Presets name the paper's settings. A long recording is
+//! analysed without being held whole by [`passes::extract_from`], in passes over a
+//! [`source::Source`] such as [`FileSource`]; the features are the same bit for bit.
 #![deny(missing_docs)]
 
 pub mod audio;
