@@ -2,7 +2,7 @@
 //! signal: the first pass finds its length and peak (Praat's pitch needs the global peak, and
 //! every analysis its frame grid, which depends on the length); the second keeps a window of
 //! samples and computes each frame as soon as the samples it reads have arrived. The features
-//! equal [`crate::extract`]'s on the whole signal, bit for bit.
+//! equal [`crate::extract()`]'s on the whole signal, bit for bit.
 
 use crate::config::{FeatureBlock, FeatureConfig, ProsodyConfig};
 use crate::config::{PoolMode, Pooling};
@@ -235,7 +235,7 @@ fn non_finite(what: &str, index: Option<usize>) -> Result<()> {
 
 impl BlockPass {
     /// Plans `block` for `n` samples at `rate` whose global peak is `peak`, with the errors
-    /// [`crate::extract`] gives.
+    /// [`crate::extract()`] gives.
     fn plan(
         block: &FeatureBlock,
         n: usize,
@@ -358,7 +358,7 @@ impl BlockPass {
         Ok(())
     }
 
-    /// The block's frames, as [`crate::extract`] computes them (native, or pooled already).
+    /// The block's frames, as [`crate::extract()`] computes them (native, or pooled already).
     fn finish(self, duration: f64) -> Native {
         let frames = match self {
             Self::Mfcc { rows, .. } | Self::Mel { rows, .. } => return rows.finish(),

@@ -207,7 +207,7 @@ pub fn pitch_track(
     Ok(plan.finish())
 }
 
-/// Running sum, minimum and maximum of a signal read in pieces, for its [`global_peak`] (the
+/// Running sum, minimum and maximum of a signal read in pieces, for its global peak (the
 /// largest deviation from the mean, which sets Praat's voicing scale) before pitch is analysed.
 #[derive(Debug, Clone, Default)]
 pub struct PeakTracker {
