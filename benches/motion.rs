@@ -23,11 +23,11 @@ fn bench_motion(c: &mut Criterion) {
     let take = zeggs_minute();
     let plan = fk::Fk::new(&take.skeleton);
     c.bench_function("fk_zeggs_1min_75_joints", |b| {
-        b.iter(|| plan.run(take.motion.view(), take.fps()))
+        b.iter(|| plan.run(take.motion.view()))
     });
     let positions = fk::forward_kinematics(&take).unwrap_or_else(|e| panic!("{e}"));
     c.bench_function("resample_zeggs_1min_30_to_20fps", |b| {
-        b.iter(|| resample::resample(&positions, 20.0))
+        b.iter(|| positions.resampled(20.0))
     });
     c.bench_function("resample_take_zeggs_1min_30_to_20fps_slerp", |b| {
         b.iter(|| resample::resample_take(&take, 20.0))

@@ -4,7 +4,7 @@
 //! `benches/runtime_vs_onnxruntime.py` compares the paper-size network with onnxruntime.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use gesture::core::{Bundle, Generator};
+use gesture::core::{Bundle, GenerateOptions, Generator};
 use gesture::features::decode_file;
 use std::path::PathBuf;
 
@@ -15,7 +15,8 @@ fn bench(c: &mut Criterion) {
     let mut audio = decode_file(root.join("../shared/data/paired/zeggs/067_Speech_2_x_1_0.wav"))
         .expect("the ZEGGS take in ../shared/data");
     audio.samples.truncate(60 * audio.sample_rate as usize);
-    let feats = generator.features(&audio).expect("features").data;
+    let options = GenerateOptions::default();
+    let feats = generator.features(&audio, &options).expect("features").data;
     let frames = feats.nrows() as u64;
 
     let mut g = c.benchmark_group("speech_network_per_output_frame");
@@ -24,7 +25,10 @@ fn bench(c: &mut Criterion) {
     for naive in [false, true] {
         let name = if naive { "naive" } else { "shared" };
         g.bench_with_input(BenchmarkId::new(name, frames), &naive, |b, &naive| {
-            b.iter(|| generator.network_output(&feats, naive).expect("runs"))
+            b.iter(|| match naive {
+                true => generator.network_output_naive(feats.view()).expect("runs"),
+                false => generator.network_output(feats.view()).expect("runs"),
+            })
         });
     }
     g.finish();
@@ -32,12 +36,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("generate_60s_speech");
     g.sample_size(10);
     g.bench_function("features+networks+postprocess", |b| {
-        b.iter(|| {
-            let p = generator.positions(&audio).expect("runs");
-            generator
-                .postprocess(&p, &generator.bundle().manifest.postprocess)
-                .expect("post")
-        })
+        b.iter(|| generator.generate(&audio, &options).expect("runs"))
     });
     g.finish();
 }

@@ -1,7 +1,6 @@
 //! `gesture-cli features`: audio files → feature matrices (`.npy` float32 `[frames, dims]` or CSV).
 
 use crate::output::print_stdout;
-use crate::output::{write_csv, write_npy};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use gesture_features::presets::{preset, PRESETS};
@@ -37,6 +36,9 @@ pub struct FeaturesArgs {
     /// Print the feature vector of silence (the padding of context windows) as JSON and exit.
     #[arg(long)]
     pub print_padding: bool,
+    /// Parallel jobs for several inputs (default: all cores).
+    #[arg(short, long)]
+    pub jobs: Option<usize>,
     #[command(flatten)]
     pub limits: crate::limits::AudioLimitArgs,
 }
@@ -118,23 +120,11 @@ pub fn run(args: FeaturesArgs) -> Result<i32> {
             })
             .collect()
     };
-    let mut failed = Vec::new();
-    for (input, out) in args.inputs.iter().zip(&outputs) {
-        if let Err(e) = one(input, out, &config, &args) {
-            eprintln!("error: {e:#}");
-            failed.push(input.display().to_string());
-        }
-    }
-    if !failed.is_empty() {
-        eprintln!(
-            "{} of {} inputs failed: {}",
-            failed.len(),
-            args.inputs.len(),
-            failed.join(", ")
-        );
-        return Ok(1);
-    }
-    Ok(0)
+    Ok(crate::batch::run(
+        &args.inputs,
+        crate::batch::jobs(args.jobs),
+        |i| one(&args.inputs[i], &outputs[i], &config, &args),
+    ))
 }
 
 fn one(input: &Path, output: &Path, config: &FeatureConfig, args: &FeaturesArgs) -> Result<()> {
@@ -145,8 +135,10 @@ fn one(input: &Path, output: &Path, config: &FeatureConfig, args: &FeaturesArgs)
         Some(_) => anyhow::Error::new(e),
         None => anyhow::Error::new(e).context(input.display().to_string()),
     })?;
+    use gesture_core::output::{write_csv, write_npy};
     match args.format {
-        Format::Npy => write_npy(output, &features.data, args.force),
-        Format::Csv => write_csv(output, &features.columns, &features.data, args.force),
+        Format::Npy => write_npy(output, &features.data, args.force)?,
+        Format::Csv => write_csv(output, &features.columns, &features.data, args.force)?,
     }
+    Ok(())
 }

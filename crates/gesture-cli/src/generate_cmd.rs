@@ -2,16 +2,15 @@
 //! positions as npy / csv / json). Directories are processed in parallel; one bad file does not
 //! stop the others; every output is written atomically and never overwritten without `--force`.
 
-use crate::output::{check_overwrite, write_atomic, write_csv, write_npy};
-use anyhow::{anyhow, bail, Context, Result};
-use clap::{Args, ValueEnum};
+use anyhow::{bail, Context, Result};
+use clap::Args;
 use gesture_core::generate::GenerateError;
-use gesture_core::{Bundle, Generator, Stream};
-use gesture_features::{decode_file_with, FileSource};
+use gesture_core::motion::Format;
+use gesture_core::postprocess::Smoothing;
+use gesture_core::{Bundle, GenerateOptions, Generator, Motion, Speech, Stream};
+use gesture_features::decode_file_with;
 use ndarray::Array2;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 /// Arguments of `gesture-cli generate`.
 #[derive(Debug, Args)]
@@ -25,12 +24,14 @@ pub struct GenerateArgs {
     /// Model bundle directory (default: the model built into the binary).
     #[arg(short, long)]
     pub model: Option<PathBuf>,
-    /// Output format (default: from the output's extension, else bvh).
-    #[arg(long, value_enum)]
+    /// Output format: bvh, npy (float32 [frames, joints·3] + JSON sidecar), csv or json
+    /// (default: from the output's extension, else bvh).
+    #[arg(long, value_parser = parse_format)]
     pub format: Option<Format>,
-    /// Smoothing, overriding the model's default.
-    #[arg(long, value_enum)]
-    pub smooth: Option<Smooth>,
+    /// Smoothing, overriding the model's default: none, ma5 (maN, ma:N), euro
+    /// (euro:FREQ:MINCUT:BETA:DCUT), savgol (savgol:WINDOW:ORDER).
+    #[arg(long, value_parser = crate::smooth_arg::parse)]
+    pub smooth: Option<Smoothing>,
     /// Subtract the hip position from every joint (overrides the model's default).
     #[arg(long, overrides_with = "no_hip_center")]
     pub hip_center: bool,
@@ -68,50 +69,24 @@ pub struct GenerateArgs {
     pub bundle_limits: crate::limits::BundleLimitArgs,
 }
 
-/// Output formats of `generate`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Format {
-    /// Animated BVH on the model's skeleton.
-    Bvh,
-    /// float32 `.npy`, `[frames, joints·3]`, cm, in the model's joint order.
-    Npy,
-    /// CSV with a header `Joint_x,Joint_y,Joint_z,…`.
-    Csv,
-    /// JSON: fps, joint names and parents, frames of positions.
-    Json,
+fn parse_format(text: &str) -> Result<Format, String> {
+    text.parse()
 }
 
-impl Format {
-    fn extension(self) -> &'static str {
-        match self {
-            Format::Bvh => "bvh",
-            Format::Npy => "npy",
-            Format::Csv => "csv",
-            Format::Json => "json",
+impl GenerateArgs {
+    /// The generation options the flags ask for.
+    fn options(&self) -> GenerateOptions {
+        GenerateOptions {
+            hip_center: match (self.hip_center, self.no_hip_center) {
+                (true, _) => Some(true),
+                (_, true) => Some(false),
+                _ => None,
+            },
+            smooth: self.smooth,
+            band_fill: !self.no_band_fill,
+            raw: self.raw,
         }
     }
-    fn from_path(p: &Path) -> Option<Self> {
-        match p.extension()?.to_str()?.to_ascii_lowercase().as_str() {
-            "bvh" => Some(Format::Bvh),
-            "npy" => Some(Format::Npy),
-            "csv" => Some(Format::Csv),
-            "json" => Some(Format::Json),
-            _ => None,
-        }
-    }
-}
-
-/// Smoothing choices on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Smooth {
-    /// No smoothing.
-    None,
-    /// Centred moving average over 5 frames.
-    Ma5,
-    /// One-Euro filter (20 Hz, min cutoff 0.1, beta 0.08, d-cutoff 1).
-    Euro,
-    /// Savitzky–Golay, window 9, order 3.
-    Savgol,
 }
 
 const AUDIO_EXTENSIONS: &[&str] = &[
@@ -157,7 +132,7 @@ pub fn load_model(model: Option<&Path>, limits: &gesture_core::BundleLimits) -> 
     match model {
         Some(dir) => Bundle::load_with(dir, limits)
             .with_context(|| format!("cannot load the model {}", dir.display())),
-        None => crate::default_model::load(),
+        None => Bundle::builtin().context("the built-in model is damaged (a build problem)"),
     }
 }
 
@@ -199,57 +174,11 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
             );
         }
     }
-    let generator = Generator::new(bundle).with_band_fill(!args.no_band_fill);
-    let failures = Mutex::new(Vec::<String>::new());
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
-    let progress = (files.len() > 1).then(|| crate::progress::bar(files.len() as u64));
-    let next = AtomicUsize::new(0);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.min(files.len()) {
-            scope.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                if i >= files.len() {
-                    break;
-                }
-                let result = one(&generator, &files[i], &outputs[i], format, &args);
-                if let Err(e) = result {
-                    let msg = format!("{e:#}");
-                    match &progress {
-                        Some(p) => p.println(format!("error: {msg}")),
-                        None => eprintln!("error: {msg}"),
-                    }
-                    failures
-                        .lock()
-                        .expect("no panics while held")
-                        .push(files[i].display().to_string());
-                }
-                if let Some(p) = &progress {
-                    p.inc(1);
-                }
-            });
-        }
-    });
-    if let Some(p) = progress {
-        p.finish_and_clear();
-    }
-    let failures = failures.into_inner().expect("threads joined");
-    if failures.is_empty() {
-        if files.len() > 1 {
-            eprintln!("{} files done", files.len());
-        }
-        Ok(0)
-    } else {
-        eprintln!(
-            "{} of {} inputs failed: {}",
-            failures.len(),
-            files.len(),
-            failures.join(", ")
-        );
-        Ok(1)
-    }
+    let generator = Generator::new(bundle);
+    let jobs = crate::batch::jobs(args.jobs);
+    Ok(crate::batch::run(&files, jobs, |i| {
+        one(&generator, &files[i], &outputs[i], format, &args)
+    }))
 }
 
 fn stem(p: &Path) -> PathBuf {
@@ -261,24 +190,80 @@ fn streamed(
     gen: &Generator,
     audio: &gesture_features::Audio,
     ms: u32,
-) -> Result<Array2<f32>, gesture_core::generate::GenerateError> {
-    let mut stream = Stream::new(gen, audio.sample_rate)?;
+    band_fill: bool,
+) -> Result<Array2<f32>, GenerateError> {
+    let config = gesture_core::StreamConfig {
+        band_fill,
+        ..Default::default()
+    };
+    let mut stream = Stream::with_config(gen, audio.sample_rate, config)?;
     let piece = ((audio.sample_rate as u64 * ms as u64 / 1000) as usize).max(1);
-    let mut parts = Vec::new();
+    let width = gen.bundle().manifest.motion.position_dims();
+    let mut rows = Vec::new();
     for chunk in audio.samples.chunks(piece) {
-        parts.push(stream.push(chunk)?);
+        stream.push_into(chunk, &mut rows)?;
     }
-    parts.push(stream.finish()?);
-    let views: Vec<_> = parts.iter().map(|p| p.view()).collect();
-    Ok(ndarray::concatenate(ndarray::Axis(0), &views).expect("same width"))
+    rows.extend(stream.finish()?.iter());
+    Ok(Array2::from_shape_vec((rows.len() / width, width), rows).expect("whole frames"))
 }
 
 /// A generation error for `input`, naming the file once: decoding errors already name it.
 fn with_file(e: GenerateError, input: &Path) -> anyhow::Error {
-    match e {
-        GenerateError::Features(f) if f.path().is_some() => f.into(),
-        e => anyhow::Error::new(e).context(input.display().to_string()),
+    match e.path() {
+        Some(_) => e.into(),
+        None => anyhow::Error::new(e).context(input.display().to_string()),
     }
+}
+
+/// The motion for one input, as the flags say.
+fn motion_of(gen: &Generator, input: &Path, args: &GenerateArgs) -> Result<Motion> {
+    let options = args.options();
+    if args.from_features {
+        let feats: Array2<f32> = ndarray_npy::read_npy(input).with_context(|| {
+            format!(
+                "{}: cannot read a [frames, dims] float32 .npy",
+                input.display()
+            )
+        })?;
+        return gen
+            .generate(Speech::Features(feats.view()), &options)
+            .map_err(|e| with_file(e, input));
+    }
+    let warn = |rate: Option<u32>| {
+        for w in rate.map_or_else(Vec::new, |r| gen.input_warnings(r, &options)) {
+            eprintln!("warning: {}: {w}", input.display());
+        }
+    };
+    let limits = args.audio_limits.limits();
+    let motion = match args.stream {
+        Some(ms) => {
+            let audio = decode_file_with(input, &limits)?;
+            warn(Some(audio.sample_rate));
+            let positions =
+                streamed(gen, &audio, ms, options.band_fill).map_err(|e| with_file(e, input))?;
+            gen.to_motion(positions, Some(audio.sample_rate), &options)
+                .map_err(|e| with_file(e, input))?
+        }
+        // In passes over the file: an hour of speech is never held whole.
+        None => {
+            let motion = gen
+                .generate(
+                    Speech::File {
+                        path: input,
+                        limits,
+                    },
+                    &options,
+                )
+                .map_err(|e| with_file(e, input))?;
+            if let gesture_core::motion::Provenance::Generated { source_rate, .. } =
+                motion.provenance()
+            {
+                warn(*source_rate);
+            }
+            motion
+        }
+    };
+    Ok(motion)
 }
 
 fn one(
@@ -288,111 +273,26 @@ fn one(
     format: Format,
     args: &GenerateArgs,
 ) -> Result<()> {
-    check_overwrite(output, args.force)?;
+    // Every output is checked before any work: a batch never computes what it cannot write.
+    for o in format.outputs(output)? {
+        crate::output::check_overwrite(&o, args.force)?;
+    }
     if let Some(kind) = args.preview {
-        check_overwrite(&kind.path(output), args.force)?;
+        crate::output::check_overwrite(&kind.path(output), args.force)?;
     }
-    let sidecar = (format == Format::Npy).then(|| output.with_extension("json"));
-    if let Some(side) = &sidecar {
-        if side == output {
-            bail!(
-                "{}: an .npy output cannot be named .json (its sidecar takes that name)",
-                output.display()
-            );
-        }
-        check_overwrite(side, args.force)?;
-    }
-    let m = &gen.bundle().manifest;
-    let positions = if args.from_features {
-        let feats: Array2<f32> = ndarray_npy::read_npy(input).with_context(|| {
-            format!(
-                "{}: cannot read a [frames, dims] float32 .npy",
-                input.display()
-            )
-        })?;
-        if feats.ncols() != m.features.dims() {
-            bail!(
-                "{}: {} feature columns, the model takes {}",
-                input.display(),
-                feats.ncols(),
-                m.features.dims()
-            );
-        }
-        gen.positions_from_features(&feats)
-            .with_context(|| format!("{}", input.display()))?
-    } else {
-        let limits = args.audio_limits.limits();
-        let warn = |rate: u32| {
-            for w in gen.input_warnings_at(rate) {
-                eprintln!("warning: {}: {w}", input.display());
-            }
-        };
-        match args.stream {
-            Some(ms) => {
-                let audio = decode_file_with(input, &limits)?;
-                warn(audio.sample_rate);
-                streamed(gen, &audio, ms).with_context(|| format!("{}", input.display()))?
-            }
-            // In passes over the file: an hour of speech is never held whole.
-            None => {
-                let mut file = FileSource::new(input, &limits);
-                let (positions, info) = gen
-                    .positions_from(&mut file)
-                    .map_err(|e| with_file(e, input))?;
-                warn(info.source_rate);
-                positions
-            }
-        }
-    };
-    let positions = if args.raw {
-        positions
-    } else {
-        crate::postprocess_opts::apply(gen, positions, args)?
-    };
-    let joints = &m.motion.joints;
-    let written = match format {
-        Format::Npy => write_npy(output, &positions, args.force).and_then(|()| {
-            // Joint names, parents, rate and units beside it, as `gesture-cli motion` writes
-            // them: `render`, `view` and `eval` then know the skeleton.
-            let doc = serde_json::json!({
-                "format": "gesture-generated/1",
-                "model": m.name,
-                "fps": m.fps,
-                "units": m.motion.units,
-                "frames": positions.nrows(),
-                "dtype": "float32",
-                "shape": [positions.nrows(), positions.ncols()],
-                "joints": joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
-                "parents": joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
-            });
-            let side = sidecar.as_deref().expect("planned for npy");
-            write_atomic(side, args.force, |w| {
-                serde_json::to_writer_pretty(w, &doc).map_err(|e| anyhow!(e))
-            })
-        }),
-        Format::Csv => {
-            let header: Vec<String> = joints
-                .iter()
-                .flat_map(|j| ["x", "y", "z"].map(|a| format!("{}_{a}", j.name)))
-                .collect();
-            write_csv(output, &header, &positions, args.force)
-        }
-        Format::Json => write_atomic(output, args.force, |w| {
-            let frames: Vec<Vec<f32>> = positions.rows().into_iter().map(|r| r.to_vec()).collect();
-            let doc = serde_json::json!({
-                "fps": m.fps,
-                "units": m.motion.units,
-                "joints": joints.iter().map(|j| serde_json::json!({"name": j.name, "parent": j.parent})).collect::<Vec<_>>(),
-                "frames": frames,
-            });
-            serde_json::to_writer(w, &doc).map_err(|e| anyhow!(e))
-        }),
-        Format::Bvh => crate::postprocess_opts::write_bvh(gen, &positions, output, args.force),
-    };
-    written?;
+    let motion = motion_of(gen, input, args)?;
+    motion.save(output, Some(format), args.force)?;
     if let Some(kind) = args.preview {
         let audio = (!args.from_features).then_some(input);
-        crate::preview::write(kind, m, &positions, audio, output, args.force)?;
+        let positions = motion.rows().mapv(|v| v as f32);
+        crate::preview::write(
+            kind,
+            &gen.bundle().manifest,
+            &positions,
+            audio,
+            output,
+            args.force,
+        )?;
     }
     Ok(())
 }

@@ -3,7 +3,7 @@
 //! Exit codes: 0 success, 1 some inputs failed (the others were processed), 2 usage or setup
 //! error.
 
-mod default_model;
+mod batch;
 mod eval_cmd;
 mod eval_plot;
 mod features_cmd;
@@ -11,11 +11,11 @@ mod generate_cmd;
 mod limits;
 mod motion_cmd;
 mod output;
-mod postprocess_opts;
 mod preview;
 mod progress;
 mod render;
 mod render_cmd;
+mod smooth_arg;
 mod usage;
 mod view_cmd;
 

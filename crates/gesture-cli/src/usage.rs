@@ -19,9 +19,24 @@ pub fn usage(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(UsageError(msg.into()))
 }
 
-/// 2 when the chain holds a [`UsageError`], else 1.
+/// Whether one error of a chain is about how the tool was called: ours, or a library error that
+/// says so of itself.
+fn is_usage(e: &(dyn std::error::Error + 'static)) -> bool {
+    use gesture_core::motion::capture::CaptureError;
+    use gesture_core::motion::SaveError;
+    use gesture_core::output::OutputError;
+    e.is::<UsageError>()
+        || e.downcast_ref::<OutputError>()
+            .is_some_and(OutputError::is_usage)
+        || e.downcast_ref::<SaveError>()
+            .is_some_and(SaveError::is_usage)
+        || e.downcast_ref::<CaptureError>()
+            .is_some_and(CaptureError::is_usage)
+}
+
+/// 2 when the chain holds a usage error, else 1.
 pub fn exit_code(e: &anyhow::Error) -> u8 {
-    if e.chain().any(|c| c.is::<UsageError>()) {
+    if e.chain().any(is_usage) {
         2
     } else {
         1

@@ -5,11 +5,13 @@
 //! ```text
 //! cargo run --release -p gesture-core --example stream -- [AUDIO] [BUNDLE_DIR]
 //! ```
-//! Defaults: `examples/audio/arctic_a0007.wav` and the shipped model in `models/default`.
+//! Defaults: `examples/audio/arctic_a0007.wav` and the built-in model. The stream owns a handle
+//! to the generator (`Arc`), as a server holding many streams would.
 
-use gesture_core::{Bundle, Generator, Stream};
+use gesture_core::{Bundle, GenerateOptions, Generator, Stream};
 use gesture_features::decode_file;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -19,15 +21,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .next()
         .map(PathBuf::from)
         .unwrap_or_else(|| repo.join("examples/audio/arctic_a0007.wav"));
-    let bundle_dir = args
-        .next()
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo.join("models/default"));
-
-    let generator = Generator::new(Bundle::load(&bundle_dir)?);
+    let generator = Arc::new(match args.next() {
+        Some(dir) => Generator::new(Bundle::load(PathBuf::from(dir))?),
+        None => Generator::builtin()?,
+    });
     let audio = decode_file(&audio_path)?;
     let fps = generator.bundle().manifest.fps;
-    let mut stream = Stream::new(&generator, audio.sample_rate)?;
+    let mut stream = Stream::new(Arc::clone(&generator), audio.sample_rate)?;
     println!(
         "{}: {:.2} s at {} Hz; motion at {fps} fps, look-ahead {:.2} s",
         audio_path.display(),
@@ -60,17 +60,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("end of audio: {} more frames", rest.nrows());
     frames.extend(rest.rows().into_iter().map(|r| r.to_vec()));
 
-    let offline = generator.positions(&audio)?;
+    // The stream gives the network's positions before post-processing: compare with raw output.
+    let raw = GenerateOptions {
+        raw: true,
+        ..GenerateOptions::default()
+    };
+    let offline = generator.generate(&audio, &raw)?;
     let worst = frames
         .iter()
-        .zip(offline.rows())
-        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
-        .fold(0.0f32, f32::max);
+        .zip(offline.rows().rows())
+        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (*x as f64 - y).abs()))
+        .fold(0.0f64, f64::max);
     println!(
         "{} frames streamed ({} offline) in {:.0} ms of computation ({:.0}x real time); \
          largest coordinate difference from offline {worst:.3} cm",
         frames.len(),
-        offline.nrows(),
+        offline.frames(),
         compute * 1e3,
         audio.duration() / compute
     );

@@ -6,6 +6,7 @@
 //! position; Bandai files carry them on every joint), as Blender's importer and PyMO read BVH.
 
 use crate::bvh::Bvh;
+use crate::motion::Motion;
 use crate::rotation::{self, Mat3};
 use crate::skeleton::Skeleton;
 use ndarray::{Array2, ArrayView2};
@@ -23,29 +24,9 @@ pub enum FkError {
         /// Columns given.
         got: usize,
     },
-}
-
-/// Global joint positions over time.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Positions {
-    /// Frames per second.
-    pub fps: f64,
-    /// Joint names, one per 3 columns.
-    pub joint_names: Vec<String>,
-    /// `[frames, joints*3]`, joint `j` at columns `3j..3j+3` (x, y, z), in the file's units.
-    pub data: Array2<f64>,
-}
-
-impl Positions {
-    /// Number of frames.
-    pub fn frames(&self) -> usize {
-        self.data.nrows()
-    }
-
-    /// Number of joints.
-    pub fn joints(&self) -> usize {
-        self.joint_names.len()
-    }
+    /// The file's frame rate or skeleton cannot describe a motion (e.g. a zero frame time).
+    #[error("{0}")]
+    Motion(String),
 }
 
 /// One joint's recipe, planned once per skeleton.
@@ -64,7 +45,6 @@ struct JointPlan {
 pub struct Fk {
     plan: Vec<JointPlan>,
     channels: usize,
-    names: Vec<String>,
 }
 
 impl Fk {
@@ -96,7 +76,6 @@ impl Fk {
         Fk {
             plan,
             channels: skeleton.channel_count(),
-            names: skeleton.names(),
         }
     }
 
@@ -139,8 +118,9 @@ impl Fk {
         }
     }
 
-    /// FK of every frame of `motion` (`[frames, channels]`).
-    pub fn run(&self, motion: ArrayView2<f64>, fps: f64) -> Result<Positions, FkError> {
+    /// FK of every frame of `motion` (`[frames, channels]`): positions `[frames, joints·3]` in
+    /// skeleton order.
+    pub fn run(&self, motion: ArrayView2<f64>) -> Result<Array2<f64>, FkError> {
         if motion.ncols() != self.channels {
             return Err(FkError::ShapeMismatch {
                 expected: self.channels,
@@ -163,15 +143,20 @@ impl Fk {
                 }
             }
         }
-        Ok(Positions {
-            fps,
-            joint_names: self.names.clone(),
-            data,
-        })
+        Ok(data)
     }
 }
 
-/// Global positions of every joint (end sites included) of every frame of `bvh`.
-pub fn forward_kinematics(bvh: &Bvh) -> Result<Positions, FkError> {
-    Fk::new(&bvh.skeleton).run(bvh.motion.view(), bvh.fps())
+/// Global positions of every joint (end sites included) of every frame of `bvh`, named as the
+/// skeleton names them, with its parents, offsets and end sites.
+pub fn forward_kinematics(bvh: &Bvh) -> Result<Motion, FkError> {
+    let data = Fk::new(&bvh.skeleton).run(bvh.motion.view())?;
+    let joints = bvh.skeleton.joints();
+    let motion = Motion::new(data, bvh.fps())
+        .and_then(|m| m.with_names(bvh.skeleton.names()))
+        .and_then(|m| m.with_parents(joints.iter().map(|j| j.parent).collect()))
+        .and_then(|m| m.with_offsets(joints.iter().map(|j| j.offset).collect()))
+        .and_then(|m| m.with_end_sites(joints.iter().map(|j| j.end_site).collect()))
+        .map_err(|e| FkError::Motion(e.to_string()))?;
+    Ok(motion)
 }

@@ -1,47 +1,159 @@
 //! The three generation pipelines: audio → features → speech network → (motion decoder) →
-//! de-normalised joint positions.
+//! de-normalised joint positions → post-processing → [`Motion`].
 
 use crate::bundle::{Bundle, System};
-use crate::bvh::Bvh;
+use crate::motion::{Motion, MotionError, Provenance};
 use crate::network::NetworkError;
-use crate::postprocess::{PostProcess, PostProcessError};
-use crate::retarget::{rows_to_bvh, RetargetError};
-use crate::skeleton::SkeletonError;
+use crate::postprocess::{PostProcess, PostProcessError, Smoothing};
 use gesture_features::bandfill::{fill_empty_band, BandFilled, DEFAULT_LEVEL_DB};
 use gesture_features::resample::{resample, Resampled};
-use gesture_features::source::{SignalInfo, Source};
-use gesture_features::{extract, extract_from, Audio, FeatureError, Features};
-use ndarray::{s, Array2, Axis};
+use gesture_features::source::Source;
+use gesture_features::FileSource;
+use gesture_features::{extract, extract_from, Audio, AudioLimits, FeatureError, Features};
+use ndarray::{s, Array2, ArrayView2, Axis};
+use std::path::Path;
 
 /// Errors of generation.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum GenerateError {
-    /// Feature extraction failed (audio too short, bad configuration, …).
+    /// Decoding or feature extraction failed (a bad file, audio too short, …).
     #[error(transparent)]
     Features(#[from] FeatureError),
+    /// Feature rows given directly do not have the model's width.
+    #[error("{got} feature columns, the model takes {expected}")]
+    FeatureWidth {
+        /// The model's feature dimensions.
+        expected: usize,
+        /// Columns given.
+        got: usize,
+    },
+    /// A stream setting or sample that cannot be used.
+    #[error("stream: {0}")]
+    Stream(String),
     /// A network failed to run.
     #[error("model: {0}")]
     Network(#[from] NetworkError),
-    /// Post-processing failed (bad parameters).
+    /// Post-processing failed (bad parameters, too few frames for the smoother).
     #[error(transparent)]
     PostProcess(#[from] PostProcessError),
-    /// The model's skeleton is unusable for BVH.
-    #[error("the model's skeleton: {0}")]
-    Skeleton(#[from] SkeletonError),
-    /// Positions could not be turned into joint rotations.
-    #[error(transparent)]
-    Retarget(#[from] RetargetError),
+    /// The positions do not fit the model's skeleton.
+    #[error("the model's motion: {0}")]
+    Motion(#[from] MotionError),
 }
 
-/// Runs a bundle on speech. Holds no per-call state: share one across threads.
+impl GenerateError {
+    /// The file the error is about, when it names one (decoding errors do).
+    pub fn path(&self) -> Option<&Path> {
+        match self {
+            GenerateError::Features(f) => f.path(),
+            _ => None,
+        }
+    }
+}
+
+/// What to generate from.
+#[non_exhaustive]
+pub enum Speech<'a> {
+    /// An audio file, read in passes so that memory does not grow with its length.
+    File {
+        /// The file (WAV, FLAC, MP3, Ogg, …; the format is read from the content).
+        path: &'a Path,
+        /// Limits the file is checked against before anything is allocated from it.
+        limits: AudioLimits,
+    },
+    /// Decoded mono audio.
+    Audio(&'a Audio),
+    /// A re-readable source of audio ([`gesture_features::source`]), read in passes.
+    Source(&'a mut dyn Source),
+    /// Features already computed with the model's configuration (`[frames, dims]`).
+    Features(ArrayView2<'a, f32>),
+}
+
+impl std::fmt::Debug for Speech<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Speech::File { path, .. } => f.debug_tuple("File").field(path).finish(),
+            Speech::Audio(a) => f.debug_tuple("Audio").field(&a.sample_rate).finish(),
+            Speech::Source(_) => f.write_str("Source"),
+            Speech::Features(x) => f.debug_tuple("Features").field(&x.dim()).finish(),
+        }
+    }
+}
+
+impl<'a> From<&'a Path> for Speech<'a> {
+    fn from(path: &'a Path) -> Self {
+        Speech::File {
+            path,
+            limits: AudioLimits::DEFAULT,
+        }
+    }
+}
+
+impl<'a> From<&'a std::path::PathBuf> for Speech<'a> {
+    fn from(path: &'a std::path::PathBuf) -> Self {
+        Speech::from(path.as_path())
+    }
+}
+
+impl<'a> From<&'a Audio> for Speech<'a> {
+    fn from(audio: &'a Audio) -> Self {
+        Speech::Audio(audio)
+    }
+}
+
+/// How [`Generator::generate`] runs. The defaults give what the model's authors intended: the
+/// bundle's own post-processing, a noise floor in the empty band of band-limited audio.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GenerateOptions {
+    /// Hip-centring on or off, overriding the bundle's default (default `None`: the bundle's).
+    pub hip_center: Option<bool>,
+    /// Smoothing, overriding the bundle's default (default `None`: the bundle's).
+    pub smooth: Option<Smoothing>,
+    /// Whether audio below the model's sample rate gets a noise floor in its empty band after
+    /// upsampling (default true; see [`gesture_features::bandfill`] and the model card).
+    pub band_fill: bool,
+    /// Give the de-normalised network output with no post-processing at all, for checks
+    /// (default false).
+    pub raw: bool,
+}
+
+impl Default for GenerateOptions {
+    fn default() -> Self {
+        Self {
+            hip_center: None,
+            smooth: None,
+            band_fill: true,
+            raw: false,
+        }
+    }
+}
+
+impl GenerateOptions {
+    /// The post-processing to apply on a model whose default is `model`: `None` when `raw`.
+    pub fn postprocess(&self, model: &PostProcess) -> Option<PostProcess> {
+        if self.raw {
+            return None;
+        }
+        let mut p = *model;
+        if let Some(h) = self.hip_center {
+            p.hip_center = h;
+        }
+        if let Some(s) = self.smooth {
+            p.smooth = s;
+        }
+        Some(p)
+    }
+}
+
+/// Runs a bundle on speech. Holds no per-call state: share one across threads (or hand an
+/// `Arc<Generator>` to each [`crate::Stream`]).
 ///
 /// ```
-/// use gesture_core::{Bundle, Generator};
+/// use gesture_core::{GenerateOptions, Generator};
 /// use gesture_features::Audio;
 /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
-/// let bundle = Bundle::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default"))?;
-/// let generator = Generator::new(bundle);
+/// let generator = Generator::builtin()?;
 /// // Two seconds of a 44.1 kHz tone with a pitch glide stand in for speech here.
 /// let samples: Vec<f32> = (0..88_200)
 ///     .map(|i| {
@@ -49,33 +161,37 @@ pub enum GenerateError {
 ///         0.3 * (2.0 * std::f32::consts::PI * (120.0 + 40.0 * t) * t).sin()
 ///     })
 ///     .collect();
-/// let positions = generator.positions(&Audio::new(samples, 44_100))?;
-/// assert_eq!(positions.ncols(), 46 * 3); // 46 joints, x y z, cm
-/// assert!((positions.nrows() as i64 - 40).abs() <= 1); // 20 frames per second
-/// let smooth = generator.postprocess(&positions, &generator.bundle().manifest.postprocess)?;
-/// let bvh = gesture_core::bvh::to_string(&generator.to_bvh(&smooth)?)?;
+/// let audio = Audio::new(samples, 44_100);
+/// let motion = generator.generate(&audio, &GenerateOptions::default())?;
+/// assert_eq!(motion.joint_count(), 46); // the Trinity upper body, cm
+/// assert!((motion.frames() as i64 - 40).abs() <= 1); // 20 frames per second
+/// let bvh = gesture_core::bvh::to_string(&gesture_core::motion::bvh::to_bvh(&motion)?)?;
 /// assert!(bvh.starts_with("HIERARCHY"));
 /// # Ok(()) }
 /// ```
 pub struct Generator {
     bundle: Bundle,
-    band_fill: bool,
+}
+
+impl std::fmt::Debug for Generator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Generator")
+            .field("bundle", &self.bundle)
+            .finish()
+    }
 }
 
 impl Generator {
     /// Wraps a loaded bundle.
     pub fn new(bundle: Bundle) -> Self {
-        Self {
-            bundle,
-            band_fill: true,
-        }
+        Self { bundle }
     }
 
-    /// Whether audio below the model's sample rate gets a noise floor in its empty band after
-    /// upsampling (default true; see [`gesture_features::bandfill`] and the model card).
-    pub fn with_band_fill(mut self, on: bool) -> Self {
-        self.band_fill = on;
-        self
+    /// The model built into the library (the authors' English Aud2Repr2Pose model; cargo
+    /// feature `builtin-model`, on by default): no files are needed at run time.
+    #[cfg(feature = "builtin-model")]
+    pub fn builtin() -> Result<Self, crate::bundle::BundleError> {
+        Ok(Self::new(crate::builtin::bundle()?))
     }
 
     /// The bundle.
@@ -83,13 +199,9 @@ impl Generator {
         &self.bundle
     }
 
-    /// Warnings about `audio` being unlike the model's training audio (empty for a match).
-    pub fn input_warnings(&self, audio: &Audio) -> Vec<String> {
-        self.input_warnings_at(audio.sample_rate)
-    }
-
-    /// [`input_warnings`](Self::input_warnings) for a recording at `sample_rate` Hz.
-    pub fn input_warnings_at(&self, sample_rate: u32) -> Vec<String> {
+    /// Warnings about speech recorded at `sample_rate` Hz being unlike the model's training
+    /// audio (empty for a match).
+    pub fn input_warnings(&self, sample_rate: u32, options: &GenerateOptions) -> Vec<String> {
         let mut w = Vec::new();
         if let Some(sr) = self.bundle.manifest.features.sample_rate {
             if sample_rate < sr {
@@ -98,7 +210,7 @@ impl Generator {
                      above {} Hz is missing, which changes the motion{} (see the model card)",
                     sample_rate,
                     sample_rate / 2,
-                    if self.band_fill {
+                    if options.band_fill {
                         "; a noise floor stands in for it"
                     } else {
                         ""
@@ -109,12 +221,85 @@ impl Generator {
         w
     }
 
-    /// The bundle's features of `audio`.
-    pub fn features(&self, audio: &Audio) -> Result<Features, GenerateError> {
+    /// Motion for `speech`: features, networks, de-normalisation and post-processing as
+    /// `options` say, on the model's skeleton at its frame rate (one frame per feature frame).
+    pub fn generate<'a>(
+        &self,
+        speech: impl Into<Speech<'a>>,
+        options: &GenerateOptions,
+    ) -> Result<Motion, GenerateError> {
+        let (positions, rate) = match speech.into() {
+            Speech::File { path, limits } => {
+                let mut file = FileSource::new(path, &limits);
+                let (f, info) = self.features_from(&mut file, options)?;
+                (
+                    self.positions_from_features(f.data.view())?,
+                    Some(info.source_rate),
+                )
+            }
+            Speech::Source(source) => {
+                let (f, info) = self.features_from(source, options)?;
+                (
+                    self.positions_from_features(f.data.view())?,
+                    Some(info.source_rate),
+                )
+            }
+            Speech::Audio(audio) => {
+                let f = self.features(audio, options)?;
+                (
+                    self.positions_from_features(f.data.view())?,
+                    Some(audio.sample_rate),
+                )
+            }
+            Speech::Features(feats) => {
+                let expected = self.bundle.manifest.features.dims();
+                if feats.ncols() != expected {
+                    return Err(GenerateError::FeatureWidth {
+                        expected,
+                        got: feats.ncols(),
+                    });
+                }
+                (self.positions_from_features(feats)?, None)
+            }
+        };
+        self.to_motion(positions, rate, options)
+    }
+
+    /// Motion from de-normalised network positions (`[frames, joints·3]`, as a [`crate::Stream`]
+    /// gives them), post-processed as `options` say. `source_rate` is the speech's own sample
+    /// rate, when known.
+    pub fn to_motion(
+        &self,
+        positions: Array2<f32>,
+        source_rate: Option<u32>,
+        options: &GenerateOptions,
+    ) -> Result<Motion, GenerateError> {
+        let m = &self.bundle.manifest;
+        let mut data = positions.mapv(f64::from);
+        drop(positions);
+        if let Some(post) = options.postprocess(&m.postprocess) {
+            post.apply(&mut data, 0)?;
+            // Post-processing runs in f64 on the network's f32 output; the result is f32 again.
+            data.mapv_inplace(|v| v as f32 as f64);
+        }
+        Ok(Motion::on_joints(data, m.fps, &m.motion.joints)?
+            .with_units(m.motion.units.clone())
+            .with_provenance(Provenance::Generated {
+                model: m.name.clone(),
+                source_rate,
+            }))
+    }
+
+    /// The bundle's features of `audio` (what its networks see).
+    pub fn features(
+        &self,
+        audio: &Audio,
+        options: &GenerateOptions,
+    ) -> Result<Features, GenerateError> {
         let cfg = &self.bundle.manifest.features;
         if let Some(sr) = cfg
             .sample_rate
-            .filter(|&sr| self.band_fill && audio.sample_rate < sr)
+            .filter(|&sr| options.band_fill && audio.sample_rate < sr)
         {
             let mut up = resample(audio, sr)?;
             fill_empty_band(
@@ -128,24 +313,18 @@ impl Generator {
         Ok(extract(audio, cfg)?)
     }
 
-    /// Joint positions (`[frames, joints·3]`, cm, de-normalised, not post-processed) for
-    /// `audio`: one frame per feature frame.
-    pub fn positions(&self, audio: &Audio) -> Result<Array2<f32>, GenerateError> {
-        let f = self.features(audio)?;
-        self.positions_from_features(&f.data)
-    }
-
     /// The bundle's features of the recording `source` reads, computed in passes over it
     /// ([`gesture_features::passes`]) so that memory does not grow with its length: the result
     /// of [`features`](Self::features) on the decoded audio, bit for bit, and what the source
-    /// said of itself ([`SignalInfo::source_rate`] for [`input_warnings_at`](Self::input_warnings_at)).
+    /// said of itself.
     pub fn features_from(
         &self,
         source: &mut dyn Source,
-    ) -> Result<(Features, SignalInfo), GenerateError> {
+        options: &GenerateOptions,
+    ) -> Result<(Features, gesture_features::source::SignalInfo), GenerateError> {
         let cfg = &self.bundle.manifest.features;
         match cfg.sample_rate {
-            Some(sr) if self.band_fill => {
+            Some(sr) if options.band_fill => {
                 let mut filled = BandFilled::new(Resampled::new(source, sr), DEFAULT_LEVEL_DB)?;
                 Ok(extract_from(&mut filled, cfg)?)
             }
@@ -153,52 +332,80 @@ impl Generator {
         }
     }
 
-    /// [`positions`](Self::positions) of the recording `source` reads, in bounded memory (see
-    /// [`features_from`](Self::features_from)).
-    pub fn positions_from(
+    /// De-normalised joint positions (`[frames, joints·3]`, cm, not post-processed) from
+    /// features computed with the bundle's configuration.
+    pub(crate) fn positions_from_features(
         &self,
-        source: &mut dyn Source,
-    ) -> Result<(Array2<f32>, SignalInfo), GenerateError> {
-        let (f, info) = self.features_from(source)?;
-        Ok((self.positions_from_features(&f.data)?, info))
-    }
-
-    /// Joint positions from features already computed with the bundle's configuration.
-    pub fn positions_from_features(
-        &self,
-        feats: &Array2<f32>,
+        feats: ArrayView2<f32>,
     ) -> Result<Array2<f32>, GenerateError> {
-        let raw = self.network_output(feats, false)?;
+        let raw = self.network_output(feats)?;
         Ok(self.denormalise(raw))
     }
 
-    /// The networks' normalised output for `feats`; `naive` recomputes every window from
-    /// scratch (the reference the shared computation must equal).
-    pub fn network_output(
+    /// The networks' normalised output for features computed with the bundle's configuration.
+    pub fn network_output(&self, feats: ArrayView2<f32>) -> Result<Array2<f32>, GenerateError> {
+        let mut x = feats.to_owned();
+        self.normalise(&mut x);
+        match self.bundle.manifest.system {
+            System::Aud2motion => self.run_networks(x.view(), None),
+            System::Aud2pose | System::Aud2repr2pose => {
+                self.run_networks(self.pad(&x).view(), None)
+            }
+        }
+    }
+
+    /// [`network_output`](Self::network_output) with every window recomputed from scratch:
+    /// the reference the shared computation must equal (cargo feature `naive-reference`, for
+    /// tests and benchmarks).
+    #[cfg(feature = "naive-reference")]
+    pub fn network_output_naive(
         &self,
-        feats: &Array2<f32>,
-        naive: bool,
+        feats: ArrayView2<f32>,
     ) -> Result<Array2<f32>, GenerateError> {
         let m = &self.bundle.manifest;
-        let mut x = feats.clone();
+        let mut x = feats.to_owned();
         self.normalise(&mut x);
-        let out = match m.system {
-            System::Aud2motion => self.bundle.speech.sequence(x.view())?,
+        match m.system {
+            System::Aud2motion => self.run_networks(x.view(), None),
             System::Aud2pose | System::Aud2repr2pose => {
-                let padded = self.pad(&x);
-                let len = 2 * m.context + 1;
-                let code = if naive {
-                    self.bundle.speech.windows_naive(padded.view(), len)?
-                } else {
-                    self.bundle.speech.windows(padded.view(), len)?
-                };
-                match &self.bundle.decoder {
-                    Some(dec) => dec.run(code.view())?,
-                    None => code,
-                }
+                let code = self
+                    .bundle
+                    .speech
+                    .windows_naive(self.pad(&x).view(), 2 * m.context + 1)?;
+                self.decode(code)
             }
-        };
-        Ok(out)
+        }
+    }
+
+    /// The one network dispatch of offline and streaming generation. Window systems take
+    /// normalised features already padded with `C` frames of context on each side (one output
+    /// per window of `2C + 1`); Aud2Motion takes the frames themselves and, when streaming,
+    /// the recurrent state it carries from piece to piece.
+    pub(crate) fn run_networks(
+        &self,
+        x: ArrayView2<f32>,
+        state: Option<&mut [f32]>,
+    ) -> Result<Array2<f32>, GenerateError> {
+        let m = &self.bundle.manifest;
+        let speech = &self.bundle.speech;
+        match m.system {
+            System::Aud2motion => Ok(match state {
+                Some(state) => speech.sequence_from(x, state)?,
+                None => speech.sequence(x)?,
+            }),
+            System::Aud2pose | System::Aud2repr2pose => {
+                let code = speech.windows(x, 2 * m.context + 1)?;
+                self.decode(code)
+            }
+        }
+    }
+
+    /// The motion decoder on speech-encoder codes (Aud2Repr2Pose), or the codes themselves.
+    fn decode(&self, code: Array2<f32>) -> Result<Array2<f32>, GenerateError> {
+        match &self.bundle.decoder {
+            Some(dec) => Ok(dec.run(code.view())?),
+            None => Ok(code),
+        }
     }
 
     /// Applies the bundle's input normalisation (if any) to feature rows in place.
@@ -236,58 +443,6 @@ impl Generator {
         }
         p.slice_mut(s![c..c + t, ..]).assign(x);
         p
-    }
-
-    /// Applies `post` (hip-centring about the root, then smoothing) to positions.
-    pub fn postprocess(
-        &self,
-        positions: &Array2<f32>,
-        post: &PostProcess,
-    ) -> Result<Array2<f32>, GenerateError> {
-        let mut data = positions.mapv(f64::from);
-        post.apply(&mut data, 0)?;
-        Ok(data.mapv(|v| v as f32))
-    }
-
-    /// Positions as an animated BVH on the model's skeleton.
-    pub fn to_bvh(&self, positions: &Array2<f32>) -> Result<Bvh, GenerateError> {
-        let m = &self.bundle.manifest;
-        let skeleton = m.motion.skeleton()?;
-        // Order the position columns as the BVH skeleton orders its joints.
-        let names = skeleton.names();
-        let src: Vec<Option<usize>> = names
-            .iter()
-            .map(|name| m.motion.joints.iter().position(|j| &j.name == name))
-            .collect();
-        let joints = skeleton.joints();
-        // A frame at a time: an hour of f64 positions for every joint would be 120 MB.
-        Ok(rows_to_bvh(
-            &skeleton,
-            &names,
-            m.fps,
-            positions.nrows(),
-            |t, row| {
-                for (k, s) in src.iter().enumerate() {
-                    for a in 0..3 {
-                        row[3 * k + a] = match s {
-                            Some(j) => positions[[t, 3 * j + a]] as f64,
-                            None => f64::NAN,
-                        };
-                    }
-                }
-                // End sites are not generated: place them along their parent's bone.
-                for (k, joint) in joints.iter().enumerate() {
-                    if joint.end_site {
-                        let p = joint.parent.expect("end sites have parents");
-                        let gp = joints[p].parent.expect("leaf joints have parents");
-                        for a in 0..3 {
-                            let (pp, gpp) = (row[3 * p + a], row[3 * gp + a]);
-                            row[3 * k + a] = pp + (pp - gpp) / 3.0;
-                        }
-                    }
-                }
-            },
-        )?)
     }
 
     /// `y = y_n · scale + mean`, keeping the position columns only.

@@ -1,26 +1,37 @@
-//! `gesture-core`: the motion side of gesture generation and the model runtime.
+//! `gesture-core`: speech in, 3D co-speech gestures out — the motion side of gesture generation
+//! and the model runtime.
 //!
-//! Skeletons and BVH I/O, forward kinematics, motion representation and normalisation,
-//! post-processing, model bundles and the generation pipelines.
+//! The main types:
+//! - [`Generator`] runs a model [`Bundle`] (validated once at load time; the authors' model is
+//!   built in, [`Generator::builtin`]) on speech: [`Generator::generate`] takes a file, decoded
+//!   [`Audio`](gesture_features::Audio) or features ([`Speech`]) and [`GenerateOptions`], and
+//!   gives a [`Motion`].
+//! - [`Motion`]: joint positions `[frames, joints, 3]` in cm at a frame rate, on a skeleton
+//!   (names, parents, rest offsets). [`Motion::save`] writes it as BVH, `.npy` + JSON sidecar,
+//!   CSV or JSON ([`motion::Format`]); [`motion::capture`] reads a BVH capture into one.
+//! - [`Stream`] takes audio in pieces as it arrives and gives out each frame as soon as its
+//!   look-ahead is there; it borrows its generator or owns an `Arc` of it.
+//! - [`eval`] measures motion against a reference (the paper's Tables 1–3), [`postprocess`]
+//!   hip-centres and smooths, [`bvh`], [`fk`] and [`retarget`] read, move and write skeletons.
 //!
-//! Main types: [`skeleton::Skeleton`], [`bvh::Bvh`], [`fk::Positions`],
-//! [`postprocess::PostProcess`], [`bundle::Bundle`] (validated once at load time) and
-//! [`generate::Generator`] (speech → joint positions). The speech network is split at its
-//! recurrent layer ([`onnx_split`]) so the frame-wise layers run once per recording and the GRU
-//! ([`recurrent`]) runs batched across all context windows.
-//!
-//! From a BVH file to 20 fps joint positions:
+//! Speech to a BVH file with the built-in model:
 //!
 //! ```no_run
-//! use gesture_core::{bvh, fk, resample};
+//! use gesture_core::{GenerateOptions, Generator};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let take = bvh::read_file("take.bvh")?;
-//! let positions = fk::forward_kinematics(&resample::resample_take(&take, 20.0)?)?;
-//! println!("{} frames of {} joints", positions.frames(), positions.joints());
+//! let generator = Generator::builtin()?;
+//! let motion = generator.generate(std::path::Path::new("speech.wav"), &GenerateOptions::default())?;
+//! println!("{} frames of {} joints at {} fps", motion.frames(), motion.joint_count(), motion.fps());
+//! motion.save("speech.bvh", None, false)?; // the format from the extension
 //! # Ok(()) }
 //! ```
+//!
+//! The speech network is split at its recurrent layer ([`onnx_split`]) so the frame-wise layers
+//! run once per recording and the GRU ([`recurrent`]) runs batched across all context windows.
 #![deny(missing_docs)]
 
+#[cfg(feature = "builtin-model")]
+mod builtin;
 pub mod bundle;
 pub mod bvh;
 pub mod eval;
@@ -30,6 +41,7 @@ pub mod metrics;
 pub mod motion;
 pub mod network;
 pub mod onnx_split;
+pub mod output;
 pub mod postprocess;
 pub mod recurrent;
 pub mod resample;
@@ -39,5 +51,6 @@ pub mod skeleton;
 pub mod stream;
 
 pub use bundle::{Bundle, BundleLimits};
-pub use generate::Generator;
+pub use generate::{GenerateError, GenerateOptions, Generator, Speech};
+pub use motion::{Format, Motion};
 pub use stream::{Stream, StreamConfig};

@@ -198,7 +198,7 @@ impl PostProcess {
     /// `[frames, joints*3]`.
     pub fn apply(&self, data: &mut Array2<f64>, root: usize) -> Result<(), PostProcessError> {
         if self.hip_center {
-            motion::hip_center(data, root)?;
+            motion::hip_center(data.view_mut(), root)?;
         }
         self.smooth.apply(data)
     }

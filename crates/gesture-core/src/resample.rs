@@ -12,7 +12,6 @@
 //! 1e-6 output frames so that rounding in frame times (0.0333333 s) does not drop the last frame.
 
 use crate::bvh::Bvh;
-use crate::fk::Positions;
 use crate::rotation::{self, Mat3};
 use crate::skeleton::Channel;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
@@ -174,15 +173,6 @@ pub fn resample_take(bvh: &Bvh, fps_out: f64) -> Result<Bvh, ResampleError> {
         skeleton: bvh.skeleton.clone(),
         frame_time: 1.0 / fps_out,
         motion,
-    })
-}
-
-/// Resamples positions to `fps_out`.
-pub fn resample(positions: &Positions, fps_out: f64) -> Result<Positions, ResampleError> {
-    Ok(Positions {
-        fps: fps_out,
-        joint_names: positions.joint_names.clone(),
-        data: resample_rows(positions.data.view(), positions.fps, fps_out)?,
     })
 }
 

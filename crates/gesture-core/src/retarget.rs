@@ -18,7 +18,7 @@
 //! `Zrotation Xrotation Yrotation`; Euler angles are unwrapped to stay near the previous frame.
 
 use crate::bvh::Bvh;
-use crate::fk::Positions;
+use crate::motion::Motion;
 use crate::rotation::{self, Mat3, Vec3};
 use crate::skeleton::{Channel, Joint, Skeleton};
 use ndarray::Array2;
@@ -101,20 +101,24 @@ fn unwrap_angles(raw: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
 
 /// Writes `positions` (matched to `skeleton` joints by name; every joint needs one) as BVH
 /// motion on `skeleton`: root with 6 channels, other joints 3 rotation channels, end sites none.
-pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Positions) -> Result<Bvh, RetargetError> {
-    if positions.data.ncols() != 3 * positions.joint_names.len() {
-        return Err(RetargetError::ShapeMismatch {
-            joints: positions.joint_names.len(),
-            got: positions.data.ncols(),
-        });
-    }
+pub fn positions_to_bvh(skeleton: &Skeleton, positions: &Motion) -> Result<Bvh, RetargetError> {
+    let names: Vec<String> = match positions.names() {
+        Some(n) => n.to_vec(),
+        None => {
+            return Err(RetargetError::ShapeMismatch {
+                joints: 0,
+                got: 3 * positions.joint_count(),
+            })
+        }
+    };
+    let rows = positions.rows();
     rows_to_bvh(
         skeleton,
-        &positions.joint_names,
-        positions.fps,
-        positions.data.nrows(),
+        &names,
+        positions.fps(),
+        positions.frames(),
         |f, row| {
-            for (r, &v) in row.iter_mut().zip(positions.data.row(f)) {
+            for (r, &v) in row.iter_mut().zip(rows.row(f)) {
                 *r = v;
             }
         },
@@ -370,7 +374,7 @@ mod tests {
         let b = crate::bvh::parse_str(text).unwrap();
         let mut p = crate::fk::forward_kinematics(&b).unwrap();
         assert!(positions_to_bvh(&b.skeleton, &p).is_ok());
-        p.data[[1, 4]] = f64::NAN;
+        p.rows_mut()[[1, 4]] = f64::NAN;
         let e = positions_to_bvh(&b.skeleton, &p).unwrap_err();
         assert_eq!(
             e,

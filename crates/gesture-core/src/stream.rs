@@ -20,10 +20,11 @@
 //! generation; `gesture-cli generate --stream` shows by how much on a given file.
 
 use crate::bundle::System;
-use crate::generate::{GenerateError, Generator};
+use crate::generate::{GenerateError, GenerateOptions, Generator};
 use crate::network::NetworkError;
 use gesture_features::{Audio, FeatureError};
 use ndarray::{s, Array2};
+use std::borrow::Borrow;
 
 /// Timing of a [`Stream`].
 #[derive(Debug, Clone, PartialEq)]
@@ -36,6 +37,9 @@ pub struct StreamConfig {
     /// Seconds at the end of the audio received so far whose features wait for more audio,
     /// because their analysis windows reach past it (default 0.25).
     pub margin_s: f64,
+    /// Whether audio below the model's sample rate gets a noise floor in its empty band, as
+    /// in [`GenerateOptions::band_fill`] (default true).
+    pub band_fill: bool,
 }
 
 impl Default for StreamConfig {
@@ -44,18 +48,23 @@ impl Default for StreamConfig {
             hop_s: 0.2,
             history_s: 2.0,
             margin_s: 0.25,
+            band_fill: true,
         }
     }
 }
 
 /// Generation from audio that arrives in pieces (a microphone, a speech synthesiser).
 ///
+/// A stream borrows its generator (`Stream::new(&generator, rate)`) or owns a handle to it
+/// (`Stream::new(Arc::clone(&generator), rate)`), so that a server can hold many streams of one
+/// model, each with its own state.
+///
 /// ```
-/// use gesture_core::{Bundle, Generator, stream::Stream};
+/// use gesture_core::{Generator, Stream};
+/// use std::sync::Arc;
 /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
-/// let bundle = Bundle::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default"))?;
-/// let generator = Generator::new(bundle);
-/// let mut stream = Stream::new(&generator, 44_100)?;
+/// let generator = Arc::new(Generator::builtin()?);
+/// let mut stream = Stream::new(Arc::clone(&generator), 44_100)?;
 /// let mut frames = 0;
 /// for chunk in 0..30 {
 ///     // 100 ms of a gliding tone per chunk stands in for live speech.
@@ -71,8 +80,8 @@ impl Default for StreamConfig {
 /// assert!((frames as i64 - 60).abs() <= 1); // 3 s at 20 fps
 /// # Ok(()) }
 /// ```
-pub struct Stream<'g> {
-    generator: &'g Generator,
+pub struct Stream<G: Borrow<Generator>> {
+    generator: G,
     config: StreamConfig,
     rate: u32,
     /// Input samples per output frame.
@@ -96,19 +105,19 @@ pub struct Stream<'g> {
     state: Vec<f32>,
 }
 
-impl<'g> Stream<'g> {
+impl<G: Borrow<Generator>> Stream<G> {
     /// A stream of audio at `sample_rate` with the default [`StreamConfig`].
-    pub fn new(generator: &'g Generator, sample_rate: u32) -> Result<Self, GenerateError> {
+    pub fn new(generator: G, sample_rate: u32) -> Result<Self, GenerateError> {
         Self::with_config(generator, sample_rate, StreamConfig::default())
     }
 
     /// A stream of audio at `sample_rate` timed by `config`.
     pub fn with_config(
-        generator: &'g Generator,
+        generator: G,
         sample_rate: u32,
         config: StreamConfig,
     ) -> Result<Self, GenerateError> {
-        let bad = |what: String| GenerateError::Features(FeatureError::Config(what));
+        let bad = GenerateError::Stream;
         for (name, v) in [
             ("hop_s", config.hop_s),
             ("history_s", config.history_s),
@@ -116,13 +125,14 @@ impl<'g> Stream<'g> {
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(bad(format!(
-                    "stream: {name} must be a non-negative number of seconds, got {v}"
+                    "{name} must be a non-negative number of seconds, got {v}"
                 )));
             }
         }
-        let m = &generator.bundle().manifest;
+        let gen: &Generator = generator.borrow();
+        let m = &gen.bundle().manifest;
         if sample_rate == 0 {
-            return Err(bad("stream: the sample rate must be positive".into()));
+            return Err(bad("the sample rate must be positive".into()));
         }
         let frame_len = sample_rate as f64 / m.fps;
         let align = (1..=1000)
@@ -132,14 +142,15 @@ impl<'g> Stream<'g> {
             })
             .ok_or_else(|| {
                 bad(format!(
-                    "stream: {sample_rate} Hz does not divide into frames of 1/{} s",
+                    "{sample_rate} Hz does not divide into frames of 1/{} s",
                     m.fps
                 ))
             })?;
         let state = match m.system {
-            System::Aud2motion => vec![0.0; generator.bundle().speech.state_len()],
+            System::Aud2motion => vec![0.0; gen.bundle().speech.state_len()],
             _ => Vec::new(),
         };
+        let dims = m.features.dims();
         Ok(Self {
             generator,
             config,
@@ -151,7 +162,7 @@ impl<'g> Stream<'g> {
             received: 0,
             since_update: 0,
             feats: Vec::new(),
-            dims: m.features.dims(),
+            dims,
             feat_start: 0,
             feat_end: 0,
             emitted: 0,
@@ -162,7 +173,7 @@ impl<'g> Stream<'g> {
     /// Seconds between a sound arriving and the motion for it being given out, at most: the
     /// network's look-ahead, the feature margin and one hop.
     pub fn latency_s(&self) -> f64 {
-        let m = &self.generator.bundle().manifest;
+        let m = &self.gen().bundle().manifest;
         m.context as f64 / m.fps + self.config.margin_s + self.config.hop_s
     }
 
@@ -171,24 +182,64 @@ impl<'g> Stream<'g> {
         self.emitted
     }
 
+    /// The generator the stream runs.
+    pub fn generator(&self) -> &Generator {
+        self.generator.borrow()
+    }
+
+    fn gen(&self) -> &Generator {
+        self.generator.borrow()
+    }
+
     /// Feeds the next samples (mono, in [-1, 1]); returns the joint positions of the frames
     /// that became ready (`[frames, joints·3]`, cm, de-normalised, not post-processed), often
     /// none.
     pub fn push(&mut self, samples: &[f32]) -> Result<Array2<f32>, GenerateError> {
+        self.take(samples)?;
+        if !self.due() {
+            return Ok(self.empty());
+        }
+        self.update(false)
+    }
+
+    /// [`push`](Self::push) that appends the ready frames' positions (`joints·3` values a
+    /// frame, row after row) to `out`, a buffer the caller keeps; returns how many frames it
+    /// appended.
+    pub fn push_into(
+        &mut self,
+        samples: &[f32],
+        out: &mut Vec<f32>,
+    ) -> Result<usize, GenerateError> {
+        self.take(samples)?;
+        if !self.due() {
+            return Ok(0);
+        }
+        let frames = self.update(false)?;
+        out.extend(frames.iter());
+        Ok(frames.nrows())
+    }
+
+    /// Keeps `samples`, refusing NaN and infinities.
+    fn take(&mut self, samples: &[f32]) -> Result<(), GenerateError> {
         if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
-            return Err(GenerateError::Features(FeatureError::Config(format!(
-                "stream: sample {} is NaN or infinite",
+            return Err(GenerateError::Stream(format!(
+                "sample {} is NaN or infinite",
                 self.received + i
-            ))));
+            )));
         }
         self.audio.extend_from_slice(samples);
         self.received += samples.len();
         self.since_update += samples.len();
+        Ok(())
+    }
+
+    /// Whether a hop of new audio has gathered (and the features are to be recomputed).
+    fn due(&mut self) -> bool {
         if (self.since_update as f64) < self.config.hop_s * self.rate as f64 {
-            return Ok(self.empty());
+            return false;
         }
         self.since_update = 0;
-        self.update(false)
+        true
     }
 
     /// Ends the stream: the remaining frames, the last ones padded with silence as offline.
@@ -197,7 +248,7 @@ impl<'g> Stream<'g> {
     }
 
     fn empty(&self) -> Array2<f32> {
-        Array2::zeros((0, self.generator.bundle().manifest.motion.position_dims()))
+        Array2::zeros((0, self.gen().bundle().manifest.motion.position_dims()))
     }
 
     /// First sample of frame `f`.
@@ -209,7 +260,11 @@ impl<'g> Stream<'g> {
     /// on every frame whose context is complete.
     fn update(&mut self, last: bool) -> Result<Array2<f32>, GenerateError> {
         let audio = Audio::new(self.audio.clone(), self.rate);
-        let feats = match self.generator.features(&audio) {
+        let options = GenerateOptions {
+            band_fill: self.config.band_fill,
+            ..GenerateOptions::default()
+        };
+        let feats = match self.gen().features(&audio, &options) {
             Ok(f) => f.data,
             // Not yet enough audio for one frame: wait for more.
             Err(GenerateError::Features(FeatureError::TooShort { .. })) if !last => {
@@ -237,7 +292,7 @@ impl<'g> Stream<'g> {
                     ..
                 ])
                 .to_owned();
-            self.generator.normalise(&mut rows);
+            self.gen().normalise(&mut rows);
             self.feats.extend(rows.iter());
             self.feat_end = settled;
         }
@@ -248,8 +303,7 @@ impl<'g> Stream<'g> {
 
     /// Drops the audio that no frame still to compute needs.
     fn forget_audio(&mut self) {
-        let history =
-            (self.config.history_s * self.generator.bundle().manifest.fps).ceil() as usize;
+        let history = (self.config.history_s * self.gen().bundle().manifest.fps).ceil() as usize;
         let keep_from = self.feat_end.saturating_sub(history) / self.align * self.align;
         if keep_from > self.audio_start {
             let drop = self.sample_of(keep_from) - self.sample_of(self.audio_start);
@@ -260,8 +314,8 @@ impl<'g> Stream<'g> {
 
     /// Runs the network on the frames whose context has arrived (all of them when `last`).
     fn run_network(&mut self, last: bool) -> Result<Array2<f32>, GenerateError> {
-        let bundle = self.generator.bundle();
-        let m = &bundle.manifest;
+        let gen: &Generator = self.generator.borrow();
+        let m = &gen.bundle().manifest;
         let c = m.context;
         let ready = if last || m.system == System::Aud2motion {
             self.feat_end
@@ -274,18 +328,14 @@ impl<'g> Stream<'g> {
         let raw = match m.system {
             System::Aud2motion => {
                 let x = self.rows(self.emitted, ready);
-                bundle.speech.sequence_from(x.view(), &mut self.state)?
+                gen.run_networks(x.view(), Some(&mut self.state))?
             }
             System::Aud2pose | System::Aud2repr2pose => {
-                let pad = self.generator.padding_row();
+                let pad = gen.padding_row();
                 let from = self.emitted as isize - c as isize;
                 let to = (ready + c) as isize;
                 let padded = self.rows_padded(from, to, &pad);
-                let code = bundle.speech.windows(padded.view(), 2 * c + 1)?;
-                match &bundle.decoder {
-                    Some(dec) => dec.run(code.view())?,
-                    None => code,
-                }
+                gen.run_networks(padded.view(), None)?
             }
         };
         if raw.nrows() != ready - self.emitted {
@@ -301,7 +351,7 @@ impl<'g> Stream<'g> {
         let drop = (keep_from - self.feat_start) * self.dims;
         self.feats.drain(..drop);
         self.feat_start = keep_from;
-        Ok(self.generator.denormalise(raw))
+        Ok(self.gen().denormalise(raw))
     }
 
     /// Feature rows `from..to` (global frames, all held).
@@ -361,7 +411,11 @@ mod tests {
         assert!(s.latency_s() > 1.5);
         // 10 ms is shorter than one prosody window: offline and streaming both refuse it.
         let short = vec![0.1f32; 441];
-        assert!(g.positions(&Audio::new(short.clone(), 44_100)).is_err());
+        let offline = g.generate(
+            &Audio::new(short.clone(), 44_100),
+            &GenerateOptions::default(),
+        );
+        assert!(offline.is_err());
         let mut s = Stream::new(&g, 44_100).expect("stream");
         assert_eq!(s.push(&short).expect("waits").nrows(), 0);
         assert!(matches!(

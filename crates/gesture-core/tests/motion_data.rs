@@ -2,9 +2,10 @@
 //! These tests fail (not skip) when the data is missing.
 
 use gesture_core::bvh::{self, Bvh, ParseErrorKind};
-use gesture_core::fk::{forward_kinematics, Positions};
-use gesture_core::resample::{resample, resample_take};
+use gesture_core::fk::forward_kinematics;
+use gesture_core::resample::resample_take;
 use gesture_core::retarget::positions_to_bvh;
+use gesture_core::Motion;
 use std::path::{Path, PathBuf};
 
 fn shared() -> PathBuf {
@@ -130,13 +131,13 @@ fn every_real_file_loads_with_the_documented_shape() {
 
 /// Checks that every bone of `b`'s skeleton keeps its rest length (relative spread ≤ 1e-4) in
 /// `p`; returns the bones checked and the worst relative spread.
-fn assert_rigid(b: &Bvh, p: &Positions) -> (usize, f64) {
+fn assert_rigid(b: &Bvh, p: &Motion) -> (usize, f64) {
     let mut worst = 0.0f64;
     let mut bones = 0;
     for (j, joint) in b.skeleton.joints().iter().enumerate() {
         let Some(parent) = joint.parent else { continue };
         let lengths: Vec<f64> = p
-            .data
+            .rows()
             .rows()
             .into_iter()
             .map(|r| {
@@ -187,16 +188,16 @@ fn zeggs_resampled_in_rotations_keeps_bone_lengths_and_round_trips_exactly() {
     // Frames that coincide with capture frames are the capture's positions.
     let native = forward_kinematics(&b).unwrap();
     for k in (0..1377).step_by(2) {
-        let d = (&p.data.row(k) - &native.data.row(3 * k / 2))
+        let d = (&p.rows().row(k) - &native.rows().row(3 * k / 2))
             .iter()
             .fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(d < 1e-9, "frame {k}: {d}");
     }
     // Between them (odd frames), slerp and linear interpolation of positions agree except where
     // a bone turns fast and the linear midpoint shortens it.
-    let linear = resample(&native, 20.0).unwrap();
+    let linear = native.resampled(20.0).unwrap();
     let odd = ndarray::s![1..;2, ..];
-    let mut gaps: Vec<f64> = (&p.data.slice(odd) - &linear.data.slice(odd))
+    let mut gaps: Vec<f64> = (&p.rows().slice(odd) - &linear.rows().slice(odd))
         .exact_chunks((1, 3))
         .into_iter()
         .map(|c| c.iter().map(|v| v * v).sum::<f64>().sqrt())
@@ -211,11 +212,11 @@ fn zeggs_resampled_in_rotations_keeps_bone_lengths_and_round_trips_exactly() {
 
     // Rigid positions go back onto the skeleton exactly.
     let mut centred = p.clone();
-    gesture_core::motion::hip_center(&mut centred.data, 0).unwrap();
+    gesture_core::motion::hip_center(centred.rows_mut(), 0).unwrap();
     let out = positions_to_bvh(&b.skeleton, &centred).unwrap();
     let back =
         forward_kinematics(&bvh::parse_str(&bvh::to_string(&out).unwrap()).unwrap()).unwrap();
-    let err = (&centred.data - &back.data)
+    let err = (&centred.rows() - &back.rows())
         .iter()
         .fold(0.0f64, |m, v| m.max(v.abs()));
     println!("slerp-resampled, hip-centred: positions -> BVH -> FK max error {err:.2e} cm");
@@ -226,31 +227,31 @@ fn zeggs_resampled_in_rotations_keeps_bone_lengths_and_round_trips_exactly() {
 fn zeggs_resamples_to_1377_frames_at_20_fps() {
     let b = load(&zeggs_path());
     let p = forward_kinematics(&b).unwrap();
-    let r = resample(&p, 20.0).unwrap();
+    let r = p.resampled(20.0).unwrap();
     // 2064 frames × (1/30 s) = 68.8 s → k = 0..=1376 at 20 fps.
     assert_eq!(r.frames(), 1377);
     // Every second output frame lies on an input frame (k/20 = 3k/2 · 1/30).
     for k in (0..1377).step_by(2) {
         let i = 3 * k / 2;
-        let d = (&r.data.row(k) - &p.data.row(i))
+        let d = (&r.rows().row(k) - &p.rows().row(i))
             .iter()
             .fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(d < 1e-9, "frame {k}");
     }
     // Odd frames are the midpoints of two input frames.
     let k = 1001;
-    let mid = (&p.data.row(1501) + &p.data.row(1502)) * 0.5;
-    assert!((&r.data.row(k) - &mid).iter().all(|v| v.abs() < 1e-9));
+    let mid = (&p.rows().row(1501) + &p.rows().row(1502)) * 0.5;
+    assert!((&r.rows().row(k) - &mid).iter().all(|v| v.abs() < 1e-9));
 }
 
 /// Mean norm of the n-th finite difference per joint, over joints and frames (per frame).
-fn mean_diff_norm(p: &Positions, order: usize) -> f64 {
-    let mut d = p.data.clone();
+fn mean_diff_norm(p: &Motion, order: usize) -> f64 {
+    let mut d = p.rows().to_owned();
     for _ in 0..order {
         let n = d.nrows();
         d = &d.slice(ndarray::s![1..n, ..]) - &d.slice(ndarray::s![0..n - 1, ..]);
     }
-    let joints = p.joints();
+    let joints = p.joint_count();
     let mut sum = 0.0;
     for row in d.rows() {
         for j in 0..joints {
@@ -265,8 +266,8 @@ fn zeggs_ground_truth_speed_acceleration_jerk() {
     let b = load(&zeggs_path());
     let all = forward_kinematics(&b).unwrap();
     let names = b.skeleton.joint_names();
-    let p = gesture_core::motion::select_joints(&resample(&all, 20.0).unwrap(), &names).unwrap();
-    assert_eq!(p.joints(), 75);
+    let p = all.resampled(20.0).unwrap().select(&names).unwrap();
+    assert_eq!(p.joint_count(), 75);
     let fps = 20.0f64;
     let labels = [
         ("speed", "cm/s"),
@@ -304,9 +305,9 @@ fn round_trip_error(b: &Bvh) -> (f64, String) {
     let q = forward_kinematics(&back).unwrap();
     let mut worst = (0.0f64, String::new());
     for f in 0..p.frames() {
-        for (j, name) in p.joint_names.iter().enumerate() {
+        for (j, name) in p.names().unwrap().iter().enumerate() {
             let d = (0..3)
-                .map(|a| (p.data[[f, 3 * j + a]] - q.data[[f, 3 * j + a]]).powi(2))
+                .map(|a| (p.rows()[[f, 3 * j + a]] - q.rows()[[f, 3 * j + a]]).powi(2))
                 .sum::<f64>()
                 .sqrt();
             if d > worst.0 {
@@ -344,13 +345,13 @@ fn round_trip_of_resampled_hip_centred_zeggs() {
     // the round trip cannot be exact there. The median stays exact, the 99th percentile within
     // 0.5 cm.
     let b = load(&zeggs_path());
-    let mut p = resample(&forward_kinematics(&b).unwrap(), 20.0).unwrap();
-    gesture_core::motion::hip_center(&mut p.data, 0).unwrap();
+    let mut p = forward_kinematics(&b).unwrap().resampled(20.0).unwrap();
+    gesture_core::motion::hip_center(p.rows_mut(), 0).unwrap();
     let out = positions_to_bvh(&b.skeleton, &p).unwrap();
     let back = bvh::parse_str(&bvh::to_string(&out).unwrap()).unwrap();
     assert!((back.fps() - 20.0).abs() < 1e-9);
     let q = forward_kinematics(&back).unwrap();
-    let mut errors: Vec<f64> = (&p.data - &q.data)
+    let mut errors: Vec<f64> = (&p.rows() - &q.rows())
         .exact_chunks((1, 3))
         .into_iter()
         .map(|c| c.iter().map(|v| v * v).sum::<f64>().sqrt())

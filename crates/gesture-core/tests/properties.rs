@@ -3,12 +3,13 @@
 //! signals, smoothing leaves constant signals alone.
 
 use gesture_core::bvh::Bvh;
-use gesture_core::fk::{forward_kinematics, Positions};
+use gesture_core::fk::forward_kinematics;
 use gesture_core::postprocess::{OneEuroParams, Smoothing};
 use gesture_core::resample::{output_frames, resample_rows, resample_take, FRAME_EPSILON};
 use gesture_core::retarget::positions_to_bvh;
 use gesture_core::skeleton::{Channel, Joint, Skeleton};
-use ndarray::Array2;
+use gesture_core::Motion;
+use ndarray::{Array2, ArrayView2};
 use proptest::collection::vec;
 use proptest::prelude::*;
 
@@ -66,7 +67,7 @@ fn take(offsets: &[[f64; 3]], rows: &[Vec<f64>], fps: f64) -> Bvh {
     }
 }
 
-fn max_abs_diff(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
+fn max_abs_diff(a: &ArrayView2<f64>, b: &ArrayView2<f64>) -> f64 {
     (a - b).iter().fold(0.0f64, |m, v| m.max(v.abs()))
 }
 
@@ -82,7 +83,7 @@ proptest! {
         let p = forward_kinematics(&b).expect("fk");
         let written = positions_to_bvh(&b.skeleton, &p).expect("positions -> bvh");
         let back = forward_kinematics(&written).expect("fk of the written take");
-        let err = max_abs_diff(&p.data, &back.data);
+        let err = max_abs_diff(&p.rows(), &back.rows());
         prop_assert!(err < 1e-6, "round trip error {err} cm");
     }
 
@@ -97,7 +98,7 @@ proptest! {
         for (j, parent) in PARENTS.iter().enumerate() {
             let Some(parent) = *parent else { continue };
             let rest = offsets[j].iter().map(|v| v * v).sum::<f64>().sqrt();
-            for row in p.data.rows() {
+            for row in p.rows().rows() {
                 let len = (0..3)
                     .map(|a| (row[3 * j + a] - row[3 * parent + a]).powi(2))
                     .sum::<f64>()
@@ -177,7 +178,9 @@ fn positions_need_their_joints() {
     // an error, not a silent zero.
     let offsets = [[0.0, 10.0, 0.0]; 7];
     let b = take(&offsets, &[vec![0.0; 24]], 30.0);
-    let mut p: Positions = forward_kinematics(&b).expect("fk");
-    p.joint_names[3] = "elsewhere".into();
+    let p: Motion = forward_kinematics(&b).expect("fk");
+    let mut names = p.names().expect("named").to_vec();
+    names[3] = "elsewhere".into();
+    let p = p.with_names(names).expect("as many names");
     assert!(positions_to_bvh(&b.skeleton, &p).is_err());
 }

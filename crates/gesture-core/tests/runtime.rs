@@ -4,7 +4,7 @@
 //! refused with an error naming the file.
 
 use gesture_core::bundle::BundleError;
-use gesture_core::{bvh, Bundle, Generator};
+use gesture_core::{bvh, Bundle, GenerateOptions, Generator, Speech};
 use gesture_features::decode_file;
 use std::path::{Path, PathBuf};
 
@@ -30,9 +30,9 @@ fn default_bundle() -> Bundle {
 fn shared_windows_equal_naive_windows_on_real_speech() {
     let gen = Generator::new(default_bundle());
     let audio = decode_file(shared("speech/trinity/audio3_20sec.wav")).unwrap();
-    let feats = gen.features(&audio).unwrap();
-    let shared = gen.network_output(&feats.data, false).unwrap();
-    let naive = gen.network_output(&feats.data, true).unwrap();
+    let feats = gen.features(&audio, &GenerateOptions::default()).unwrap();
+    let shared = gen.network_output(feats.data.view()).unwrap();
+    let naive = gen.network_output_naive(feats.data.view()).unwrap();
     assert_eq!(shared.dim(), naive.dim());
     let diff = shared
         .iter()
@@ -56,7 +56,11 @@ fn generation_on_real_speech_is_one_finite_frame_per_50_ms_and_a_valid_bvh() {
         "speech/trinity/audio3_20sec.wav",
     ] {
         let audio = decode_file(shared(rel)).unwrap();
-        let positions = gen.positions(&audio).unwrap();
+        let raw = GenerateOptions {
+            raw: true,
+            ..GenerateOptions::default()
+        };
+        let positions = gen.generate(&audio, &raw).unwrap().into_rows();
         let expect = audio.duration() * 20.0;
         let n = positions.nrows() as f64;
         println!("{rel}: {:.2} s → {n} frames", audio.duration());
@@ -66,10 +70,8 @@ fn generation_on_real_speech_is_one_finite_frame_per_50_ms_and_a_valid_bvh() {
             audio.duration()
         );
         assert!(positions.iter().all(|v| v.is_finite()), "{rel}");
-        let post = gen
-            .postprocess(&positions, &gen.bundle().manifest.postprocess)
-            .unwrap();
-        let text = bvh::to_string(&gen.to_bvh(&post).unwrap()).unwrap();
+        let post = gen.generate(&audio, &GenerateOptions::default()).unwrap();
+        let text = bvh::to_string(&gesture_core::motion::bvh::to_bvh(&post).unwrap()).unwrap();
         let back = bvh::parse_str(&text).unwrap();
         assert_eq!(back.motion.nrows(), positions.nrows(), "{rel}");
         assert!((back.frame_time - 0.05).abs() < 1e-9);
@@ -88,9 +90,10 @@ fn features_in_passes_over_the_file_equal_features_of_the_decoded_audio() {
         "speech/alsa/Front_Center.wav",
     ] {
         let audio = decode_file(shared(rel)).unwrap();
-        let whole = gen.features(&audio).unwrap();
+        let options = GenerateOptions::default();
+        let whole = gen.features(&audio, &options).unwrap();
         let mut file = FileSource::new(shared(rel), &AudioLimits::DEFAULT).with_memory(0);
-        let (passes, info) = gen.features_from(&mut file).unwrap();
+        let (passes, info) = gen.features_from(&mut file, &options).unwrap();
         println!(
             "{rel}: {} Hz, {} frames, {} decodes",
             info.source_rate,
@@ -99,8 +102,8 @@ fn features_in_passes_over_the_file_equal_features_of_the_decoded_audio() {
         );
         assert_eq!(info.source_rate, audio.sample_rate);
         assert_eq!(whole, passes, "{rel}");
-        let (positions, _) = gen.positions_from(&mut file).unwrap();
-        assert_eq!(positions, gen.positions(&audio).unwrap(), "{rel}");
+        let positions = gen.generate(Speech::Source(&mut file), &options).unwrap();
+        assert_eq!(positions, gen.generate(&audio, &options).unwrap(), "{rel}");
     }
 }
 

@@ -5,8 +5,7 @@ use crate::usage::usage;
 use anyhow::{Context, Result};
 use gesture_core::bvh::BvhLimits;
 use gesture_core::eval::load_clip_with;
-use gesture_core::fk::Positions;
-use gesture_core::resample::resample;
+use gesture_core::resample::resample_rows;
 use ndarray::{s, Array2};
 use std::path::{Path, PathBuf};
 
@@ -168,14 +167,8 @@ fn load_motion(
     let mut data = seq.positions;
     let mut rate = seq.fps;
     if let Some(out) = fps.filter(|&f| (f - rate).abs() > 1e-9) {
-        let p = Positions {
-            fps: rate,
-            joint_names: names.clone(),
-            data,
-        };
-        data = resample(&p, out)
-            .with_context(|| format!("resampling {} to {out} fps", path.display()))?
-            .data;
+        data = resample_rows(data.view(), rate, out)
+            .with_context(|| format!("resampling {} to {out} fps", path.display()))?;
         rate = out;
     }
     if data.nrows() == 0 {

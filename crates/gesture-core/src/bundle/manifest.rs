@@ -1,7 +1,7 @@
 //! `bundle.json`, the manifest of a model bundle (docs/bundle-format.md, version 1).
 
 use crate::postprocess::PostProcess;
-use crate::skeleton::{Channel, Joint, Skeleton, SkeletonError};
+use crate::skeleton::{Skeleton, SkeletonError};
 use gesture_features::FeatureConfig;
 use serde::{Deserialize, Serialize};
 
@@ -143,17 +143,8 @@ pub struct MotionLayout {
     pub joints: Vec<JointSpec>,
 }
 
-/// One joint of the output skeleton.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JointSpec {
-    /// Joint name.
-    pub name: String,
-    /// Parent index, `None` for the root.
-    pub parent: Option<usize>,
-    /// Rest offset from the parent.
-    pub offset: [f64; 3],
-}
+/// One joint of the output skeleton (name, parent, rest offset).
+pub type JointSpec = crate::motion::Joint;
 
 impl MotionLayout {
     /// Number of position columns.
@@ -171,75 +162,8 @@ impl MotionLayout {
 }
 
 impl MotionLayout {
-    /// The output skeleton for writing BVH: the root carries position and rotation channels,
-    /// every other joint ZXY rotations; leaf joints get an End Site along their bone.
+    /// The output skeleton for writing BVH ([`crate::motion::bvh::skeleton`] of the joints).
     pub fn skeleton(&self) -> Result<Skeleton, SkeletonError> {
-        let rot = [Channel::Zrotation, Channel::Xrotation, Channel::Yrotation];
-        let mut joints: Vec<Joint> = self
-            .joints
-            .iter()
-            .map(|j| Joint {
-                name: j.name.clone(),
-                parent: j.parent,
-                offset: j.offset,
-                channels: if j.parent.is_none() {
-                    [Channel::Xposition, Channel::Yposition, Channel::Zposition]
-                        .into_iter()
-                        .chain(rot)
-                        .collect()
-                } else {
-                    rot.to_vec()
-                },
-                end_site: false,
-            })
-            .collect();
-        // BVH leaves end in an End Site: continue each leaf bone by a third of its length.
-        let n = joints.len();
-        for i in 0..n {
-            if !self.joints.iter().any(|c| c.parent == Some(i)) && self.joints[i].parent.is_some() {
-                let o = self.joints[i].offset;
-                joints.push(Joint {
-                    name: format!("{}_End", self.joints[i].name),
-                    parent: Some(i),
-                    offset: [o[0] / 3.0, o[1] / 3.0, o[2] / 3.0],
-                    channels: vec![],
-                    end_site: true,
-                });
-            }
-        }
-        Skeleton::new(order_depth_first(joints))
+        crate::motion::bvh::skeleton(&self.joints)
     }
-}
-
-/// Reorders joints so that every joint's subtree follows it (BVH's nesting), keeping parents
-/// before children and sibling order.
-fn order_depth_first(joints: Vec<Joint>) -> Vec<Joint> {
-    let n = joints.len();
-    let mut children: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (i, j) in joints.iter().enumerate() {
-        if let Some(p) = j.parent {
-            children[p].push(i);
-        }
-    }
-    let mut order = Vec::with_capacity(n);
-    let mut stack: Vec<usize> = (0..n)
-        .filter(|&i| joints[i].parent.is_none())
-        .rev()
-        .collect();
-    while let Some(i) = stack.pop() {
-        order.push(i);
-        stack.extend(children[i].iter().rev());
-    }
-    let mut new_index = vec![0; n];
-    for (k, &i) in order.iter().enumerate() {
-        new_index[i] = k;
-    }
-    order
-        .into_iter()
-        .map(|i| {
-            let mut j = joints[i].clone();
-            j.parent = j.parent.map(|p| new_index[p]);
-            j
-        })
-        .collect()
 }

@@ -141,10 +141,11 @@ fn load_bvh(path: &Path, fps: Option<f64>, limits: &BvhLimits) -> Result<Clip, E
     let fps = motion.fps();
     let positions = crate::fk::forward_kinematics(motion).map_err(|e| bad(e.to_string()))?;
     // Real joints only, as `gesture-cli motion` writes them: end sites are not evaluated.
-    let keep: Vec<usize> = (0..positions.joint_names.len())
+    let joint_names = positions.names().unwrap_or_default().to_vec();
+    let keep: Vec<usize> = (0..joint_names.len())
         .filter(|&j| {
             take.skeleton
-                .index_of(&positions.joint_names[j])
+                .index_of(&joint_names[j])
                 .is_some_and(|k| !take.skeleton.joints()[k].end_site)
         })
         .collect();
@@ -166,12 +167,8 @@ fn load_bvh(path: &Path, fps: Option<f64>, limits: &BvhLimits) -> Result<Clip, E
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
-        positions: positions.data.select(ndarray::Axis(1), &cols),
-        joint_names: Some(
-            keep.iter()
-                .map(|&j| positions.joint_names[j].clone())
-                .collect(),
-        ),
+        positions: positions.rows().select(ndarray::Axis(1), &cols),
+        joint_names: Some(keep.iter().map(|&j| joint_names[j].clone()).collect()),
         fps,
         source: path.to_path_buf(),
     };

@@ -1,9 +1,8 @@
-//! Motion representation: joint subsets, hip-centring, velocities, the column layout recorded in
-//! sidecars and bundles, and the paper's normalisation (SPEC §2).
+//! Motion representation for the networks: hip-centring, velocities, the column layout recorded
+//! in sidecars and bundles, and the paper's normalisation (SPEC §2).
 
-use crate::fk::Positions;
 use crate::skeleton::SkeletonError;
-use ndarray::{s, Array1, Array2, ArrayView2, Axis};
+use ndarray::{s, Array1, Array2, ArrayView2, ArrayViewMut2, Axis};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -36,28 +35,34 @@ pub enum MotionError {
     /// A skeleton lookup failed.
     #[error("{0}")]
     Skeleton(#[from] SkeletonError),
-}
-
-/// The named joints' columns (each joint's x, y, z), in the order given.
-pub fn select_joints(positions: &Positions, names: &[String]) -> Result<Positions, MotionError> {
-    let mut cols = Vec::with_capacity(3 * names.len());
-    for n in names {
-        let j = positions
-            .joint_names
-            .iter()
-            .position(|x| x == n)
-            .ok_or_else(|| MotionError::UnknownJoint { name: n.clone() })?;
-        cols.extend([3 * j, 3 * j + 1, 3 * j + 2]);
-    }
-    Ok(Positions {
-        fps: positions.fps,
-        joint_names: names.to_vec(),
-        data: positions.data.select(Axis(1), &cols),
-    })
+    /// A frame rate that is not a positive number.
+    #[error("the frame rate must be a positive number of frames per second, got {0}")]
+    BadRate(f64),
+    /// A per-joint list does not have one entry per joint.
+    #[error("{what}: {got} entries for {joints} joints")]
+    PerJoint {
+        /// The list.
+        what: &'static str,
+        /// Joints of the motion.
+        joints: usize,
+        /// Entries given.
+        got: usize,
+    },
+    /// A parent index that names no joint, or the joint itself.
+    #[error("joint {joint}: parent {parent} is not another joint of the motion")]
+    BadParent {
+        /// The joint's index.
+        joint: usize,
+        /// The parent index given.
+        parent: usize,
+    },
+    /// What is asked needs something the motion does not carry (joint names, parents, offsets).
+    #[error("the motion has no {0}")]
+    Missing(&'static str),
 }
 
 /// Subtracts joint `root`'s position from every joint, frame by frame (the root ends at 0).
-pub fn hip_center(data: &mut Array2<f64>, root: usize) -> Result<(), MotionError> {
+pub fn hip_center(mut data: ArrayViewMut2<f64>, root: usize) -> Result<(), MotionError> {
     let joints = data.ncols() / 3;
     if 3 * joints != data.ncols() || root >= joints {
         return Err(MotionError::ShapeMismatch {
@@ -248,7 +253,7 @@ mod tests {
     #[test]
     fn hip_centre_zeroes_the_root() {
         let mut p = array![[1.0, 2.0, 3.0, 4.0, 6.0, 8.0]];
-        hip_center(&mut p, 0).unwrap();
+        hip_center(p.view_mut(), 0).unwrap();
         assert_eq!(p, array![[0.0, 0.0, 0.0, 3.0, 4.0, 5.0]]);
     }
 }
