@@ -18,8 +18,9 @@ from gesture_train.keras_h5 import GRU, Activation, BatchNorm, Dense, Dropout, K
 DENORM_EPS = 1e-15
 
 
-class ReferenceError(ValueError):
-    """The model uses an activation or option the reference does not implement."""
+class UnsupportedLayerError(ValueError):
+    """The model uses a layer activation or option the reference does not implement (named in
+    the message). Not Python's builtin `ReferenceError`, which is about weak references."""
 
 
 def hard_sigmoid(x: np.ndarray) -> np.ndarray:
@@ -46,7 +47,7 @@ def activation(name: str) -> Callable[[np.ndarray], np.ndarray]:
     try:
         return _ACTIVATIONS[name]
     except KeyError:
-        raise ReferenceError(f"activation {name!r} is not implemented") from None
+        raise UnsupportedLayerError(f"activation {name!r} is not implemented") from None
 
 
 def _matmul_last(x: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -73,9 +74,10 @@ def gru_last_state(
     tests use to show that sigmoid gates give a different answer) and g the activation.
     """
     if layer.reset_after:
-        raise ReferenceError(f"GRU {layer.name!r}: reset_after=True is not implemented")
+        raise UnsupportedLayerError(f"GRU {layer.name!r}: reset_after=True is not implemented")
     if layer.go_backwards or layer.return_sequences:
-        raise ReferenceError(f"GRU {layer.name!r}: only forward, last-state GRUs are implemented")
+        raise UnsupportedLayerError(
+            f"GRU {layer.name!r}: only forward, last-state GRUs are implemented")
     f = gate if gate is not None else activation(layer.recurrent_activation)
     g = activation(layer.activation)
     n = layer.units
