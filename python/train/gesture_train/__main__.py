@@ -8,7 +8,8 @@ Features and positions come from `gesture-cli features` / `gesture-cli motion` (
 target/release/gesture-cli). One recording is split in time (the last `--test-seconds` held
 out, `--dev-seconds` before them for early stopping, a window's gap between); several are split
 by file. `--config FILE.json` sets any of the sizes and optimiser settings; flags override it.
-Interrupted runs resume from `--checkpoint-dir`.
+Interrupted runs resume from `--checkpoint-dir` when rerun with the same settings (more epochs,
+another patience or device are fine); checkpoints of other settings are refused (exit code 2).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from gesture_train.dataset import (
 )
 from gesture_train.experiment import ExperimentConfig, run_experiment
 from gesture_train.systems import SYSTEMS, Frames, SystemConfig, train_system
-from gesture_train.training import distributed, init_distributed, is_main_process
+from gesture_train.training import ResumeError, distributed, init_distributed, is_main_process
 
 
 def _config(args: argparse.Namespace) -> SystemConfig:
@@ -157,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     except DatasetError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except ResumeError as e:  # a setup error: the checkpoint directory is another run's
+        print(f"error: {e}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

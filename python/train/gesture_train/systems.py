@@ -130,6 +130,16 @@ def train_system(
         ck = config.fit.checkpoint
         return replace(config.fit, checkpoint=None if ck is None else ck.parent / f"{name}.pt")
 
+    # What each network's checkpoint records beside FitConfig's settings; a rerun whose
+    # settings differ is refused rather than resumed (training.RESUMABLE_CHANGES may differ).
+    system_settings = {f.name: getattr(config, f.name) for f in fields(config) if f.name != "fit"}
+
+    def run(name: str) -> dict[str, object]:
+        return {**system_settings, "network": name, "features": features, "padding": padding,
+                "inputs": dims_in, "outputs": dims_out, "velocities": first.velocities,
+                "train": [[t.name, a, b] for t, a, b in train.spans],
+                "dev": None if dev is None else [[t.name, a, b] for t, a, b in dev.spans]}
+
     decoder: tuple[str, int] | None = None
     motion_decoder: MotionDecoder | None = None
     if config.system == "aud2motion":
@@ -139,7 +149,8 @@ def train_system(
                             per_step=True)
         x, y = _chunks(train, norm_in, norm_out)
         dev_xy = _chunks(dev, norm_in, norm_out) if dev is not None else None
-        results["speech"] = fit(net, (x, y), dev_xy, checkpoint("speech"), log=log)
+        results["speech"] = fit(net, (x, y), dev_xy, checkpoint("speech"), log=log,
+                                run=run("speech"))
         if main:
             export_speech_network(net, out / "speech.onnx", window=None, dynamo=False)
     else:
@@ -152,7 +163,7 @@ def train_system(
                                     noise_std=torch.from_numpy(y.std(axis=0)))
             dae_fit = replace(checkpoint("dae"), epochs=config.dae_epochs)
             results["dae"] = fit(dae, (y, y), (dev_y, dev_y) if dev_y is not None else None,
-                                 dae_fit, log=log)
+                                 dae_fit, log=log, run=run("dae"))
             with torch.no_grad():
                 y = dae.encode(torch.from_numpy(y)).numpy()
                 if dev_y is not None:
@@ -166,7 +177,8 @@ def train_system(
                                             hidden=config.hidden, gru=config.gru,
                                             bidirectional=config.gru == "paper"))
         dev_xy = (dev_x, dev_y) if dev_x is not None and dev_y is not None else None
-        results["speech"] = fit(net, (x, y), dev_xy, checkpoint("speech"), log=log)
+        results["speech"] = fit(net, (x, y), dev_xy, checkpoint("speech"), log=log,
+                                run=run("speech"))
         if main:
             export_speech_network(net, out / "speech.onnx", window=2 * c + 1, dynamo=False)
 

@@ -2,6 +2,12 @@
 dev split (the best weights are kept), and a checkpoint after every epoch that a later run with
 the same checkpoint path resumes from.
 
+A checkpoint holds the run's settings beside the weights (as nanoGPT's do): `FitConfig`'s and
+whatever the caller passes as `run` (the system's network sizes, the features, the data). It is
+read with `torch.load(weights_only=True)`, so it holds only tensors and plain values. A run
+resumes only from a checkpoint of the same settings, other than those in `RESUMABLE_CHANGES`;
+any other checkpoint raises `ResumeError` naming the file and the settings that differ.
+
 Under `torchrun` (PyTorch DDP; see [`init_distributed`]) every process takes its share of each
 batch, gradients are averaged across processes, and only the first process logs and writes
 checkpoints; BatchNorm statistics are those of each process's share."""
@@ -9,11 +15,13 @@ checkpoints; BatchNorm statistics are those of each process's share."""
 from __future__ import annotations
 
 import os
+import pickle
 import random
 import sys
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -40,6 +48,18 @@ class FitConfig:
     progress: bool = True
 
 
+#: Settings a resumed run may change: how long to train, on which device, and how it is shown.
+#: Any other difference from the checkpoint's settings (network sizes, system, seed, features,
+#: data, batch, learning rate) refuses the checkpoint.
+RESUMABLE_CHANGES = frozenset({"epochs", "dae_epochs", "patience", "device", "checkpoint",
+                               "progress"})
+
+
+class ResumeError(ValueError):
+    """A checkpoint this run will not resume from: written with other settings, or in an older
+    format without them. The message names the file, the differing settings and what to do."""
+
+
 @dataclass
 class FitResult:
     """Mean training and dev loss per epoch, and the epoch whose weights were kept."""
@@ -47,6 +67,93 @@ class FitResult:
     train_loss: list[float] = field(default_factory=list)
     dev_loss: list[float] = field(default_factory=list)
     best_epoch: int = -1
+
+
+def plain(value: object) -> Any:
+    """`value` as `torch.load(weights_only=True)` reads it back: dataclasses and mappings as
+    dicts with string keys, tuples as lists, paths as strings, NumPy arrays and scalars as Python
+    lists and numbers; tensors, numbers, strings and None as they are. Raises TypeError for
+    anything else."""
+    if is_dataclass(value) and not isinstance(value, type):
+        return {f.name: plain(getattr(value, f.name)) for f in fields(value)}
+    if isinstance(value, Mapping):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray | np.generic):  # before float: np.float64 is a float
+        return plain(value.tolist())
+    if isinstance(value, Path):
+        return str(value)
+    if value is None or isinstance(value, bool | int | float | str | torch.Tensor):
+        return value
+    raise TypeError(f"a {type(value).__name__} cannot go into a checkpoint: {value!r}")
+
+
+def run_settings(config: FitConfig, run: Mapping[str, object] | None = None) -> dict[str, Any]:
+    """What a checkpoint records as its run's settings: `config`'s fields and `run`'s, as plain
+    values (see `plain`). Raises ValueError when `run` repeats a field of `FitConfig`."""
+    settings: dict[str, Any] = plain(config)
+    extra: dict[str, Any] = plain(run or {})
+    clash = settings.keys() & extra.keys()
+    if clash:
+        raise ValueError(f"run settings repeat FitConfig's {', '.join(sorted(clash))}")
+    return {**settings, **extra}
+
+
+def _flatten(settings: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested settings as one level with dotted keys (`features.n_mfcc`)."""
+    flat: dict[str, Any] = {}
+    for key, value in settings.items():
+        if isinstance(value, Mapping) and value:
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+_ABSENT = object()
+
+
+def _show(value: object) -> str:
+    text = "unset" if value is _ABSENT else repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def settings_differences(saved: Mapping[str, Any], current: Mapping[str, Any]) -> list[str]:
+    """The settings (dotted keys for nested ones) whose values differ between a checkpoint's
+    `saved` settings and the `current` run's, other than `RESUMABLE_CHANGES`; each as
+    `key (checkpoint VALUE, this run VALUE)`, sorted by key."""
+    old, new = _flatten(saved), _flatten(current)
+    out = []
+    for key in sorted(old.keys() | new.keys()):
+        if key.split(".")[0] in RESUMABLE_CHANGES:
+            continue
+        a, b = old.get(key, _ABSENT), new.get(key, _ABSENT)
+        if a is _ABSENT or b is _ABSENT or a != b:
+            out.append(f"{key} (checkpoint {_show(a)}, this run {_show(b)})")
+    return out
+
+
+def load_checkpoint(path: Path, settings: Mapping[str, Any],
+                    map_location: torch.device | str = "cpu") -> dict[str, Any]:
+    """The checkpoint at `path` (read with `weights_only=True`), when it was written by a run of
+    the same `settings` (see `run_settings`) but for `RESUMABLE_CHANGES`; else ResumeError."""
+    afresh = f"delete it (and the run's other checkpoints in {path.parent}) to start afresh"
+    older = (f"{path}: an older checkpoint, without the settings of the run that wrote it, so "
+             f"this run cannot check it is the same one; {afresh}, or resume with the version "
+             f"of gesture_train that wrote it")
+    try:
+        saved = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as e:  # Python objects other than plain values: older format
+        raise ResumeError(older) from e
+    if not isinstance(saved, dict) or not isinstance(saved.get("config"), dict):
+        raise ResumeError(older)
+    differences = settings_differences(saved["config"], settings)
+    if differences:
+        raise ResumeError(f"{path}: written by a run with other settings: "
+                          f"{'; '.join(differences)}. This run will not resume from it: "
+                          f"{afresh}, or rerun with the checkpoint's settings")
+    return saved
 
 
 def seed_everything(seed: int) -> None:
@@ -94,8 +201,14 @@ def fit(
     *,
     loss_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
     log: Callable[[str], None] | None = None,
+    run: Mapping[str, object] | None = None,
 ) -> FitResult:
-    """Trains `model` to map `train[0]` to `train[1]` (NumPy arrays, first axis = examples)."""
+    """Trains `model` to map `train[0]` to `train[1]` (NumPy arrays, first axis = examples).
+
+    `run` holds the settings beyond `config` that make this run what it is (network sizes,
+    features, data); checkpoints record them with `config`'s, and resuming from a checkpoint
+    of other settings raises ResumeError."""
+    settings = run_settings(config, run)
     main = is_main_process()
     bar = tqdm(total=config.epochs, unit="epoch", file=sys.stderr, leave=False,
                disable=not (main and config.progress and sys.stderr.isatty()))
@@ -120,12 +233,13 @@ def fit(
     best = float("inf")
     start = 0
     if config.checkpoint is not None and config.checkpoint.exists():
-        saved = torch.load(config.checkpoint, map_location=device, weights_only=False)
+        saved = load_checkpoint(config.checkpoint, settings, map_location=device)
         model.load_state_dict(saved["model"])
         opt.load_state_dict(saved["optimizer"])
-        result = saved["result"]
+        r = saved["result"]
+        result = FitResult(list(r["train_loss"]), list(r["dev_loss"]), int(r["best_epoch"]))
         best, best_state, start = saved["best"], saved["best_state"], saved["epoch"] + 1
-        torch.set_rng_state(saved["rng"])
+        torch.set_rng_state(saved["rng"].cpu())  # map_location moved it; the generator's is CPU
         log(f"resumed from {config.checkpoint} after epoch {saved['epoch'] + 1}")
     generator = torch.Generator().manual_seed(config.seed)
     for _ in range(start):
@@ -170,8 +284,9 @@ def fit(
             config.checkpoint.parent.mkdir(parents=True, exist_ok=True)
             tmp = config.checkpoint.with_suffix(".tmp")
             torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(),
-                        "result": result, "best": best, "best_state": best_state,
-                        "epoch": epoch, "rng": torch.get_rng_state()}, tmp)
+                        "config": settings, "result": plain(result), "best": best,
+                        "best_state": best_state, "epoch": epoch,
+                        "rng": torch.get_rng_state()}, tmp)
             tmp.replace(config.checkpoint)
         if config.patience and epoch - result.best_epoch >= config.patience:
             log(f"no better dev loss for {config.patience} epochs: stopping")
