@@ -1,10 +1,10 @@
 //! `gesture-cli eval`: turns arguments into evaluation options, runs `gesture_core::eval`, prints
 //! the paper-style table and writes `--json` / `--plot`.
 
-use crate::usage::{usage, UsageError};
+use crate::usage::usage;
 use anyhow::{Context, Result};
 use clap::{ArgAction, Args};
-use gesture_core::eval::{self, BinSpec, EvalError, EvalOptions, EvalReport, SystemInput};
+use gesture_core::eval::{self, BinSpec, EvalOptions, EvalReport, SystemInput};
 use gesture_core::metrics::{CcaOptions, JointSet, MeanStd, TimeBase};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -79,16 +79,7 @@ impl EvalArgs {
 
 /// Exit code for an error returned by [`run`]: 2 for usage/setup errors, 1 for failed inputs.
 pub fn exit_code(err: &anyhow::Error) -> u8 {
-    let usage = err.chain().any(|e| {
-        e.downcast_ref::<EvalError>()
-            .is_some_and(EvalError::is_usage)
-            || e.downcast_ref::<UsageError>().is_some()
-    });
-    if usage {
-        2
-    } else {
-        1
-    }
+    crate::usage::exit_code(err)
 }
 
 /// Runs the evaluation; returns the exit code (0) or an error for [`exit_code`].

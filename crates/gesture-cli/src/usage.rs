@@ -22,6 +22,7 @@ pub fn usage(msg: impl Into<String>) -> anyhow::Error {
 /// Whether one error of a chain is about how the tool was called: ours, or a library error that
 /// says so of itself.
 fn is_usage(e: &(dyn std::error::Error + 'static)) -> bool {
+    use gesture_core::eval::EvalError;
     use gesture_core::motion::capture::CaptureError;
     use gesture_core::motion::SaveError;
     use gesture_core::output::OutputError;
@@ -32,6 +33,8 @@ fn is_usage(e: &(dyn std::error::Error + 'static)) -> bool {
             .is_some_and(SaveError::is_usage)
         || e.downcast_ref::<CaptureError>()
             .is_some_and(CaptureError::is_usage)
+        || e.downcast_ref::<EvalError>()
+            .is_some_and(EvalError::is_usage)
 }
 
 /// 2 when the chain holds a usage error, else 1.

@@ -19,6 +19,7 @@ pub mod csv;
 mod format;
 pub mod json;
 pub mod npy;
+pub mod read;
 pub mod repr;
 pub mod sidecar;
 
@@ -405,6 +406,14 @@ impl Motion {
     /// holds it.
     pub fn round_to_f32(&mut self) {
         self.data.mapv_inplace(|v| v as f32 as f64);
+    }
+
+    /// Reads the motion in `path` (`.npy` with its sidecar, or `.bvh`), as [`read::load`].
+    pub fn load(
+        path: impl AsRef<std::path::Path>,
+        options: &read::LoadOptions,
+    ) -> Result<Motion, read::LoadError> {
+        read::load(path.as_ref(), options)
     }
 
     /// Writes the motion to `path` in `format` (`None`: from the extension), atomically; an
