@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 use clap::{ArgAction, Args};
 use gesture_core::eval::{self, BinSpec, EvalError, EvalOptions, EvalReport, SystemInput};
 use gesture_core::metrics::{CcaOptions, JointSet, MeanStd, TimeBase};
+use gesture_render::RenderError;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -82,6 +83,8 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
     let usage = err.chain().any(|e| {
         e.downcast_ref::<EvalError>()
             .is_some_and(EvalError::is_usage)
+            || e.downcast_ref::<RenderError>()
+                .is_some_and(RenderError::is_usage)
             || e.downcast_ref::<UsageError>().is_some()
     });
     if usage {
@@ -108,7 +111,7 @@ pub fn run(args: EvalArgs) -> Result<u8> {
         )));
     }
     if let Some(plot) = &args.plot {
-        crate::eval_plot::check_path(plot).map_err(|e| usage(format!("{e:#}")))?;
+        gesture_render::plot::check_path(plot)?;
     }
     for path in args.json.iter().chain(&args.plot) {
         crate::output::check_overwrite(path, args.force)?;
@@ -153,7 +156,7 @@ pub fn run(args: EvalArgs) -> Result<u8> {
     }
     if let Some(path) = &args.plot {
         crate::output::write_atomic_path(path, args.force, |tmp| {
-            crate::eval_plot::draw(&report, tmp)
+            Ok(gesture_render::plot::draw(&report, tmp)?)
         })?;
     }
     Ok(0)

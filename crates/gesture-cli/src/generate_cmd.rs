@@ -189,7 +189,7 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
             .collect(),
     };
     if args.preview == Some(crate::preview::Preview::Mp4) {
-        crate::render::video::check_ffmpeg()?;
+        gesture_render::check_ffmpeg()?;
     }
     for (f, o) in files.iter().zip(&outputs) {
         if f == o || args.preview.is_some_and(|k| k.path(o) == *f) {

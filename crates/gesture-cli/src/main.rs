@@ -5,7 +5,6 @@
 
 mod default_model;
 mod eval_cmd;
-mod eval_plot;
 mod features_cmd;
 mod generate_cmd;
 mod limits;
@@ -14,7 +13,6 @@ mod output;
 mod postprocess_opts;
 mod preview;
 mod progress;
-mod render;
 mod render_cmd;
 mod usage;
 mod view_cmd;

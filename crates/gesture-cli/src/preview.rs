@@ -1,11 +1,10 @@
 //! `generate --preview`: an MP4 (skeleton with the speech) or an HTML viewer written next to each
 //! generated output, from the positions in memory and the model's skeleton.
 
-use crate::render::scene::{Motion, Scene, Timing};
-use crate::render_cmd::{self, Kind};
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use clap::ValueEnum;
 use gesture_core::bundle::Manifest;
+use gesture_render::{Format, RenderOptions, Scene};
 use ndarray::Array2;
 use std::path::{Path, PathBuf};
 
@@ -38,27 +37,22 @@ pub fn write(
     force: bool,
 ) -> Result<()> {
     // Bundles hold positions in cm (loading refuses any other unit), as the drawing expects.
-    let joints = &manifest.motion.joints;
-    if positions.ncols() != 3 * joints.len() {
-        return Err(anyhow!(
-            "preview: {} columns for {} joints",
-            positions.ncols(),
-            joints.len()
-        ));
-    }
-    let motion = Motion {
-        label: output
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        names: joints.iter().map(|j| j.name.clone()).collect(),
-        parents: joints.iter().map(|j| j.parent).collect(),
-        positions: positions.clone(),
-    };
-    let scene = Scene::new(vec![motion], manifest.fps, Timing::default())?;
+    let label = output
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let scene = Scene::generated(manifest, positions, label)?;
     let path = kind.path(output);
     match kind {
-        Preview::Mp4 => render_cmd::write(&scene, Kind::Mp4, (320, 320), audio, 1, &path, force),
+        Preview::Mp4 => {
+            let options = RenderOptions {
+                format: Format::Mp4,
+                view: (320, 320),
+                sheet_frames: 1,
+                audio: audio.map(Path::to_path_buf),
+            };
+            crate::render_cmd::write(&scene, &options, &path, force)
+        }
         Preview::Html => crate::view_cmd::write(&scene, audio, &path, force),
     }
 }

@@ -2,12 +2,10 @@
 //! side by side) into an MP4 with the speech (ffmpeg), an animated GIF, or a PNG contact sheet.
 
 use crate::output::{check_overwrite, write_atomic, write_atomic_path};
-use crate::render::raster::Renderer;
-use crate::render::scene::{Scene, Timing};
-use crate::render::{gif, sheet, video};
 use crate::usage::usage;
 use anyhow::{Context, Result};
 use clap::Args;
+use gesture_render::{Drawing, Format, RenderOptions, Scene, Timing, Warning, VIEW_SIZES};
 use std::path::{Path, PathBuf};
 
 /// The motions and time span `render` and `view` show.
@@ -41,28 +39,23 @@ pub struct MotionInputs {
 impl MotionInputs {
     /// Checks the options (usage errors), then loads the motions.
     pub fn load(&self) -> Result<Scene> {
-        if let Some(fps) = self.fps {
-            if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
-                return Err(usage(format!("--fps must be in (0, 240], got {fps}")));
-            }
-        }
-        if !(self.start.is_finite() && self.start >= 0.0) {
-            return Err(usage(format!("--start must be ≥ 0, got {}", self.start)));
-        }
-        if let Some(d) = self.duration {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(usage(format!("--duration must be positive, got {d}")));
-            }
-        }
-        if let Some(a) = self.audio.as_deref().filter(|a| !a.is_file()) {
-            return Err(usage(format!("--audio {}: no such file", a.display())));
-        }
         let timing = Timing {
             fps: self.fps,
             start: self.start,
             duration: self.duration,
         };
-        Scene::load(&self.motions, &self.label, timing, &self.limits.limits())
+        timing.check()?;
+        if let Some(a) = self.audio.as_deref().filter(|a| !a.is_file()) {
+            return Err(usage(format!("--audio {}: no such file", a.display())));
+        }
+        let limits = self.limits.limits();
+        Ok(Scene::load(
+            &self.motions,
+            &self.label,
+            timing,
+            &limits,
+            warn,
+        )?)
     }
 }
 
@@ -85,36 +78,6 @@ pub struct RenderArgs {
     pub force: bool,
 }
 
-/// What `render` writes, by the output's extension.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    /// H.264 video through ffmpeg, with the audio.
-    Mp4,
-    /// Animated GIF.
-    Gif,
-    /// Contact sheet.
-    Png,
-}
-
-impl Kind {
-    /// The kind of `path`, or a usage error naming the extensions there are.
-    pub fn of(path: &Path) -> Result<Kind> {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
-        match ext.as_deref() {
-            Some("mp4") => Ok(Kind::Mp4),
-            Some("gif") => Ok(Kind::Gif),
-            Some("png") => Ok(Kind::Png),
-            _ => Err(usage(format!(
-                "{}: the output must end in .mp4, .gif or .png",
-                path.display()
-            ))),
-        }
-    }
-}
-
 fn parse_size(text: &str) -> std::result::Result<(u32, u32), String> {
     let (w, h) = text
         .split_once(['x', 'X'])
@@ -125,51 +88,38 @@ fn parse_size(text: &str) -> std::result::Result<(u32, u32), String> {
             .map_err(|_| format!("expected WIDTHxHEIGHT, got {text:?}"))
     };
     let (w, h) = (num(w)?, num(h)?);
-    if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
+    if !VIEW_SIZES.contains(&w) || !VIEW_SIZES.contains(&h) {
         return Err(format!("view sizes go from 16 to 4096 pixels, got {w}x{h}"));
     }
     Ok((w, h))
 }
 
-/// Checks the options of the output.
-fn check_args(args: &RenderArgs, kind: Kind) -> Result<()> {
-    if args.sheet_frames == 0 {
-        return Err(usage("--sheet-frames must be at least 1"));
-    }
-    if args.inputs.audio.is_some() && kind != Kind::Mp4 {
+/// Prints a warning of the library's.
+pub fn warn(w: Warning) {
+    eprintln!("warning: {w}");
+}
+
+/// Runs the command.
+pub fn run(args: RenderArgs) -> Result<()> {
+    let options = RenderOptions {
+        format: Format::of(&args.output)?,
+        view: args.size,
+        sheet_frames: args.sheet_frames,
+        audio: args.inputs.audio.clone(),
+    };
+    options.check()?;
+    if options.audio.is_some() && options.format != Format::Mp4 {
         eprintln!(
             "warning: --audio is only muxed into .mp4 output; {} has no sound",
             args.output.display()
         );
     }
-    if kind == Kind::Mp4 && (!args.size.0.is_multiple_of(2) || !args.size.1.is_multiple_of(2)) {
-        return Err(usage(format!(
-            "--size {}x{}: MP4 needs even sizes",
-            args.size.0, args.size.1
-        )));
-    }
-    Ok(())
-}
-
-/// Runs the command.
-pub fn run(args: RenderArgs) -> Result<()> {
-    let kind = Kind::of(&args.output)?;
-    check_args(&args, kind)?;
     check_overwrite(&args.output, args.force)?;
-    if kind == Kind::Mp4 {
-        video::check_ffmpeg()?;
+    if options.format == Format::Mp4 {
+        gesture_render::check_ffmpeg()?;
     }
     let scene = args.inputs.load()?;
-    let audio = args.inputs.audio.as_deref();
-    write(
-        &scene,
-        kind,
-        args.size,
-        audio,
-        args.sheet_frames,
-        &args.output,
-        args.force,
-    )?;
+    write(&scene, &options, &args.output, args.force)?;
     eprintln!(
         "{}: {} frames at {} fps ({:.2} s), {} motion(s)",
         args.output.display(),
@@ -181,48 +131,14 @@ pub fn run(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// Whether labels can be drawn; warns once when no font is found.
-fn text_available() -> bool {
-    match crate::eval_plot::register_font() {
-        Ok(()) => true,
-        Err(e) => {
-            eprintln!("warning: drawing without labels: {e:#}");
-            false
+/// Draws `scene` into `out` as `options` say, atomically (`force` to replace an existing file).
+pub fn write(scene: &Scene, options: &RenderOptions, out: &Path, force: bool) -> Result<()> {
+    let drawing = Drawing::new(scene, options, warn)?;
+    let written = match drawing.format() {
+        Format::Gif => write_atomic(out, force, |w| Ok(drawing.write_gif(w)?)),
+        Format::Png | Format::Mp4 => {
+            write_atomic_path(out, force, |tmp| Ok(drawing.write_file(tmp)?))
         }
-    }
-}
-
-/// Draws `scene` into `out` as `kind`, atomically (`force` to replace an existing file).
-pub fn write(
-    scene: &Scene,
-    kind: Kind,
-    view: (u32, u32),
-    audio: Option<&Path>,
-    sheet_frames: usize,
-    out: &Path,
-    force: bool,
-) -> Result<()> {
-    let renderer = Renderer::new(scene, view, text_available());
-    let frames = scene.frames();
-    let written = match kind {
-        Kind::Gif => {
-            if scene.fps > 50.0 {
-                return Err(usage(format!(
-                    "GIF players slow down frames shorter than 2 centiseconds: use --fps 50 or \
-                     less (the motion is at {} fps)",
-                    scene.fps
-                )));
-            }
-            write_atomic(out, force, |w| gif::write(&renderer, frames, scene.fps, w))
-        }
-        Kind::Png => {
-            let picks = sheet::sample_frames(frames, sheet_frames);
-            write_atomic_path(out, force, |tmp| sheet::write(&renderer, &picks, tmp))
-        }
-        Kind::Mp4 => write_atomic_path(out, force, |tmp| {
-            let audio = audio.map(|a| (a, scene.start));
-            video::write(&renderer, frames, scene.fps, audio, tmp)
-        }),
     };
     written.with_context(|| format!("rendering {}", out.display()))
 }
@@ -232,11 +148,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn sizes_and_kinds_parse() {
+    fn sizes_parse() {
         assert_eq!(parse_size("320x240"), Ok((320, 240)));
         assert!(parse_size("320").is_err());
         assert!(parse_size("8x8").is_err());
-        assert_eq!(Kind::of(Path::new("a/b.MP4")).unwrap(), Kind::Mp4);
-        assert!(Kind::of(Path::new("a.avi")).is_err());
     }
 }

@@ -1,14 +1,14 @@
 //! PNG contact sheet: `count` frames evenly spread over the scene, one row each (top to bottom
 //! in time), each row a whole frame (every motion, front and side).
 
-use super::raster::Renderer;
-use anyhow::{anyhow, Result};
+use crate::error::RenderError;
+use crate::raster::Renderer;
 use plotters::prelude::*;
 use std::path::Path;
 
 /// The frames a sheet of `count` rows shows out of `frames`: first and last included, evenly
 /// spaced, no repeats.
-pub fn sample_frames(frames: usize, count: usize) -> Vec<usize> {
+pub(crate) fn sample_frames(frames: usize, count: usize) -> Vec<usize> {
     let count = count.clamp(1, frames.max(1));
     if count == 1 {
         return vec![0];
@@ -21,13 +21,13 @@ pub fn sample_frames(frames: usize, count: usize) -> Vec<usize> {
 }
 
 /// Size of a sheet of `rows` frames.
-pub fn size(renderer: &Renderer, rows: usize) -> (u32, u32) {
+pub(crate) fn size(renderer: &Renderer, rows: usize) -> (u32, u32) {
     let (w, h) = renderer.frame_size();
     (w, h * rows as u32)
 }
 
 /// Draws the sheet of frames `picks` into the PNG `path`.
-pub fn write(renderer: &Renderer, picks: &[usize], path: &Path) -> Result<()> {
+pub(crate) fn write(renderer: &Renderer, picks: &[usize], path: &Path) -> Result<(), RenderError> {
     let (w, h) = renderer.frame_size();
     let root = BitMapBackend::new(path, size(renderer, picks.len())).into_drawing_area();
     for (row, &k) in picks.iter().enumerate() {
@@ -36,8 +36,9 @@ pub fn write(renderer: &Renderer, picks: &[usize], path: &Path) -> Result<()> {
             .shrink((0, (h as usize * row) as i32), (w as i32, h as i32));
         renderer.draw_on(k, &area)?;
     }
-    root.present()
-        .map_err(|e| anyhow!("saving the contact sheet: {e}"))
+    root.present().map_err(|e| RenderError::Sheet {
+        reason: e.to_string(),
+    })
 }
 
 #[cfg(test)]

@@ -2,9 +2,8 @@
 //! stdin, H.264 in yuv420p (even sizes), the speech muxed in as AAC when given, cut to the
 //! shorter of the two (`-shortest`).
 
-use super::raster::Renderer;
-use crate::usage::usage;
-use anyhow::{anyhow, Context, Result};
+use crate::error::RenderError;
+use crate::raster::Renderer;
 use std::io::{Read, Write};
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -14,42 +13,42 @@ fn ffmpeg_program() -> String {
     std::env::var("GESTURE_FFMPEG").unwrap_or_else(|_| "ffmpeg".to_string())
 }
 
-/// Checks that ffmpeg runs, before any frame is drawn; a missing one is a setup error that
-/// says what to do.
-pub fn check_ffmpeg() -> Result<()> {
+/// Checks that ffmpeg runs (the program `GESTURE_FFMPEG` names, else `ffmpeg` on `PATH`), as
+/// MP4 output needs it: call it before any work is done. A missing one is
+/// [`RenderError::FfmpegMissing`], whose message says how to install it or what to write
+/// instead.
+pub fn check_ffmpeg() -> Result<(), RenderError> {
     let program = ffmpeg_program();
-    match Command::new(&program)
+    let ran = Command::new(&program)
         .arg("-version")
         .stdout(Stdio::null())
         .stderr(Stdio::null())
-        .status()
-    {
+        .status();
+    match ran {
         Ok(s) if s.success() => Ok(()),
-        Ok(s) => Err(usage(format!(
-            "`{program} -version` failed ({s}): MP4 output needs a working ffmpeg"
-        ))),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(usage(format!(
-            "MP4 output needs ffmpeg, and `{program}` is not on PATH: install it \
-             (Debian/Ubuntu: `apt install ffmpeg`) or write a .gif or .png instead"
-        ))),
-        Err(e) => Err(usage(format!("cannot run `{program}`: {e}"))),
+        Ok(status) => Err(RenderError::FfmpegBroken { program, status }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(RenderError::FfmpegMissing { program })
+        }
+        Err(error) => Err(RenderError::FfmpegUnrunnable { program, error }),
     }
 }
 
 /// Encodes `frames` frames of `renderer` at `fps` into `out` (an `.mp4` path), with `audio`
 /// from `audio_start` seconds when given.
-pub fn write(
+pub(crate) fn write(
     renderer: &Renderer,
     frames: usize,
     fps: f64,
     audio: Option<(&Path, f64)>,
     out: &Path,
-) -> Result<()> {
+) -> Result<(), RenderError> {
     let (w, h) = renderer.frame_size();
     if !w.is_multiple_of(2) || !h.is_multiple_of(2) {
-        return Err(usage(format!(
-            "MP4 frames must have even sizes, got {w}x{h}"
-        )));
+        return Err(RenderError::OddFrameSize {
+            width: w,
+            height: h,
+        });
     }
     let program = ffmpeg_program();
     let mut cmd = Command::new(&program);
@@ -80,35 +79,35 @@ pub fn write(
         .stdin(Stdio::piped())
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
-    let mut child = cmd
-        .spawn()
-        .with_context(|| format!("cannot start `{program}`"))?;
-    let mut stderr = child.stderr.take().context("ffmpeg's stderr")?;
+    let mut child = cmd.spawn().map_err(|source| RenderError::FfmpegStart {
+        program: program.clone(),
+        source,
+    })?;
+    let mut stderr = child.stderr.take().expect("ffmpeg's stderr is piped");
     let log = std::thread::spawn(move || {
         let mut s = String::new();
         let _ = stderr.read_to_string(&mut s);
         s
     });
-    let fed = (|| -> Result<()> {
-        let mut stdin = child.stdin.take().context("ffmpeg's stdin")?;
+    let fed = (|| -> Result<(), RenderError> {
+        let mut stdin = child.stdin.take().expect("ffmpeg's stdin is piped");
         let mut rgb = vec![0u8; (w * h * 3) as usize];
         for k in 0..frames {
             renderer.draw_into(k, &mut rgb)?;
             stdin
                 .write_all(&rgb)
-                .with_context(|| format!("sending frame {k} to ffmpeg"))?;
+                .map_err(|source| RenderError::FfmpegSend { frame: k, source })?;
         }
         Ok(())
     })();
-    let status = child.wait().context("waiting for ffmpeg")?;
+    let status = child
+        .wait()
+        .map_err(|source| RenderError::FfmpegWait { source })?;
     let log = log.join().unwrap_or_default();
     if !status.success() {
         let lines: Vec<&str> = log.trim().lines().collect();
-        let tail = lines[lines.len().saturating_sub(4)..].join("; ");
-        return Err(anyhow!(
-            "ffmpeg failed ({status}): {}",
-            if tail.is_empty() { "no message" } else { &tail }
-        ));
+        let log = lines[lines.len().saturating_sub(4)..].join("; ");
+        return Err(RenderError::FfmpegFailed { status, log });
     }
     fed
 }

@@ -1,8 +1,11 @@
 //! The motions one preview shows: joint positions in cm with their parents, every motion on one
 //! time axis at the output frame rate (resampled where its own rate differs), cut to the shortest.
+//!
+//! [`Motion`] is this crate's own until `gesture_core` has one to take its place: every other
+//! module reads motions through this one.
 
-use crate::usage::usage;
-use anyhow::{Context, Result};
+use crate::error::{RenderError, Warning};
+use gesture_core::bundle::Manifest;
 use gesture_core::bvh::BvhLimits;
 use gesture_core::eval::load_clip_with;
 use gesture_core::fk::Positions;
@@ -53,35 +56,57 @@ pub struct Scene {
 /// Which stretch of time to show and at what rate.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Timing {
-    /// Output frame rate (default: the first motion's).
+    /// Output frame rate, in (0, 240] (default `None`: the first motion's).
     pub fps: Option<f64>,
-    /// Seconds to skip at the start.
+    /// Seconds to skip at the start, ≥ 0 (default 0).
     pub start: f64,
-    /// Seconds to show at most (default: all, up to the shortest motion).
+    /// Seconds to show at most, > 0 (default `None`: all, up to the shortest motion).
     pub duration: Option<f64>,
+}
+
+impl Timing {
+    /// Checks the values against the ranges their fields give.
+    pub fn check(&self) -> Result<(), RenderError> {
+        if let Some(fps) = self.fps {
+            if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
+                return Err(RenderError::BadFps { fps });
+            }
+        }
+        if !(self.start.is_finite() && self.start >= 0.0) {
+            return Err(RenderError::BadStart { start: self.start });
+        }
+        if let Some(duration) = self.duration {
+            if !(duration.is_finite() && duration > 0.0) {
+                return Err(RenderError::BadDuration { duration });
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Scene {
     /// Loads `.bvh` / `.npy` (+ sidecar) files; `labels` name them in order (file stems for the
-    /// rest). BVH takes are resampled in their rotations, `.npy` positions linearly.
+    /// rest). BVH takes are resampled in their rotations, `.npy` positions linearly. `warn`
+    /// hears of motions drawn without bones ([`Warning::NoParents`]).
     pub fn load(
         paths: &[PathBuf],
         labels: &[String],
         timing: Timing,
         limits: &BvhLimits,
-    ) -> Result<Scene> {
+        mut warn: impl FnMut(Warning),
+    ) -> Result<Scene, RenderError> {
+        timing.check()?;
         if labels.len() > paths.len() {
-            return Err(usage(format!(
-                "{} --label for {} motions",
-                labels.len(),
-                paths.len()
-            )));
+            return Err(RenderError::TooManyLabels {
+                labels: labels.len(),
+                motions: paths.len(),
+            });
         }
         let mut fps = timing.fps;
         let mut motions = Vec::with_capacity(paths.len());
         for (i, path) in paths.iter().enumerate() {
             let label = labels.get(i).cloned().unwrap_or_else(|| stem(path));
-            let (motion, rate) = load_motion(path, label, fps, limits)?;
+            let (motion, rate) = load_motion(path, label, fps, limits, &mut warn)?;
             fps.get_or_insert(rate);
             motions.push(motion);
         }
@@ -89,10 +114,11 @@ impl Scene {
         Scene::new(motions, fps, timing)
     }
 
-    /// A scene of motions already at `fps`, cut to `timing` (its `fps` is ignored).
-    pub fn new(motions: Vec<Motion>, fps: f64, timing: Timing) -> Result<Scene> {
+    /// A scene of motions already at `fps`, cut to `timing` (its `fps` is checked, not used).
+    pub fn new(motions: Vec<Motion>, fps: f64, timing: Timing) -> Result<Scene, RenderError> {
+        timing.check()?;
         if motions.is_empty() {
-            return Err(usage("no motion to show"));
+            return Err(RenderError::NoMotion);
         }
         let frames = motions
             .iter()
@@ -106,11 +132,10 @@ impl Scene {
         };
         let end = frames.min(first.saturating_add(wanted));
         if first >= end {
-            return Err(usage(format!(
-                "nothing to show: --start {} s is past the end of the shortest motion ({:.2} s)",
-                timing.start,
-                frames as f64 / fps
-            )));
+            return Err(RenderError::NothingToShow {
+                start: timing.start,
+                length: frames as f64 / fps,
+            });
         }
         let motions = motions
             .into_iter()
@@ -124,6 +149,30 @@ impl Scene {
             fps,
             start: first as f64 / fps,
         })
+    }
+
+    /// The scene of one generated motion: `positions` (`[frames, joints*3]` in cm, as bundles
+    /// hold them) on the skeleton and at the rate of the model `manifest` describes, `label`
+    /// above it.
+    pub fn generated(
+        manifest: &Manifest,
+        positions: &Array2<f32>,
+        label: String,
+    ) -> Result<Scene, RenderError> {
+        let joints = &manifest.motion.joints;
+        if positions.ncols() != 3 * joints.len() {
+            return Err(RenderError::PositionColumns {
+                columns: positions.ncols(),
+                joints: joints.len(),
+            });
+        }
+        let motion = Motion {
+            label,
+            names: joints.iter().map(|j| j.name.clone()).collect(),
+            parents: joints.iter().map(|j| j.parent).collect(),
+            positions: positions.clone(),
+        };
+        Scene::new(vec![motion], manifest.fps, Timing::default())
     }
 
     /// Number of frames (the same for every motion).
@@ -143,12 +192,15 @@ fn load_motion(
     label: String,
     fps: Option<f64>,
     limits: &BvhLimits,
-) -> Result<(Motion, f64)> {
+    warn: &mut impl FnMut(Warning),
+) -> Result<(Motion, f64), RenderError> {
     if !path.is_file() {
-        return Err(usage(format!("{}: no such file", path.display())));
+        return Err(RenderError::MissingMotion {
+            path: path.to_path_buf(),
+        });
     }
     // Loading errors name the file.
-    let clip = load_clip_with(path, fps, DEFAULT_NPY_FPS, limits)?;
+    let clip = load_clip_with(path, fps, DEFAULT_NPY_FPS, limits).map_err(RenderError::Motion)?;
     let seq = clip.sequence;
     let joints = seq.joint_count();
     let names = seq
@@ -157,11 +209,10 @@ fn load_motion(
     let parents = match clip.parents {
         Some(p) => p,
         None => {
-            eprintln!(
-                "warning: {}: no parents in a sidecar ({}): joints drawn as dots only",
-                path.display(),
-                path.with_extension("json").display()
-            );
+            warn(Warning::NoParents {
+                path: path.to_path_buf(),
+                sidecar: path.with_extension("json"),
+            });
             vec![None; joints]
         }
     };
@@ -174,15 +225,18 @@ fn load_motion(
             data,
         };
         data = resample(&p, out)
-            .with_context(|| format!("resampling {} to {out} fps", path.display()))?
+            .map_err(|source| RenderError::Resample {
+                path: path.to_path_buf(),
+                fps: out,
+                source,
+            })?
             .data;
         rate = out;
     }
     if data.nrows() == 0 {
-        return Err(anyhow::anyhow!(
-            "{}: the motion has no frames",
-            path.display()
-        ));
+        return Err(RenderError::EmptyMotion {
+            path: path.to_path_buf(),
+        });
     }
     Ok((
         Motion {
@@ -230,5 +284,29 @@ mod tests {
             ..Timing::default()
         };
         assert!(Scene::new(vec![motion(30)], 20.0, past).is_err());
+    }
+
+    #[test]
+    fn timing_out_of_range_is_a_usage_error() {
+        assert!(Timing::default().check().is_ok());
+        let bad = [
+            Timing {
+                fps: Some(241.0),
+                ..Timing::default()
+            },
+            Timing {
+                start: -1.0,
+                ..Timing::default()
+            },
+            Timing {
+                duration: Some(f64::NAN),
+                ..Timing::default()
+            },
+        ];
+        for timing in bad {
+            let e = timing.check().unwrap_err();
+            assert!(e.is_usage(), "{e}");
+            assert!(Scene::new(vec![motion(30)], 20.0, timing).is_err());
+        }
     }
 }

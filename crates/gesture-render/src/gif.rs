@@ -2,8 +2,8 @@
 //! holds the drawing's colours exactly; frame delays in centiseconds rounded so that the total
 //! stays on the motion's clock.
 
-use super::raster::Renderer;
-use anyhow::{Context, Result};
+use crate::error::RenderError;
+use crate::raster::Renderer;
 use std::io::Write;
 
 /// The 216-colour cube as a GIF palette (index `36·r + 6·g + b`, levels 0, 51, …, 255).
@@ -30,21 +30,25 @@ fn indices(rgb: &[u8], out: &mut Vec<u8>) {
 }
 
 /// Delay of frame `k` in centiseconds, so that frame `k` starts at `round(100·k/fps)`.
-pub fn delay_cs(k: usize, fps: f64) -> u16 {
+pub(crate) fn delay_cs(k: usize, fps: f64) -> u16 {
     let at = |k: usize| (100.0 * k as f64 / fps).round() as i64;
     (at(k + 1) - at(k)).clamp(1, i64::from(u16::MAX)) as u16
 }
 
 /// Writes every frame of `renderer` as a looping GIF to `w`.
-pub fn write(renderer: &Renderer, frames: usize, fps: f64, w: &mut impl Write) -> Result<()> {
+pub(crate) fn write(
+    renderer: &Renderer,
+    frames: usize,
+    fps: f64,
+    w: &mut impl Write,
+) -> Result<(), RenderError> {
     let (width, height) = renderer.frame_size();
-    let (gw, gh) = (
-        u16::try_from(width).context("GIF frames are at most 65535 pixels wide")?,
-        u16::try_from(height).context("GIF frames are at most 65535 pixels high")?,
-    );
-    let mut enc = gif::Encoder::new(w, gw, gh, &palette()).context("starting the GIF")?;
-    enc.set_repeat(gif::Repeat::Infinite)
-        .context("starting the GIF")?;
+    let side =
+        |n: u32, side| u16::try_from(n).map_err(|source| RenderError::GifTooLarge { side, source });
+    let (gw, gh) = (side(width, "wide")?, side(height, "high")?);
+    let start = |e: gif::EncodingError| RenderError::GifStart { source: e.into() };
+    let mut enc = gif::Encoder::new(w, gw, gh, &palette()).map_err(start)?;
+    enc.set_repeat(gif::Repeat::Infinite).map_err(start)?;
     let mut rgb = vec![0u8; (width * height * 3) as usize];
     let mut idx = Vec::with_capacity((width * height) as usize);
     for k in 0..frames {
@@ -57,8 +61,10 @@ pub fn write(renderer: &Renderer, frames: usize, fps: f64, w: &mut impl Write) -
             buffer: std::borrow::Cow::Borrowed(&idx),
             ..gif::Frame::default()
         };
-        enc.write_frame(&frame)
-            .with_context(|| format!("writing GIF frame {k}"))?;
+        enc.write_frame(&frame).map_err(|e| RenderError::GifFrame {
+            frame: k,
+            source: e.into(),
+        })?;
     }
     Ok(())
 }

@@ -3,8 +3,8 @@
 //! Cameras are fitted once to each motion's bounding box over all frames, with one scale for all
 //! motions so that sizes compare.
 
-use super::scene::{Motion, Scene};
-use anyhow::{anyhow, Result};
+use crate::error::RenderError;
+use crate::scene::{Motion, Scene};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -17,7 +17,7 @@ const FLOOR: RGBColor = RGBColor(204, 204, 204);
 
 /// The two views of each panel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum View {
+pub(crate) enum View {
     /// Seen from the front (+z): x to the right, y up.
     Front,
     /// Seen from the character's left (+x): −z to the right, y up.
@@ -28,21 +28,21 @@ const VIEWS: [View; 2] = [View::Front, View::Side];
 
 /// Maps a motion's positions into a view of `w`×`h` pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Camera {
+pub(crate) struct Camera {
     /// Centre of the motion's bounding box (cm).
-    pub centre: [f32; 3],
+    pub(crate) centre: [f32; 3],
     /// Lowest y over all frames (the floor line).
-    pub floor: f32,
+    pub(crate) floor: f32,
     /// Pixels per cm.
-    pub scale: f32,
+    pub(crate) scale: f32,
     /// 1 when the character faces +z, −1 when it faces −z (turned so the front view shows the
     /// front).
-    pub facing: f32,
+    pub(crate) facing: f32,
 }
 
 impl Camera {
     /// Pixel coordinates of `p` in `view` of a `w`×`h` area.
-    pub fn project(&self, view: View, p: [f32; 3], w: u32, h: u32) -> (i32, i32) {
+    pub(crate) fn project(&self, view: View, p: [f32; 3], w: u32, h: u32) -> (i32, i32) {
         let across = self.facing
             * match view {
                 View::Front => p[0] - self.centre[0],
@@ -57,7 +57,7 @@ impl Camera {
 
 /// Fits one camera per motion: centred on its bounding box, and a shared scale that fits the
 /// largest box into a `w`×`h` view with a margin.
-pub fn fit_cameras(motions: &[Motion], w: u32, h: u32) -> Vec<Camera> {
+pub(crate) fn fit_cameras(motions: &[Motion], w: u32, h: u32) -> Vec<Camera> {
     let boxes: Vec<([f32; 3], [f32; 3])> = motions.iter().map(bounding_box).collect();
     let mut across = 1e-3f32;
     let mut up = 1e-3f32;
@@ -81,7 +81,7 @@ pub fn fit_cameras(motions: &[Motion], w: u32, h: u32) -> Vec<Camera> {
 /// Which way the character faces along z, from its left and right joints: the first frame's
 /// sum of `Left* − Right*` in x points to its left, which is +x when it faces +z (y up).
 /// 1 when no such pair is named.
-pub fn facing(m: &Motion) -> f32 {
+pub(crate) fn facing(m: &Motion) -> f32 {
     let bare = |n: &str| n.rsplit(':').next().unwrap_or(n).to_ascii_lowercase();
     let names: Vec<String> = m.names.iter().map(|n| bare(n)).collect();
     let mut left_x = 0.0f32;
@@ -132,7 +132,7 @@ fn side_colour(name: &str) -> RGBColor {
 
 /// Draws scenes frame by frame: sizes and cameras fixed once.
 #[derive(Debug)]
-pub struct Renderer<'a> {
+pub(crate) struct Renderer<'a> {
     scene: &'a Scene,
     cameras: Vec<Camera>,
     /// Size of one view (pixels).
@@ -143,7 +143,7 @@ pub struct Renderer<'a> {
 
 impl<'a> Renderer<'a> {
     /// A renderer with views of `view` = (w, h) pixels; labels only when `text`.
-    pub fn new(scene: &'a Scene, view: (u32, u32), text: bool) -> Renderer<'a> {
+    pub(crate) fn new(scene: &'a Scene, view: (u32, u32), text: bool) -> Renderer<'a> {
         Renderer {
             scene,
             cameras: fit_cameras(&scene.motions, view.0, view.1),
@@ -153,26 +153,29 @@ impl<'a> Renderer<'a> {
     }
 
     /// Size of a whole frame: motions side by side, each a front and a side view.
-    pub fn frame_size(&self) -> (u32, u32) {
+    pub(crate) fn frame_size(&self) -> (u32, u32) {
         let panels = self.scene.motions.len() as u32;
         (panels * 2 * self.view.0, self.view.1)
     }
 
     /// Draws frame `k` into an RGB24 buffer of [`Self::frame_size`].
-    pub fn draw_into(&self, k: usize, rgb: &mut [u8]) -> Result<()> {
+    pub(crate) fn draw_into(&self, k: usize, rgb: &mut [u8]) -> Result<(), RenderError> {
         let size = self.frame_size();
         let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
         self.draw_on(k, &root)?;
-        root.present()
-            .map_err(|e| anyhow!("drawing frame {k}: {e}"))
+        root.present().map_err(|e| draw_error(k, e))
     }
 
     /// Draws frame `k` on `area` (of [`Self::frame_size`]).
-    pub fn draw_on<DB: DrawingBackend>(&self, k: usize, area: &DrawingArea<DB, Shift>) -> Result<()>
+    pub(crate) fn draw_on<DB: DrawingBackend>(
+        &self,
+        k: usize,
+        area: &DrawingArea<DB, Shift>,
+    ) -> Result<(), RenderError>
     where
         DB::ErrorType: 'static,
     {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing frame {k}: {e}");
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| draw_error(k, e);
         area.fill(&BACKGROUND).map_err(err)?;
         let (w, h) = self.view;
         for (m, (motion, cam)) in self.scene.motions.iter().zip(&self.cameras).enumerate() {
@@ -243,10 +246,18 @@ impl<'a> Renderer<'a> {
     }
 }
 
+/// A drawing backend's failure on frame `k`.
+fn draw_error(k: usize, e: impl std::fmt::Display) -> RenderError {
+    RenderError::Draw {
+        frame: k,
+        reason: e.to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::scene::Timing;
+    use crate::scene::Timing;
     use ndarray::Array2;
 
     fn two_joint_scene(move_it: bool) -> Scene {

@@ -1,21 +1,13 @@
-//! `--plot`: speed histograms of every system against the reference, one panel per joint set
-//! (the paper's Figures 5/6), as PNG or SVG with plotters. Text needs a TrueType font, read at
-//! run time (`GESTURE_FONT`, else DejaVu Sans / Liberation Sans from the usual system paths).
+//! Speed histograms of every system against the reference, one panel per joint set (the
+//! paper's Figures 5/6), as PNG or SVG: what `gesture-cli eval --plot` draws. Text needs a
+//! TrueType font, read at run time (`GESTURE_FONT`, else DejaVu Sans / Liberation Sans from the
+//! usual system paths).
 
-use anyhow::{anyhow, Context, Result};
+use crate::error::RenderError;
 use gesture_core::eval::EvalReport;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
-use std::sync::OnceLock;
-
-const FONT_PATHS: &[&str] = &[
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-    "/System/Library/Fonts/Supplemental/Arial.ttf",
-];
 
 /// Series colours: the reference is black, systems take these in turn.
 const COLOURS: &[RGBColor] = &[
@@ -29,14 +21,13 @@ const COLOURS: &[RGBColor] = &[
     RGBColor(23, 190, 207),
 ];
 
-/// Checks the plot file's extension before any work is done.
-pub fn check_path(path: &Path) -> Result<()> {
+/// Checks the plot file's extension (`.png` or `.svg`), to call before any work is done.
+pub fn check_path(path: &Path) -> Result<(), RenderError> {
     match extension(path).as_deref() {
         Some("png") | Some("svg") => Ok(()),
-        _ => Err(anyhow!(
-            "--plot {}: the file name must end in .png or .svg",
-            path.display()
-        )),
+        _ => Err(RenderError::PlotExtension {
+            path: path.to_path_buf(),
+        }),
     }
 }
 
@@ -46,33 +37,10 @@ fn extension(path: &Path) -> Option<String> {
         .map(str::to_ascii_lowercase)
 }
 
-/// Registers a system font as plotters' "sans-serif" once per process.
-pub(crate) fn register_font() -> Result<()> {
-    static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
-    FONT.get_or_init(|| {
-        let mut candidates: Vec<String> = std::env::var("GESTURE_FONT").into_iter().collect();
-        candidates.extend(FONT_PATHS.iter().map(|s| s.to_string()));
-        for c in &candidates {
-            if let Ok(bytes) = std::fs::read(c) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                    return Ok(());
-                }
-            }
-        }
-        Err(format!(
-            "--plot needs a TrueType font for its labels; none found at {} (install fonts-dejavu-core or set GESTURE_FONT to a .ttf file)",
-            candidates.join(", ")
-        ))
-    })
-    .clone()
-    .map_err(|e| anyhow!(e))
-}
-
-/// Draws the histograms of `report` into `path` (.png or .svg).
-pub fn draw(report: &EvalReport, path: &Path) -> Result<()> {
+/// Draws the histograms of `report` into the file `path`, as PNG or SVG by its extension.
+pub fn draw(report: &EvalReport, path: &Path) -> Result<(), RenderError> {
     check_path(path)?;
-    register_font()?;
+    crate::font::register()?;
     let panels = report
         .histogram_sets
         .iter()
@@ -82,19 +50,26 @@ pub fn draw(report: &EvalReport, path: &Path) -> Result<()> {
     let size = (520 * panels as u32, 420);
     let result = if extension(path).as_deref() == Some("svg") {
         let root = SVGBackend::new(path, size).into_drawing_area();
-        draw_on(report, &root).and_then(|_| root.present().map_err(|e| anyhow!("{e}")))
+        draw_on(report, &root).and_then(|_| root.present().map_err(|e| e.to_string()))
     } else {
         let root = BitMapBackend::new(path, size).into_drawing_area();
-        draw_on(report, &root).and_then(|_| root.present().map_err(|e| anyhow!("{e}")))
+        draw_on(report, &root).and_then(|_| root.present().map_err(|e| e.to_string()))
     };
-    result.with_context(|| format!("drawing {}", path.display()))
+    result.map_err(|reason| RenderError::Plot {
+        path: path.to_path_buf(),
+        reason,
+    })
 }
 
-fn draw_on<DB: DrawingBackend>(report: &EvalReport, root: &DrawingArea<DB, Shift>) -> Result<()>
+/// Draws the panels on `root`; a backend's failure as its message.
+fn draw_on<DB: DrawingBackend>(
+    report: &EvalReport,
+    root: &DrawingArea<DB, Shift>,
+) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(err)?;
     let sets: Vec<(usize, &gesture_core::eval::HistogramSet)> = report
         .histogram_sets
