@@ -99,7 +99,7 @@ pub fn run(args: EvalArgs) -> Result<u8> {
         )));
     }
     if let Some(plot) = &args.plot {
-        crate::eval_plot::check_path(plot).map_err(|e| usage(format!("{e:#}")))?;
+        gesture_render::plot::check_path(plot)?;
     }
     for path in args.json.iter().chain(&args.plot) {
         crate::output::check_overwrite(path, args.force)?;
@@ -144,7 +144,7 @@ pub fn run(args: EvalArgs) -> Result<u8> {
     }
     if let Some(path) = &args.plot {
         crate::output::write_atomic_path(path, args.force, |tmp| {
-            crate::eval_plot::draw(&report, tmp)
+            Ok(gesture_render::plot::draw(&report, tmp)?)
         })?;
     }
     Ok(0)

@@ -5,7 +5,6 @@
 
 mod batch;
 mod eval_cmd;
-mod eval_plot;
 mod features_cmd;
 mod generate_cmd;
 mod limits;
@@ -13,7 +12,6 @@ mod motion_cmd;
 mod output;
 mod preview;
 mod progress;
-mod render;
 mod render_cmd;
 mod smooth_arg;
 mod usage;

@@ -35,6 +35,8 @@ fn is_usage(e: &(dyn std::error::Error + 'static)) -> bool {
             .is_some_and(CaptureError::is_usage)
         || e.downcast_ref::<EvalError>()
             .is_some_and(EvalError::is_usage)
+        || e.downcast_ref::<gesture_render::RenderError>()
+            .is_some_and(gesture_render::RenderError::is_usage)
 }
 
 /// 2 when the chain holds a usage error, else 1.
@@ -43,5 +45,22 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
         2
     } else {
         1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gesture_render::RenderError;
+
+    #[test]
+    fn drawing_errors_keep_their_exit_codes() {
+        let rows = anyhow::Error::new(RenderError::NoSheetFrames).context("rendering a.png");
+        assert_eq!(exit_code(&rows), 2);
+        let empty = RenderError::EmptyMotion {
+            path: "a.npy".into(),
+        };
+        assert_eq!(exit_code(&anyhow::Error::new(empty)), 1);
+        assert_eq!(exit_code(&usage("--force")), 2);
     }
 }
