@@ -35,7 +35,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let p = generator.positions(&audio).expect("runs");
             generator
-                .postprocess(&p, &generator.bundle().manifest.postprocess)
+                .postprocess(&p, &generator.bundle().manifest().postprocess)
                 .expect("post")
         })
     });

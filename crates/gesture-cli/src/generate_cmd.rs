@@ -302,7 +302,7 @@ fn one(
         }
         check_overwrite(side, args.force)?;
     }
-    let m = &gen.bundle().manifest;
+    let m = gen.bundle().manifest();
     let positions = if args.from_features {
         let feats: Array2<f32> = ndarray_npy::read_npy(input).with_context(|| {
             format!(

@@ -31,7 +31,7 @@ pub fn choose(default: &PostProcess, args: &GenerateArgs) -> PostProcess {
 
 /// Applies the chosen post-processing.
 pub fn apply(gen: &Generator, positions: Array2<f32>, args: &GenerateArgs) -> Result<Array2<f32>> {
-    let post = choose(&gen.bundle().manifest.postprocess, args);
+    let post = choose(&gen.bundle().manifest().postprocess, args);
     Ok(gen.postprocess(&positions, &post)?)
 }
 

@@ -26,7 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let generator = Generator::new(Bundle::load(&bundle_dir)?);
     let audio = decode_file(&audio_path)?;
-    let fps = generator.bundle().manifest.fps;
+    let fps = generator.bundle().manifest().fps;
     let mut stream = Stream::new(&generator, audio.sample_rate)?;
     println!(
         "{}: {:.2} s at {} Hz; motion at {fps} fps, look-ahead {:.2} s",

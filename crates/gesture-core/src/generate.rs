@@ -52,7 +52,7 @@ pub enum GenerateError {
 /// let positions = generator.positions(&Audio::new(samples, 44_100))?;
 /// assert_eq!(positions.ncols(), 46 * 3); // 46 joints, x y z, cm
 /// assert!((positions.nrows() as i64 - 40).abs() <= 1); // 20 frames per second
-/// let smooth = generator.postprocess(&positions, &generator.bundle().manifest.postprocess)?;
+/// let smooth = generator.postprocess(&positions, &generator.bundle().manifest().postprocess)?;
 /// let bvh = gesture_core::bvh::to_string(&generator.to_bvh(&smooth)?)?;
 /// assert!(bvh.starts_with("HIERARCHY"));
 /// # Ok(()) }
@@ -91,7 +91,7 @@ impl Generator {
     /// [`input_warnings`](Self::input_warnings) for a recording at `sample_rate` Hz.
     pub fn input_warnings_at(&self, sample_rate: u32) -> Vec<String> {
         let mut w = Vec::new();
-        if let Some(sr) = self.bundle.manifest.features.sample_rate {
+        if let Some(sr) = self.bundle.manifest().features.sample_rate {
             if sample_rate < sr {
                 w.push(format!(
                     "the audio is {} Hz but the model was trained on {sr} Hz speech: the band \
@@ -111,7 +111,7 @@ impl Generator {
 
     /// The bundle's features of `audio`.
     pub fn features(&self, audio: &Audio) -> Result<Features, GenerateError> {
-        let cfg = &self.bundle.manifest.features;
+        let cfg = &self.bundle.manifest().features;
         if let Some(sr) = cfg
             .sample_rate
             .filter(|&sr| self.band_fill && audio.sample_rate < sr)
@@ -143,7 +143,7 @@ impl Generator {
         &self,
         source: &mut dyn Source,
     ) -> Result<(Features, SignalInfo), GenerateError> {
-        let cfg = &self.bundle.manifest.features;
+        let cfg = &self.bundle.manifest().features;
         match cfg.sample_rate {
             Some(sr) if self.band_fill => {
                 let mut filled = BandFilled::new(Resampled::new(source, sr), DEFAULT_LEVEL_DB)?;
@@ -179,20 +179,20 @@ impl Generator {
         feats: &Array2<f32>,
         naive: bool,
     ) -> Result<Array2<f32>, GenerateError> {
-        let m = &self.bundle.manifest;
+        let m = self.bundle.manifest();
         let mut x = feats.clone();
         self.normalise(&mut x);
         let out = match m.system {
-            System::Aud2motion => self.bundle.speech.sequence(x.view())?,
+            System::Aud2motion => self.bundle.speech().sequence(x.view())?,
             System::Aud2pose | System::Aud2repr2pose => {
                 let padded = self.pad(&x);
                 let len = 2 * m.context + 1;
                 let code = if naive {
-                    self.bundle.speech.windows_naive(padded.view(), len)?
+                    self.bundle.speech().windows_naive(padded.view(), len)?
                 } else {
-                    self.bundle.speech.windows(padded.view(), len)?
+                    self.bundle.speech().windows(padded.view(), len)?
                 };
-                match &self.bundle.decoder {
+                match self.bundle.decoder() {
                     Some(dec) => dec.run(code.view())?,
                     None => code,
                 }
@@ -203,7 +203,7 @@ impl Generator {
 
     /// Applies the bundle's input normalisation (if any) to feature rows in place.
     pub(crate) fn normalise(&self, x: &mut Array2<f32>) {
-        if let Some(n) = &self.bundle.manifest.input_norm {
+        if let Some(n) = &self.bundle.manifest().input_norm {
             for mut row in x.axis_iter_mut(Axis(0)) {
                 for ((v, mu), sc) in row.iter_mut().zip(&n.mean).zip(&n.scale) {
                     *v = (*v - mu) / sc;
@@ -215,8 +215,8 @@ impl Generator {
     /// The silence feature vector the windows are padded with, normalised.
     pub(crate) fn padding_row(&self) -> Vec<f32> {
         let mut pad = Array2::from_shape_vec(
-            (1, self.bundle.manifest.padding.len()),
-            self.bundle.manifest.padding.clone(),
+            (1, self.bundle.manifest().padding.len()),
+            self.bundle.manifest().padding.clone(),
         )
         .expect("one row");
         self.normalise(&mut pad);
@@ -225,7 +225,7 @@ impl Generator {
 
     /// `C` frames of (normalised) silence on each side of `x`.
     fn pad(&self, x: &Array2<f32>) -> Array2<f32> {
-        let c = self.bundle.manifest.context;
+        let c = self.bundle.manifest().context;
         let pad = self.padding_row();
         let (t, d) = x.dim();
         let mut p = Array2::<f32>::zeros((t + 2 * c, d));
@@ -251,7 +251,7 @@ impl Generator {
 
     /// Positions as an animated BVH on the model's skeleton.
     pub fn to_bvh(&self, positions: &Array2<f32>) -> Result<Bvh, GenerateError> {
-        let m = &self.bundle.manifest;
+        let m = self.bundle.manifest();
         let skeleton = m.motion.skeleton()?;
         // Order the position columns as the BVH skeleton orders its joints.
         let names = skeleton.names();
@@ -292,7 +292,7 @@ impl Generator {
 
     /// `y = y_n · scale + mean`, keeping the position columns only.
     pub(crate) fn denormalise(&self, raw: Array2<f32>) -> Array2<f32> {
-        let m = &self.bundle.manifest;
+        let m = self.bundle.manifest();
         let norm = &m.output_norm;
         let k = m.motion.position_dims();
         // In place when the output is positions only (an hour of them is 40 MB).

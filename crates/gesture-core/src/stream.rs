@@ -120,7 +120,7 @@ impl<'g> Stream<'g> {
                 )));
             }
         }
-        let m = &generator.bundle().manifest;
+        let m = generator.bundle().manifest();
         if sample_rate == 0 {
             return Err(bad("stream: the sample rate must be positive".into()));
         }
@@ -137,7 +137,7 @@ impl<'g> Stream<'g> {
                 ))
             })?;
         let state = match m.system {
-            System::Aud2motion => vec![0.0; generator.bundle().speech.state_len()],
+            System::Aud2motion => vec![0.0; generator.bundle().speech().state_len()],
             _ => Vec::new(),
         };
         Ok(Self {
@@ -162,7 +162,7 @@ impl<'g> Stream<'g> {
     /// Seconds between a sound arriving and the motion for it being given out, at most: the
     /// network's look-ahead, the feature margin and one hop.
     pub fn latency_s(&self) -> f64 {
-        let m = &self.generator.bundle().manifest;
+        let m = self.generator.bundle().manifest();
         m.context as f64 / m.fps + self.config.margin_s + self.config.hop_s
     }
 
@@ -197,7 +197,7 @@ impl<'g> Stream<'g> {
     }
 
     fn empty(&self) -> Array2<f32> {
-        Array2::zeros((0, self.generator.bundle().manifest.motion.position_dims()))
+        Array2::zeros((0, self.generator.bundle().manifest().motion.position_dims()))
     }
 
     /// First sample of frame `f`.
@@ -249,7 +249,7 @@ impl<'g> Stream<'g> {
     /// Drops the audio that no frame still to compute needs.
     fn forget_audio(&mut self) {
         let history =
-            (self.config.history_s * self.generator.bundle().manifest.fps).ceil() as usize;
+            (self.config.history_s * self.generator.bundle().manifest().fps).ceil() as usize;
         let keep_from = self.feat_end.saturating_sub(history) / self.align * self.align;
         if keep_from > self.audio_start {
             let drop = self.sample_of(keep_from) - self.sample_of(self.audio_start);
@@ -261,7 +261,7 @@ impl<'g> Stream<'g> {
     /// Runs the network on the frames whose context has arrived (all of them when `last`).
     fn run_network(&mut self, last: bool) -> Result<Array2<f32>, GenerateError> {
         let bundle = self.generator.bundle();
-        let m = &bundle.manifest;
+        let m = bundle.manifest();
         let c = m.context;
         let ready = if last || m.system == System::Aud2motion {
             self.feat_end
@@ -274,15 +274,15 @@ impl<'g> Stream<'g> {
         let raw = match m.system {
             System::Aud2motion => {
                 let x = self.rows(self.emitted, ready);
-                bundle.speech.sequence_from(x.view(), &mut self.state)?
+                bundle.speech().sequence_from(x.view(), &mut self.state)?
             }
             System::Aud2pose | System::Aud2repr2pose => {
                 let pad = self.generator.padding_row();
                 let from = self.emitted as isize - c as isize;
                 let to = (ready + c) as isize;
                 let padded = self.rows_padded(from, to, &pad);
-                let code = bundle.speech.windows(padded.view(), 2 * c + 1)?;
-                match &bundle.decoder {
+                let code = bundle.speech().windows(padded.view(), 2 * c + 1)?;
+                match bundle.decoder() {
                     Some(dec) => dec.run(code.view())?,
                     None => code,
                 }

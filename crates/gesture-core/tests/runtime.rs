@@ -67,7 +67,7 @@ fn generation_on_real_speech_is_one_finite_frame_per_50_ms_and_a_valid_bvh() {
         );
         assert!(positions.iter().all(|v| v.is_finite()), "{rel}");
         let post = gen
-            .postprocess(&positions, &gen.bundle().manifest.postprocess)
+            .postprocess(&positions, &gen.bundle().manifest().postprocess)
             .unwrap();
         let text = bvh::to_string(&gen.to_bvh(&post).unwrap()).unwrap();
         let back = bvh::parse_str(&text).unwrap();

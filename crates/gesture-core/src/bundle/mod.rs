@@ -7,8 +7,11 @@ mod sizes;
 
 use crate::network::{Dense, NetworkError, SpeechNet};
 use crate::onnx_split::{self, GruOutput};
-pub use manifest::{Affine, Dim, JointSpec, Manifest, MotionLayout, NetworkSpec, System};
-use std::path::{Component, Path, PathBuf};
+use manifest::join;
+pub use manifest::{
+    parse_manifest, Affine, Dim, JointSpec, Manifest, MotionLayout, NetworkSpec, System,
+};
+use std::path::{Path, PathBuf};
 use tract_onnx::pb::{self, ModelProto};
 
 /// Largest ONNX file a bundle may hold by default (bytes); bigger files are refused before
@@ -169,16 +172,14 @@ impl Source {
     }
 }
 
-/// A loaded, validated bundle, ready to run. Immutable: one bundle serves many threads.
+/// A loaded, validated bundle, ready to run. Immutable: its parts are read through accessors,
+/// so nothing can change a manifest or a network after validation, and one bundle serves many
+/// threads.
 pub struct Bundle {
-    /// The manifest.
-    pub manifest: Manifest,
-    /// The speech network.
-    pub speech: SpeechNet,
-    /// The motion decoder (aud2repr2pose).
-    pub decoder: Option<Dense>,
-    /// Where it was loaded from (for messages).
-    pub origin: String,
+    manifest: Manifest,
+    speech: SpeechNet,
+    decoder: Option<Dense>,
+    origin: String,
 }
 
 impl std::fmt::Debug for Bundle {
@@ -191,6 +192,26 @@ impl std::fmt::Debug for Bundle {
 }
 
 impl Bundle {
+    /// The validated manifest.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// The speech network (SpeechE, or the whole Aud2Pose / Aud2Motion network).
+    pub fn speech(&self) -> &SpeechNet {
+        &self.speech
+    }
+
+    /// The motion decoder MotionD (aud2repr2pose only).
+    pub fn decoder(&self) -> Option<&Dense> {
+        self.decoder.as_ref()
+    }
+
+    /// Where the bundle was loaded from: its directory, or `built-in model` (for messages).
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
     /// Loads and validates the bundle in directory `dir` within the default [`BundleLimits`].
     pub fn load(dir: impl AsRef<Path>) -> Result<Self, BundleError> {
         Self::load_with(dir, &BundleLimits::DEFAULT)
@@ -286,194 +307,6 @@ fn last_fixed(shape: &[Dim], path: &Path) -> Result<usize, BundleError> {
             path: path.to_path_buf(),
             reason: "the last axis of a declared shape must be a fixed size".into(),
         })
-}
-
-/// Parses and checks the manifest on its own (everything that needs no graph).
-pub fn parse_manifest(text: &[u8], path: &Path) -> Result<Manifest, BundleError> {
-    let value: serde_json::Value =
-        serde_json::from_slice(text).map_err(|e| BundleError::Manifest {
-            path: path.into(),
-            reason: e.to_string(),
-        })?;
-    let format = value.get("format").and_then(|v| v.as_str()).unwrap_or("");
-    let version = value.get("version").and_then(|v| v.as_u64());
-    if format != manifest::FORMAT {
-        return Err(BundleError::Version {
-            path: path.into(),
-            what: format!("format '{format}'"),
-        });
-    }
-    if version != Some(manifest::VERSION as u64) {
-        return Err(BundleError::Version {
-            path: path.into(),
-            what: format!(
-                "version {}",
-                version.map_or("(none)".into(), |v| v.to_string())
-            ),
-        });
-    }
-    let m: Manifest = serde_json::from_value(value).map_err(|e| BundleError::Manifest {
-        path: path.into(),
-        reason: e.to_string(),
-    })?;
-    let bad = |reason: String| BundleError::Mismatch {
-        path: path.into(),
-        reason,
-    };
-    m.features.validate().map_err(|e| bad(e.to_string()))?;
-    let d = m.features.dims();
-    if (m.fps - m.features.fps).abs() > 1e-9 {
-        return Err(bad(format!(
-            "fps {} differs from the features' fps {}",
-            m.fps, m.features.fps
-        )));
-    }
-    if m.padding.len() != d {
-        return Err(bad(format!(
-            "padding has {} values, the features have {d} dims",
-            m.padding.len()
-        )));
-    }
-    if let Some(n) = &m.input_norm {
-        if n.mean.len() != d || n.scale.len() != d {
-            return Err(bad(format!("input_norm must have {d} means and scales")));
-        }
-    }
-    for spec in std::iter::once(&m.networks.speech).chain(m.networks.motion_decoder.iter()) {
-        check_file_name(&spec.file).map_err(|_| BundleError::Escape {
-            path: path.into(),
-            file: spec.file.clone(),
-        })?;
-    }
-    let speech = &m.networks.speech;
-    let k_out = m.motion.output_dims();
-    let window = 2 * m.context + 1;
-    match m.system {
-        System::Aud2motion => {
-            if speech.input_shape.len() != 3 || speech.input_shape[2].fixed() != Some(d) {
-                return Err(bad(format!(
-                    "aud2motion speech input must be [batch, time, {d}]"
-                )));
-            }
-            if m.networks.motion_decoder.is_some() {
-                return Err(bad("aud2motion has no motion decoder".into()));
-            }
-        }
-        System::Aud2pose | System::Aud2repr2pose => {
-            let want = [Some(window), Some(d)];
-            let got: Vec<Option<usize>> =
-                speech.input_shape.iter().skip(1).map(Dim::fixed).collect();
-            if speech.input_shape.len() != 3 || got != want {
-                return Err(bad(format!(
-                    "speech input_shape [{}] should be [batch, {window}, {d}] for context {} and {d} feature dims",
-                    join(&speech.input_shape),
-                    m.context
-                )));
-            }
-        }
-    }
-    let speech_k = speech.output_shape.last().and_then(Dim::fixed);
-    match (m.system, &m.networks.motion_decoder) {
-        (System::Aud2repr2pose, Some(dec)) => {
-            let code_in = dec.input_shape.last().and_then(Dim::fixed);
-            if code_in != speech_k {
-                return Err(bad(format!(
-                    "code size mismatch: the speech encoder gives {} but the motion decoder takes {}",
-                    opt(speech_k),
-                    opt(code_in)
-                )));
-            }
-            let dec_k = dec.output_shape.last().and_then(Dim::fixed);
-            if dec_k != Some(k_out) {
-                return Err(bad(format!(
-                    "the motion decoder gives {} columns, the motion layout has {k_out}",
-                    opt(dec_k)
-                )));
-            }
-        }
-        (System::Aud2repr2pose, None) => {
-            return Err(bad("aud2repr2pose needs a motion_decoder".into()))
-        }
-        (_, Some(_)) => return Err(bad(format!("{:?} has no motion decoder", m.system))),
-        (_, None) => {
-            if speech_k != Some(k_out) {
-                return Err(bad(format!(
-                    "the speech network gives {} columns, the motion layout has {k_out}",
-                    opt(speech_k)
-                )));
-            }
-        }
-    }
-    if m.output_norm.mean.len() != k_out || m.output_norm.scale.len() != k_out {
-        return Err(bad(format!(
-            "output_norm must have {k_out} means and scales"
-        )));
-    }
-    check_layout(&m.motion).map_err(bad)?;
-    Ok(m)
-}
-
-fn opt(v: Option<usize>) -> String {
-    v.map_or("an unknown size".into(), |v| v.to_string())
-}
-
-fn join(dims: &[Dim]) -> String {
-    dims.iter()
-        .map(|d| d.to_string())
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// A bundle file name must be relative and stay inside the directory.
-fn check_file_name(name: &str) -> Result<(), ()> {
-    let p = Path::new(name);
-    if name.is_empty() || p.components().any(|c| !matches!(c, Component::Normal(_))) {
-        return Err(());
-    }
-    Ok(())
-}
-
-fn check_layout(m: &MotionLayout) -> Result<(), String> {
-    if m.units != "cm" {
-        return Err(format!("motion units '{}' (only cm is supported)", m.units));
-    }
-    if m.columns != "positions" && m.columns != "positions+velocities" {
-        return Err(format!(
-            "motion columns '{}' (positions or positions+velocities)",
-            m.columns
-        ));
-    }
-    if m.layout != "joint-xyz" {
-        return Err(format!("motion layout '{}' (only joint-xyz)", m.layout));
-    }
-    if m.joints.is_empty() {
-        return Err("the motion has no joints".into());
-    }
-    let mut names = std::collections::HashSet::new();
-    for (i, j) in m.joints.iter().enumerate() {
-        if !names.insert(j.name.as_str()) {
-            return Err(format!("joint name '{}' appears twice", j.name));
-        }
-        match j.parent {
-            None if i != 0 => {
-                return Err(format!(
-                    "joint {i} '{}' has no parent but is not first",
-                    j.name
-                ))
-            }
-            Some(p) if p >= i => {
-                return Err(format!(
-                    "joint {i} '{}' has parent {p}, which does not come before it",
-                    j.name
-                ))
-            }
-            _ => {}
-        }
-        if j.offset.iter().any(|v| !v.is_finite()) {
-            return Err(format!("joint '{}' has a non-finite offset", j.name));
-        }
-    }
-    Ok(())
 }
 
 /// Reads one graph and checks its declared input and output against the manifest.
