@@ -147,7 +147,7 @@ impl SpeechNet {
         } else {
             Some(plan(&sg.pre, &[Some(1), None, Some(input)])?)
         };
-        let dirs = sg.gru.directions.len();
+        let dirs = sg.gru.directions().len();
         let post_shape = match sg.post_input {
             GruOutput::Final => vec![Some(dirs), None, Some(sg.gru.hidden())],
             GruOutput::Sequence => vec![None, Some(dirs), Some(1), Some(sg.gru.hidden())],
@@ -213,7 +213,7 @@ impl SpeechNet {
             let gx = self.gru.project(frames.view());
             let starts: Vec<usize> = (0..end - start).collect();
             let states = self.gru.final_states(&gx, &starts, len);
-            let dirs = self.gru.directions.len();
+            let dirs = self.gru.directions().len();
             let y = self.head(states, &[dirs, end - start, self.gru.hidden()])?;
             out.slice_mut(s![start..end, ..]).assign(&y);
             start = end;
@@ -234,7 +234,7 @@ impl SpeechNet {
             let frames = self.frames(padded.slice(s![i..i + len, ..]))?;
             let gx = self.gru.project(frames.view());
             let states = self.gru.final_states(&gx, &[0], len);
-            let y = self.head(states, &[self.gru.directions.len(), 1, self.gru.hidden()])?;
+            let y = self.head(states, &[self.gru.directions().len(), 1, self.gru.hidden()])?;
             out.row_mut(i).assign(&y.row(0));
         }
         Ok(out)
@@ -242,7 +242,7 @@ impl SpeechNet {
 
     /// Length of the recurrent state that [`SpeechNet::sequence_from`] carries between pieces.
     pub fn state_len(&self) -> usize {
-        self.gru.directions.len() * self.gru.hidden()
+        self.gru.directions().len() * self.gru.hidden()
     }
 
     /// [`SpeechNet::sequence`] on the next frames of a sequence, continuing from `state`
@@ -296,7 +296,7 @@ impl SpeechNet {
 
     /// The head on every step's hidden states (`[T, dirs·H]`, as ONNX's `Y`).
     fn head_per_step(&self, y: Array2<f32>) -> Result<Array2<f32>, NetworkError> {
-        let (t, dirs, h) = (y.nrows(), self.gru.directions.len(), self.gru.hidden());
+        let (t, dirs, h) = (y.nrows(), self.gru.directions().len(), self.gru.hidden());
         let states = y
             .as_standard_layout()
             .as_slice()

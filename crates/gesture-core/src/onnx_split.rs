@@ -3,7 +3,7 @@
 //! that acts on the GRU's output. Running the frame-wise part once per recording instead of once
 //! per 61-frame window is what makes window inference cheap.
 
-use crate::recurrent::{Activation, Gru, GruDirection};
+use crate::recurrent::{Activation, Gru, GruDirection, GruShapeError};
 use ndarray::{Array1, Array2};
 use std::collections::{HashMap, HashSet};
 use tract_onnx::pb::{self, ModelProto, NodeProto, ValueInfoProto};
@@ -21,6 +21,12 @@ pub enum SplitError {
     /// The graph is not of the shape the runtime can split.
     #[error("{0}")]
     Unsupported(String),
+}
+
+impl From<GruShapeError> for SplitError {
+    fn from(e: GruShapeError) -> Self {
+        SplitError::Unsupported(e.to_string())
+    }
 }
 
 /// The output of the GRU node the rest of the network reads.
@@ -412,12 +418,9 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             acts[2 * d],
             acts[2 * d + 1],
             reverse,
-        ));
+        )?);
     }
-    let gru = Gru {
-        directions,
-        linear_before_reset: lbr,
-    };
+    let gru = Gru::new(directions, lbr)?;
 
     // Pre: ancestors of X. Post: ancestors of the output, stopping at the GRU's outputs.
     let producer = producers(graph);

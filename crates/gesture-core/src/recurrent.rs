@@ -84,30 +84,42 @@ fn simd_tanh(x: f32x8) -> f32x8 {
     f32x8::ONE - f32x8::splat(2.0) / (e + f32x8::ONE)
 }
 
-/// The weights of one direction of a GRU, in ONNX's gate order z, r, h.
+/// Weights of a GRU that do not fit together (the message says which).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("GRU weights do not fit together: {0}")]
+pub struct GruShapeError(String);
+
+/// The weights of one direction of a GRU, in ONNX's gate order z, r, h, with the transposed
+/// copies the batched products use. The fields are private and set only by
+/// [`GruDirection::new`], so the copies always match the weights.
 #[derive(Debug, Clone)]
 pub struct GruDirection {
     /// Input weights `[3H, I]`.
-    pub w: Array2<f32>,
+    w: Array2<f32>,
     /// Recurrent weights `[3H, H]`.
-    pub r: Array2<f32>,
+    r: Array2<f32>,
     /// Input bias `[3H]`.
-    pub wb: Array1<f32>,
+    wb: Array1<f32>,
     /// Recurrent bias `[3H]`.
-    pub rb: Array1<f32>,
+    rb: Array1<f32>,
     /// Gate activation f (z and r).
-    pub f: Activation,
+    f: Activation,
     /// Candidate activation g (h).
-    pub g: Activation,
+    g: Activation,
     /// Runs from the last step to the first.
-    pub reverse: bool,
+    reverse: bool,
+    /// `R_zrᵀ` `[H, 2H]`: the recurrent weights of the z and r gates, transposed.
     rzr_t: Array2<f32>,
+    /// `R_hᵀ` `[H, H]`: the candidate's recurrent weights, transposed.
     rh_t: Array2<f32>,
+    /// `Wᵀ` `[I, 3H]`.
     w_t: Array2<f32>,
 }
 
 impl GruDirection {
-    /// Prepares one direction (transposes the weights once for the batched products).
+    /// Prepares one direction from input weights `w` `[3H, I]`, recurrent weights `r`
+    /// `[3H, H]` and biases `wb`, `rb` `[3H]` (gate order z, r, h), checking that the shapes
+    /// agree, and transposes the weights once for the batched products.
     pub fn new(
         w: Array2<f32>,
         r: Array2<f32>,
@@ -116,12 +128,27 @@ impl GruDirection {
         f: Activation,
         g: Activation,
         reverse: bool,
-    ) -> Self {
+    ) -> Result<Self, GruShapeError> {
         let h = r.ncols();
+        let bad = |what: String| Err(GruShapeError(what));
+        if r.nrows() != 3 * h {
+            return bad(format!("R is {:?}, expected [3H, H]", r.dim()));
+        }
+        if w.nrows() != 3 * h {
+            return bad(format!("W is {:?}, expected [{}, I]", w.dim(), 3 * h));
+        }
+        if wb.len() != 3 * h || rb.len() != 3 * h {
+            return bad(format!(
+                "biases of {} and {} values, expected {} each",
+                wb.len(),
+                rb.len(),
+                3 * h
+            ));
+        }
         let rzr_t = r.slice(s![..2 * h, ..]).t().as_standard_layout().to_owned();
         let rh_t = r.slice(s![2 * h.., ..]).t().as_standard_layout().to_owned();
         let w_t = w.t().as_standard_layout().to_owned();
-        Self {
+        Ok(Self {
             w,
             r,
             wb,
@@ -132,12 +159,17 @@ impl GruDirection {
             rzr_t,
             rh_t,
             w_t,
-        }
+        })
     }
 
     /// Hidden size H.
     pub fn hidden(&self) -> usize {
         self.r.ncols()
+    }
+
+    /// Input size I.
+    pub fn input(&self) -> usize {
+        self.w.ncols()
     }
 }
 
@@ -145,12 +177,49 @@ impl GruDirection {
 #[derive(Debug, Clone)]
 pub struct Gru {
     /// One or two directions (forward first).
-    pub directions: Vec<GruDirection>,
+    directions: Vec<GruDirection>,
     /// ONNX `linear_before_reset`.
-    pub linear_before_reset: bool,
+    linear_before_reset: bool,
 }
 
 impl Gru {
+    /// A layer of one or two `directions` of the same hidden and input sizes, with ONNX's
+    /// `linear_before_reset`.
+    pub fn new(
+        directions: Vec<GruDirection>,
+        linear_before_reset: bool,
+    ) -> Result<Self, GruShapeError> {
+        let Some(first) = directions.first() else {
+            return Err(GruShapeError("no directions".into()));
+        };
+        if directions.len() > 2 {
+            return Err(GruShapeError(format!(
+                "{} directions, at most 2",
+                directions.len()
+            )));
+        }
+        let (h, i) = (first.hidden(), first.input());
+        if let Some(d) = directions
+            .iter()
+            .find(|d| d.hidden() != h || d.input() != i)
+        {
+            return Err(GruShapeError(format!(
+                "directions of hidden × input sizes {h} × {i} and {} × {}",
+                d.hidden(),
+                d.input()
+            )));
+        }
+        Ok(Self {
+            directions,
+            linear_before_reset,
+        })
+    }
+
+    /// The directions (forward first).
+    pub fn directions(&self) -> &[GruDirection] {
+        &self.directions
+    }
+
     /// Hidden size.
     pub fn hidden(&self) -> usize {
         self.directions[0].hidden()
@@ -158,7 +227,7 @@ impl Gru {
 
     /// Input size.
     pub fn input(&self) -> usize {
-        self.directions[0].w.ncols()
+        self.directions[0].input()
     }
 
     /// The input projections `x·Wᵀ + Wb` of every frame, per direction: `[T, 3H]` each.
@@ -390,11 +459,9 @@ mod tests {
                 f,
                 Activation::Tanh,
                 reverse,
-            );
-            let gru = Gru {
-                directions: vec![d.clone()],
-                linear_before_reset: lbr,
-            };
+            )
+            .expect("shapes fit");
+            let gru = Gru::new(vec![d.clone()], lbr).expect("one direction");
             let x = pseudo(t, inp, 5);
             let gx = gru.project(x.view());
             let starts: Vec<usize> = (0..=t - len).collect();
@@ -431,12 +498,10 @@ mod tests {
             Activation::Sigmoid,
             Activation::Tanh,
             false,
-        );
+        )
+        .expect("shapes fit");
         for lbr in [false, true] {
-            let gru = Gru {
-                directions: vec![d.clone()],
-                linear_before_reset: lbr,
-            };
+            let gru = Gru::new(vec![d.clone()], lbr).expect("one direction");
             assert!(gru.is_causal());
             let gx = gru.project(pseudo(t, inp, 15).view());
             let whole = gru.sequence(&gx);
@@ -458,11 +523,37 @@ mod tests {
             assert_eq!(row, t);
             assert_eq!(state.as_slice(), whole.row(t - 1).as_slice().unwrap());
         }
-        let backward = Gru {
-            directions: vec![GruDirection { reverse: true, ..d }],
-            linear_before_reset: false,
-        };
+        let backward = GruDirection::new(d.w, d.r, d.wb, d.rb, d.f, d.g, true).expect("fit");
+        let backward = Gru::new(vec![backward], false).expect("one direction");
         assert!(!backward.is_causal());
+    }
+
+    #[test]
+    fn weights_that_do_not_fit_are_refused() {
+        let (inp, hid) = (6, 4);
+        let bias = || Array1::<f32>::zeros(3 * hid);
+        let direction = |w: Array2<f32>, r: Array2<f32>, b: Array1<f32>| {
+            GruDirection::new(
+                w,
+                r,
+                b,
+                bias(),
+                Activation::Sigmoid,
+                Activation::Tanh,
+                false,
+            )
+        };
+        let w = || pseudo(3 * hid, inp, 21);
+        let r = || pseudo(3 * hid, hid, 22);
+        assert!(direction(w(), r(), bias()).is_ok());
+        assert!(direction(pseudo(3 * hid + 1, inp, 21), r(), bias()).is_err());
+        assert!(direction(w(), pseudo(3 * hid, hid + 1, 22), bias()).is_err());
+        assert!(direction(w(), r(), Array1::zeros(2 * hid)).is_err());
+        let d = direction(w(), r(), bias()).expect("fit");
+        let other = direction(pseudo(3 * hid, inp + 1, 23), r(), bias()).expect("fit");
+        assert!(Gru::new(vec![], false).is_err());
+        assert!(Gru::new(vec![d.clone(), other], false).is_err());
+        assert!(Gru::new(vec![d.clone(), d.clone(), d], false).is_err());
     }
 
     #[test]
