@@ -244,11 +244,38 @@ fn attr<'a>(node: &'a NodeProto, name: &str) -> Option<&'a pb::AttributeProto> {
 }
 
 /// Splits `model` at its single GRU node.
+///
+/// The steps, in the order their errors are reported: find the GRU (`find_gru`), check the
+/// network's interface (`check_interface`) and the GRU's unsupported inputs
+/// (`check_gru_inputs`), read its weights (`read_gru`), divide the other nodes between the two
+/// sides (`partition`), and build the graphs before (`frame_wise_graph`) and after
+/// (`head_graph`) it.
 pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     let graph = model
         .graph
         .as_ref()
         .ok_or_else(|| SplitError::Parse("no graph".into()))?;
+    let gi = find_gru(graph)?;
+    let gru_node = &graph.node[gi];
+    check_interface(graph)?;
+    let consts = constants(graph);
+    check_gru_inputs(graph, &consts, gru_node)?;
+    let (gru, batch_first) = read_gru(model, &consts, gru_node)?;
+    let parts = partition(graph, gi)?;
+    let pre = frame_wise_graph(model, &parts);
+    let post = head_graph(model, &parts);
+    Ok(SplitGraph {
+        pre,
+        pre_output: parts.x_name.to_string(),
+        gru,
+        batch_first,
+        post,
+        post_input: parts.post_input,
+    })
+}
+
+/// The index of the graph's one GRU node.
+fn find_gru(graph: &pb::GraphProto) -> Result<usize, SplitError> {
     let grus: Vec<usize> = graph
         .node
         .iter()
@@ -259,15 +286,20 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     if grus.len() != 1 {
         return Err(SplitError::GruCount(grus.len()));
     }
-    let gi = grus[0];
-    let gru_node = &graph.node[gi];
-    if graph
+    Ok(grus[0])
+}
+
+/// The graph's inputs that are not initializers: the inputs a caller feeds.
+fn fed_inputs(graph: &pb::GraphProto) -> impl Iterator<Item = &ValueInfoProto> {
+    graph
         .input
         .iter()
         .filter(|i| !graph.initializer.iter().any(|t| t.name == i.name))
-        .count()
-        != 1
-    {
+}
+
+/// The network must have exactly one fed input and one output.
+fn check_interface(graph: &pb::GraphProto) -> Result<(), SplitError> {
+    if fed_inputs(graph).count() != 1 {
         return Err(SplitError::Unsupported(
             "the speech network must have exactly one input".into(),
         ));
@@ -277,8 +309,11 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             "the speech network must have exactly one output".into(),
         ));
     }
+    Ok(())
+}
 
-    // Constants: initializers and Constant nodes, by name.
+/// The constants of `graph` by name: its initializers and the values of its Constant nodes.
+fn constants(graph: &pb::GraphProto) -> HashMap<&str, &pb::TensorProto> {
     let mut consts: HashMap<&str, &pb::TensorProto> = graph
         .initializer
         .iter()
@@ -294,28 +329,30 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             }
         }
     }
-    let input_of = |k: usize| gru_node.input.get(k).filter(|s| !s.is_empty());
-    let weight = |k: usize, what: &str| -> Result<(Vec<usize>, Vec<f32>), SplitError> {
-        let name = input_of(k)
-            .ok_or_else(|| SplitError::Unsupported(format!("the GRU has no {what} input")))?;
-        match consts.get(name.as_str()) {
-            Some(t) => tensor_f32(t),
-            // The dynamo exporter reorders PyTorch's gates with Slice/Concat of the weights.
-            None => fold_constant(model, name).ok_or_else(|| {
-                SplitError::Unsupported(format!(
-                    "the GRU's {what} ('{name}') is not computed from constants alone"
-                ))
-            }),
-        }
-    };
-    if input_of(4).is_some() {
+    consts
+}
+
+/// Input `k` of `node`, unless it is absent or left empty (ONNX's way of omitting an optional
+/// input).
+fn node_input(node: &NodeProto, k: usize) -> Option<&String> {
+    node.input.get(k).filter(|s| !s.is_empty())
+}
+
+/// Refuses what the kernel does not implement: `sequence_lens`, an initial state that is not
+/// provably zero, and `clip`.
+fn check_gru_inputs(
+    graph: &pb::GraphProto,
+    consts: &HashMap<&str, &pb::TensorProto>,
+    gru_node: &NodeProto,
+) -> Result<(), SplitError> {
+    if node_input(gru_node, 4).is_some() {
         return Err(SplitError::Unsupported(
             "GRU sequence_lens inputs are not supported".into(),
         ));
     }
     // PyTorch's exporters always pass an initial state, computed as zeros of the batch's shape.
-    if let Some(h0) = input_of(5) {
-        if !is_zero(graph, &consts, h0) {
+    if let Some(h0) = node_input(gru_node, 5) {
+        if !is_zero(graph, consts, h0) {
             return Err(SplitError::Unsupported(format!(
                 "the GRU's initial_h ('{h0}') is not provably zero; only a zero initial state is \
                  supported"
@@ -327,14 +364,46 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             "the GRU 'clip' attribute is not supported".into(),
         ));
     }
+    Ok(())
+}
+
+/// The shape and values of the GRU's weight input `k` (`what` names it in messages): a
+/// constant, or a tensor folded from constants.
+fn gru_weight(
+    model: &ModelProto,
+    consts: &HashMap<&str, &pb::TensorProto>,
+    gru_node: &NodeProto,
+    k: usize,
+    what: &str,
+) -> Result<(Vec<usize>, Vec<f32>), SplitError> {
+    let name = node_input(gru_node, k)
+        .ok_or_else(|| SplitError::Unsupported(format!("the GRU has no {what} input")))?;
+    match consts.get(name.as_str()) {
+        Some(t) => tensor_f32(t),
+        // The dynamo exporter reorders PyTorch's gates with Slice/Concat of the weights.
+        None => fold_constant(model, name).ok_or_else(|| {
+            SplitError::Unsupported(format!(
+                "the GRU's {what} ('{name}') is not computed from constants alone"
+            ))
+        }),
+    }
+}
+
+/// The GRU node's attributes and weights, checked against each other, as our kernel's [`Gru`],
+/// and whether the node reads its input batch first (`layout = 1`).
+fn read_gru(
+    model: &ModelProto,
+    consts: &HashMap<&str, &pb::TensorProto>,
+    gru_node: &NodeProto,
+) -> Result<(Gru, bool), SplitError> {
     let hidden = attr(gru_node, "hidden_size").map(|a| a.i as usize);
     let direction = attr(gru_node, "direction")
         .map(|a| String::from_utf8_lossy(&a.s).into_owned())
         .unwrap_or_else(|| "forward".into());
     let lbr = attr(gru_node, "linear_before_reset").is_some_and(|a| a.i != 0);
     let batch_first = attr(gru_node, "layout").is_some_and(|a| a.i != 0);
-    let (wd, w) = weight(1, "W")?;
-    let (rd, r) = weight(2, "R")?;
+    let (wd, w) = gru_weight(model, consts, gru_node, 1, "W")?;
+    let (rd, r) = gru_weight(model, consts, gru_node, 2, "R")?;
     if wd.len() != 3 || rd.len() != 3 || wd[1] % 3 != 0 {
         return Err(SplitError::Unsupported(format!(
             "GRU W {wd:?} / R {rd:?} have unexpected shapes"
@@ -347,9 +416,9 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             "GRU hidden_size {hidden:?} does not match W {wd:?} and R {rd:?}"
         )));
     }
-    let b = match input_of(3) {
+    let b = match node_input(gru_node, 3) {
         Some(_) => {
-            let (bd, b) = weight(3, "B")?;
+            let (bd, b) = gru_weight(model, consts, gru_node, 3, "B")?;
             if bd != [dirs, 2 * h3] {
                 return Err(SplitError::Unsupported(format!("GRU B has shape {bd:?}")));
             }
@@ -367,6 +436,32 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             "GRU direction '{direction}' with {dirs} weight sets"
         )));
     }
+    let acts = gru_activations(gru_node, dirs)?;
+    let mut directions = Vec::with_capacity(dirs);
+    for d in 0..dirs {
+        let wm = Array2::from_shape_vec((h3, inp), w[d * h3 * inp..(d + 1) * h3 * inp].to_vec())
+            .expect("sizes checked");
+        let rm = Array2::from_shape_vec((h3, h), r[d * h3 * h..(d + 1) * h3 * h].to_vec())
+            .expect("sizes checked");
+        let bd = &b[d * 2 * h3..(d + 1) * 2 * h3];
+        let reverse = direction == "reverse" || d == 1;
+        directions.push(GruDirection::new(
+            wm,
+            rm,
+            Array1::from(bd[..h3].to_vec()),
+            Array1::from(bd[h3..].to_vec()),
+            acts[2 * d],
+            acts[2 * d + 1],
+            reverse,
+        )?);
+    }
+    Ok((Gru::new(directions, lbr)?, batch_first))
+}
+
+/// The gate (f) and candidate (g) activations of each of `dirs` directions, in that order:
+/// ONNX's `activations` with their `activation_alpha` / `activation_beta`, Sigmoid and Tanh when
+/// not given.
+fn gru_activations(gru_node: &NodeProto, dirs: usize) -> Result<Vec<Activation>, SplitError> {
     let names: Vec<String> = attr(gru_node, "activations")
         .map(|a| {
             a.strings
@@ -402,47 +497,61 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             acts.push(act);
         }
     }
-    let mut directions = Vec::with_capacity(dirs);
-    for d in 0..dirs {
-        let wm = Array2::from_shape_vec((h3, inp), w[d * h3 * inp..(d + 1) * h3 * inp].to_vec())
-            .expect("sizes checked");
-        let rm = Array2::from_shape_vec((h3, h), r[d * h3 * h..(d + 1) * h3 * h].to_vec())
-            .expect("sizes checked");
-        let bd = &b[d * 2 * h3..(d + 1) * 2 * h3];
-        let reverse = direction == "reverse" || d == 1;
-        directions.push(GruDirection::new(
-            wm,
-            rm,
-            Array1::from(bd[..h3].to_vec()),
-            Array1::from(bd[h3..].to_vec()),
-            acts[2 * d],
-            acts[2 * d + 1],
-            reverse,
-        )?);
-    }
-    let gru = Gru::new(directions, lbr)?;
+    Ok(acts)
+}
 
-    // Pre: ancestors of X. Post: ancestors of the output, stopping at the GRU's outputs.
-    let producer = producers(graph);
-    let x_name = input_of(0).ok_or_else(|| SplitError::Unsupported("the GRU has no X".into()))?;
-    let ancestors = |roots: &[&str], stop: &HashSet<&str>| -> Vec<usize> {
-        let mut seen = HashSet::new();
-        let mut stack: Vec<&str> = roots.to_vec();
-        while let Some(t) = stack.pop() {
-            if stop.contains(t) {
-                continue;
-            }
-            if let Some(&i) = producer.get(t) {
-                if seen.insert(i) {
-                    stack.extend(graph.node[i].input.iter().map(String::as_str));
-                }
+/// How the nodes other than the GRU divide between its two sides.
+struct Partition<'g> {
+    /// The nodes that compute the GRU's input `X`, in graph order.
+    pre_nodes: Vec<usize>,
+    /// The fed graph input, which the frame-wise part reads.
+    graph_input: &'g ValueInfoProto,
+    /// Name of the GRU's input `X`.
+    x_name: &'g str,
+    /// The nodes between the GRU's output and the graph output, in graph order.
+    post_nodes: Vec<usize>,
+    /// Which GRU output the head reads.
+    post_input: GruOutput,
+    /// Name of that output.
+    gru_out_name: &'g str,
+    /// Name of the graph output.
+    out_name: &'g str,
+}
+
+/// The nodes (in graph order) that `roots` depend on, not looking past tensors in `stop`.
+fn ancestors(
+    graph: &pb::GraphProto,
+    producer: &HashMap<&str, usize>,
+    roots: &[&str],
+    stop: &HashSet<&str>,
+) -> Vec<usize> {
+    let mut seen = HashSet::new();
+    let mut stack: Vec<&str> = roots.to_vec();
+    while let Some(t) = stack.pop() {
+        if stop.contains(t) {
+            continue;
+        }
+        if let Some(&i) = producer.get(t) {
+            if seen.insert(i) {
+                stack.extend(graph.node[i].input.iter().map(String::as_str));
             }
         }
-        let mut v: Vec<usize> = seen.into_iter().collect();
-        v.sort_unstable();
-        v
-    };
-    let pre_nodes = ancestors(&[x_name.as_str()], &HashSet::new());
+    }
+    let mut v: Vec<usize> = seen.into_iter().collect();
+    v.sort_unstable();
+    v
+}
+
+/// Divides the nodes around the GRU node `gi`: the frame-wise part is every ancestor of `X`;
+/// the head every ancestor of the graph output, stopping at the GRU's outputs. Refuses graphs
+/// where the sides mix: the GRU feeding its own input, the output depending on the GRU other
+/// than through `Y` or `Y_h` (or on both, or on neither), or the head reading the graph input.
+fn partition(graph: &pb::GraphProto, gi: usize) -> Result<Partition<'_>, SplitError> {
+    let gru_node = &graph.node[gi];
+    let producer = producers(graph);
+    let x_name: &str = node_input(gru_node, 0)
+        .ok_or_else(|| SplitError::Unsupported("the GRU has no X".into()))?;
+    let pre_nodes = ancestors(graph, &producer, &[x_name], &HashSet::new());
     if pre_nodes.contains(&gi) {
         return Err(SplitError::Unsupported(
             "the GRU feeds its own input".into(),
@@ -460,7 +569,7 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
         .map(String::as_str);
     let stop: HashSet<&str> = y.into_iter().chain(y_h).collect();
     let out_name = graph.output[0].name.as_str();
-    let post_nodes = ancestors(&[out_name], &stop);
+    let post_nodes = ancestors(graph, &producer, &[out_name], &stop);
     if post_nodes.contains(&gi) {
         return Err(SplitError::Unsupported(
             "the output depends on the GRU's weights".into(),
@@ -487,11 +596,9 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
             ))
         }
     };
-    let graph_input = graph
-        .input
-        .iter()
-        .find(|i| !graph.initializer.iter().any(|t| t.name == i.name))
-        .expect("counted above");
+    let graph_input = fed_inputs(graph)
+        .next()
+        .expect("counted by check_interface");
     for &i in &post_nodes {
         if graph.node[i].input.iter().any(|s| s == &graph_input.name) {
             return Err(SplitError::Unsupported(
@@ -503,34 +610,44 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
         GruOutput::Final => y_h.expect("read above"),
         GruOutput::Sequence => y.expect("read above"),
     };
-    let pre = subgraph(
+    Ok(Partition {
+        pre_nodes,
+        graph_input,
+        x_name,
+        post_nodes,
+        post_input,
+        gru_out_name,
+        out_name,
+    })
+}
+
+/// The frame-wise part: from the graph input to the GRU's `X`.
+fn frame_wise_graph(model: &ModelProto, parts: &Partition<'_>) -> ModelProto {
+    subgraph(
         model,
-        &pre_nodes,
-        vec![graph_input.clone()],
+        &parts.pre_nodes,
+        vec![parts.graph_input.clone()],
         vec![ValueInfoProto {
-            name: x_name.clone(),
+            name: parts.x_name.to_string(),
             ..Default::default()
         }],
-    );
-    let post_rank = match post_input {
+    )
+}
+
+/// The head: from the GRU output it reads (a float input of that output's rank) to the graph
+/// output.
+fn head_graph(model: &ModelProto, parts: &Partition<'_>) -> ModelProto {
+    let post_rank = match parts.post_input {
         GruOutput::Final => 3,
         GruOutput::Sequence => 4,
     };
-    let post = subgraph(
+    subgraph(
         model,
-        &post_nodes,
-        vec![float_input(gru_out_name, post_rank)],
+        &parts.post_nodes,
+        vec![float_input(parts.gru_out_name, post_rank)],
         vec![ValueInfoProto {
-            name: out_name.to_string(),
+            name: parts.out_name.to_string(),
             ..Default::default()
         }],
-    );
-    Ok(SplitGraph {
-        pre,
-        pre_output: x_name.clone(),
-        gru,
-        batch_first,
-        post,
-        post_input,
-    })
+    )
 }
