@@ -63,7 +63,7 @@ fn run(plan: &Plan, shape: &[usize], data: &[f32]) -> Result<(Vec<usize>, Vec<f3
 }
 
 /// A plain feed-forward graph with one `[batch, in]` input and one `[batch, out]` output.
-pub struct Dense {
+pub(crate) struct Dense {
     plan: Plan,
     input: usize,
     output: usize,
@@ -71,7 +71,11 @@ pub struct Dense {
 
 impl Dense {
     /// Prepares `proto` for `[batch, input]` inputs.
-    pub fn new(proto: &ModelProto, input: usize, output: usize) -> Result<Self, NetworkError> {
+    pub(crate) fn new(
+        proto: &ModelProto,
+        input: usize,
+        output: usize,
+    ) -> Result<Self, NetworkError> {
         Ok(Self {
             plan: plan(proto, &[None, Some(input)])?,
             input,
@@ -81,7 +85,7 @@ impl Dense {
 
     /// Runs the graph on every row of `x`, [`CHUNK`] rows at a time: the rows are independent,
     /// and an hour of frames at once would hold every layer's activations for all of them.
-    pub fn run(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
+    pub(crate) fn run(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         if x.ncols() != self.input {
             return Err(NetworkError::Shape(format!(
                 "input has {} columns, not {}",
@@ -120,7 +124,7 @@ impl Dense {
 }
 
 /// The speech network split at its GRU.
-pub struct SpeechNet {
+pub(crate) struct SpeechNet {
     pre: Option<Plan>,
     input: usize,
     gru: Gru,
@@ -135,7 +139,11 @@ const CHUNK: usize = 512;
 
 impl SpeechNet {
     /// Splits and prepares `proto` for `input` feature columns and `output` result columns.
-    pub fn new(proto: &ModelProto, input: usize, output: usize) -> Result<Self, NetworkError> {
+    pub(crate) fn new(
+        proto: &ModelProto,
+        input: usize,
+        output: usize,
+    ) -> Result<Self, NetworkError> {
         let sg = split(proto)?;
         if sg.batch_first {
             return Err(NetworkError::Shape(
@@ -164,7 +172,7 @@ impl SpeechNet {
     }
 
     /// Which GRU output the head reads: windows (`Final`) or whole sequences (`Sequence`).
-    pub fn reads(&self) -> GruOutput {
+    pub(crate) fn reads(&self) -> GruOutput {
         self.post_input
     }
 
@@ -199,7 +207,7 @@ impl SpeechNet {
 
     /// Outputs for every window of `len` frames of `padded` (`[T + len − 1, input]`), sharing
     /// the frame-wise work: window `i` covers padded frames `i .. i + len`.
-    pub fn windows(
+    pub(crate) fn windows(
         &self,
         padded: ArrayView2<f32>,
         len: usize,
@@ -223,7 +231,7 @@ impl SpeechNet {
 
     /// The same outputs computed window by window, each from scratch: the reference that the
     /// shared computation must equal.
-    pub fn windows_naive(
+    pub(crate) fn windows_naive(
         &self,
         padded: ArrayView2<f32>,
         len: usize,
@@ -241,14 +249,14 @@ impl SpeechNet {
     }
 
     /// Length of the recurrent state that [`SpeechNet::sequence_from`] carries between pieces.
-    pub fn state_len(&self) -> usize {
+    pub(crate) fn state_len(&self) -> usize {
         self.gru.directions().len() * self.gru.hidden()
     }
 
     /// [`SpeechNet::sequence`] on the next frames of a sequence, continuing from `state`
     /// (zeros, [`SpeechNet::state_len`] long, at the start): the outputs of pieces run one
     /// after another equal those of one run over the whole. Needs a forward-only GRU.
-    pub fn sequence_from(
+    pub(crate) fn sequence_from(
         &self,
         x: ArrayView2<f32>,
         state: &mut [f32],
@@ -278,7 +286,7 @@ impl SpeechNet {
     /// One output per frame of `x` from a causal pass over the whole sequence (Aud2Motion).
     /// A forward-only GRU runs [`CHUNK`] frames at a time, carrying its state, so that a long
     /// recording's input projections are never held whole.
-    pub fn sequence(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
+    pub(crate) fn sequence(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         if self.gru.is_causal() && x.nrows() > CHUNK {
             let mut state = vec![0.0; self.state_len()];
             let mut out = Array2::<f32>::zeros((x.nrows(), self.output));

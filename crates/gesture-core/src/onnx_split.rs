@@ -31,7 +31,7 @@ impl From<GruShapeError> for SplitError {
 
 /// The output of the GRU node the rest of the network reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum GruOutput {
+pub(crate) enum GruOutput {
     /// `Y`: every step's hidden state `[seq, dirs, batch, H]`.
     Sequence,
     /// `Y_h`: the final hidden state `[dirs, batch, H]`.
@@ -39,19 +39,17 @@ pub enum GruOutput {
 }
 
 /// A speech network split at its GRU node.
-pub struct SplitGraph {
-    /// Nodes from the graph input to the GRU's `X` (output named by `pre_output`).
-    pub pre: ModelProto,
-    /// Name of the tensor fed to the GRU.
-    pub pre_output: String,
+pub(crate) struct SplitGraph {
+    /// Nodes from the graph input to the GRU's `X`.
+    pub(crate) pre: ModelProto,
     /// The GRU.
-    pub gru: Gru,
+    pub(crate) gru: Gru,
     /// Whether the GRU reads its input as `[batch, seq, feature]` (`layout = 1`).
-    pub batch_first: bool,
+    pub(crate) batch_first: bool,
     /// Nodes from the GRU's output to the graph output.
-    pub post: ModelProto,
+    pub(crate) post: ModelProto,
     /// Which GRU output `post` reads.
-    pub post_input: GruOutput,
+    pub(crate) post_input: GruOutput,
 }
 
 /// A float32 graph input of `rank` symbolic axes (the runtime fixes the shape when loading).
@@ -78,7 +76,7 @@ fn float_input(name: &str, rank: usize) -> ValueInfoProto {
 
 /// Decodes ONNX bytes. Weights kept in external files are refused: a bundle's graphs carry
 /// their weights, and nothing but the graph files and `bundle.json` is read.
-pub fn parse(bytes: &[u8]) -> Result<ModelProto, SplitError> {
+pub(crate) fn parse(bytes: &[u8]) -> Result<ModelProto, SplitError> {
     use tract_onnx::prelude::Framework;
     let model = tract_onnx::onnx()
         .proto_model_for_read(&mut &bytes[..])
@@ -250,7 +248,7 @@ fn attr<'a>(node: &'a NodeProto, name: &str) -> Option<&'a pb::AttributeProto> {
 /// (`check_gru_inputs`), read its weights (`read_gru`), divide the other nodes between the two
 /// sides (`partition`), and build the graphs before (`frame_wise_graph`) and after
 /// (`head_graph`) it.
-pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
+pub(crate) fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     let graph = model
         .graph
         .as_ref()
@@ -266,7 +264,6 @@ pub fn split(model: &ModelProto) -> Result<SplitGraph, SplitError> {
     let post = head_graph(model, &parts);
     Ok(SplitGraph {
         pre,
-        pre_output: parts.x_name.to_string(),
         gru,
         batch_first,
         post,

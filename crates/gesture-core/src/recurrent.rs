@@ -8,7 +8,7 @@ use wide::f32x8;
 
 /// A gate activation of the ONNX recurrent operators.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Activation {
+pub(crate) enum Activation {
     /// `1 / (1 + e^−x)`.
     Sigmoid,
     /// `tanh(x)`.
@@ -26,7 +26,7 @@ pub enum Activation {
 
 impl Activation {
     /// Parses an ONNX activation name, taking its α/β from `params` when it has any.
-    pub fn from_onnx(name: &str, params: &mut impl Iterator<Item = f32>) -> Option<Self> {
+    pub(crate) fn from_onnx(name: &str, params: &mut impl Iterator<Item = f32>) -> Option<Self> {
         match name.to_ascii_lowercase().as_str() {
             "sigmoid" => Some(Activation::Sigmoid),
             "tanh" => Some(Activation::Tanh),
@@ -52,7 +52,7 @@ impl Activation {
 
     /// Applies the activation to every value in place, eight at a time in SIMD lanes for the
     /// sigmoid and tanh (their exponentials were a third of the paper-size network's time).
-    pub fn apply_slice(self, xs: &mut [f32]) {
+    pub(crate) fn apply_slice(self, xs: &mut [f32]) {
         let lanes = |xs: &mut [f32], f: fn(f32x8) -> f32x8| {
             let mut chunks = xs.chunks_exact_mut(8);
             for c in &mut chunks {
@@ -87,13 +87,13 @@ fn simd_tanh(x: f32x8) -> f32x8 {
 /// Weights of a GRU that do not fit together (the message says which).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("GRU weights do not fit together: {0}")]
-pub struct GruShapeError(String);
+pub(crate) struct GruShapeError(String);
 
 /// The weights of one direction of a GRU, in ONNX's gate order z, r, h, with the transposed
 /// copies the batched products use. The fields are private and set only by
 /// [`GruDirection::new`], so the copies always match the weights.
 #[derive(Debug, Clone)]
-pub struct GruDirection {
+pub(crate) struct GruDirection {
     /// Input weights `[3H, I]`.
     w: Array2<f32>,
     /// Recurrent weights `[3H, H]`.
@@ -120,7 +120,7 @@ impl GruDirection {
     /// Prepares one direction from input weights `w` `[3H, I]`, recurrent weights `r`
     /// `[3H, H]` and biases `wb`, `rb` `[3H]` (gate order z, r, h), checking that the shapes
     /// agree, and transposes the weights once for the batched products.
-    pub fn new(
+    pub(crate) fn new(
         w: Array2<f32>,
         r: Array2<f32>,
         wb: Array1<f32>,
@@ -163,19 +163,19 @@ impl GruDirection {
     }
 
     /// Hidden size H.
-    pub fn hidden(&self) -> usize {
+    pub(crate) fn hidden(&self) -> usize {
         self.r.ncols()
     }
 
     /// Input size I.
-    pub fn input(&self) -> usize {
+    pub(crate) fn input(&self) -> usize {
         self.w.ncols()
     }
 }
 
 /// A (uni- or bidirectional) GRU layer.
 #[derive(Debug, Clone)]
-pub struct Gru {
+pub(crate) struct Gru {
     /// One or two directions (forward first).
     directions: Vec<GruDirection>,
     /// ONNX `linear_before_reset`.
@@ -185,7 +185,7 @@ pub struct Gru {
 impl Gru {
     /// A layer of one or two `directions` of the same hidden and input sizes, with ONNX's
     /// `linear_before_reset`.
-    pub fn new(
+    pub(crate) fn new(
         directions: Vec<GruDirection>,
         linear_before_reset: bool,
     ) -> Result<Self, GruShapeError> {
@@ -216,22 +216,22 @@ impl Gru {
     }
 
     /// The directions (forward first).
-    pub fn directions(&self) -> &[GruDirection] {
+    pub(crate) fn directions(&self) -> &[GruDirection] {
         &self.directions
     }
 
     /// Hidden size.
-    pub fn hidden(&self) -> usize {
+    pub(crate) fn hidden(&self) -> usize {
         self.directions[0].hidden()
     }
 
     /// Input size.
-    pub fn input(&self) -> usize {
+    pub(crate) fn input(&self) -> usize {
         self.directions[0].input()
     }
 
     /// The input projections `x·Wᵀ + Wb` of every frame, per direction: `[T, 3H]` each.
-    pub fn project(&self, x: ArrayView2<f32>) -> Vec<Array2<f32>> {
+    pub(crate) fn project(&self, x: ArrayView2<f32>) -> Vec<Array2<f32>> {
         self.directions
             .iter()
             .map(|d| {
@@ -246,7 +246,12 @@ impl Gru {
     /// Final hidden states of `starts.len()` windows of `len` frames, window `b` covering
     /// projected frames `starts[b] .. starts[b] + len`, starting from zero state. Returns
     /// `[directions, B, H]` flattened as ONNX's `Y_h`.
-    pub fn final_states(&self, gx: &[Array2<f32>], starts: &[usize], len: usize) -> Vec<f32> {
+    pub(crate) fn final_states(
+        &self,
+        gx: &[Array2<f32>],
+        starts: &[usize],
+        len: usize,
+    ) -> Vec<f32> {
         let b = starts.len();
         let hid = self.hidden();
         let mut out = Vec::with_capacity(self.directions.len() * b * hid);
@@ -264,14 +269,14 @@ impl Gru {
 
     /// All hidden states of one sequence (batch 1) over the projected frames: `[T, dirs·H]`,
     /// as ONNX's `Y` with the direction axis folded into the columns.
-    pub fn sequence(&self, gx: &[Array2<f32>]) -> Array2<f32> {
+    pub(crate) fn sequence(&self, gx: &[Array2<f32>]) -> Array2<f32> {
         let mut state = vec![0.0; self.directions.len() * self.hidden()];
         self.run(gx, &mut state)
     }
 
     /// Whether every direction runs forward in time, so the layer can be run causally in
     /// pieces ([`Gru::sequence_from`]).
-    pub fn is_causal(&self) -> bool {
+    pub(crate) fn is_causal(&self) -> bool {
         self.directions.iter().all(|d| !d.reverse)
     }
 
@@ -279,7 +284,7 @@ impl Gru {
     /// `state` (`[dirs·H]`, zeros at the start) and leaving the last hidden state there, so
     /// running pieces one after another equals one run over the whole. `[T, dirs·H]` as
     /// [`Gru::sequence`]. Panics if a direction runs backwards (check [`Gru::is_causal`]).
-    pub fn sequence_from(&self, gx: &[Array2<f32>], state: &mut [f32]) -> Array2<f32> {
+    pub(crate) fn sequence_from(&self, gx: &[Array2<f32>], state: &mut [f32]) -> Array2<f32> {
         assert!(self.is_causal(), "a backward GRU cannot run in pieces");
         self.run(gx, state)
     }

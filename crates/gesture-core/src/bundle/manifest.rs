@@ -9,9 +9,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Component, Path};
 
 /// The manifest format name every bundle declares.
-pub const FORMAT: &str = "gesture-bundle";
+pub(crate) const FORMAT: &str = "gesture-bundle";
 /// The manifest version this runtime reads.
-pub const VERSION: u32 = 1;
+pub(crate) const VERSION: u32 = 1;
 
 /// The three systems of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -29,9 +29,9 @@ pub enum System {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Manifest {
-    /// Always [`FORMAT`].
+    /// Always `gesture-bundle`.
     pub format: String,
-    /// Manifest version ([`VERSION`]).
+    /// Manifest version (1, the one this runtime reads).
     pub version: u32,
     /// Model name.
     pub name: String,
@@ -113,7 +113,7 @@ pub enum Dim {
 
 impl Dim {
     /// The fixed size, if any.
-    pub fn fixed(&self) -> Option<usize> {
+    pub(crate) fn fixed(&self) -> Option<usize> {
         match self {
             Dim::Fixed(n) => Some(*n),
             Dim::Symbol(_) => None,
@@ -160,11 +160,11 @@ pub struct JointSpec {
 
 impl MotionLayout {
     /// Number of position columns.
-    pub fn position_dims(&self) -> usize {
+    pub(crate) fn position_dims(&self) -> usize {
         self.joints.len() * 3
     }
     /// Number of output columns of the network (positions, plus velocities when present).
-    pub fn output_dims(&self) -> usize {
+    pub(crate) fn output_dims(&self) -> usize {
         if self.columns == "positions+velocities" {
             self.position_dims() * 2
         } else {
@@ -176,7 +176,7 @@ impl MotionLayout {
 impl MotionLayout {
     /// The output skeleton for writing BVH: the root carries position and rotation channels,
     /// every other joint ZXY rotations; leaf joints get an End Site along their bone.
-    pub fn skeleton(&self) -> Result<Skeleton, SkeletonError> {
+    pub(crate) fn skeleton(&self) -> Result<Skeleton, SkeletonError> {
         let rot = [Channel::Zrotation, Channel::Xrotation, Channel::Yrotation];
         let mut joints: Vec<Joint> = self
             .joints

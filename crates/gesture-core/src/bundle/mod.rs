@@ -16,7 +16,7 @@ use tract_onnx::pb::{self, ModelProto};
 
 /// Largest ONNX file a bundle may hold by default (bytes); bigger files are refused before
 /// reading.
-pub const MAX_ONNX_BYTES: u64 = 512 << 20;
+pub(crate) const MAX_ONNX_BYTES: u64 = 512 << 20;
 
 /// Bounds on the bundles a runtime loads (files from other people); every one can be raised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -198,12 +198,12 @@ impl Bundle {
     }
 
     /// The speech network (SpeechE, or the whole Aud2Pose / Aud2Motion network).
-    pub fn speech(&self) -> &SpeechNet {
+    pub(crate) fn speech(&self) -> &SpeechNet {
         &self.speech
     }
 
     /// The motion decoder MotionD (aud2repr2pose only).
-    pub fn decoder(&self) -> Option<&Dense> {
+    pub(crate) fn decoder(&self) -> Option<&Dense> {
         self.decoder.as_ref()
     }
 

@@ -92,7 +92,7 @@ fn int_values(t: &pb::TensorProto) -> Vec<i64> {
 }
 
 /// Checks `graph` and its subgraphs.
-pub fn check_graph(graph: &pb::GraphProto, max_elements: u64) -> Result<(), String> {
+pub(crate) fn check_graph(graph: &pb::GraphProto, max_elements: u64) -> Result<(), String> {
     let mut consts: HashMap<&str, &pb::TensorProto> = HashMap::new();
     for t in &graph.initializer {
         check_stored(t, "initializer", max_elements)?;

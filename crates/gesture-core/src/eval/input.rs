@@ -86,7 +86,7 @@ pub fn load_sequence(path: &Path, default_fps: f64) -> Result<Sequence, EvalErro
 }
 
 /// [`load_sequence`] with BVH files read within `limits`.
-pub fn load_sequence_with(
+pub(crate) fn load_sequence_with(
     path: &Path,
     default_fps: f64,
     limits: &BvhLimits,
@@ -333,14 +333,14 @@ fn apply_sidecar(
 }
 
 /// The pairing key of a file: its name without the extension.
-pub fn base_name(path: &Path) -> String {
+pub(crate) fn base_name(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()
 }
 
 /// Expands directories into their `.npy` / `.bvh` files (sorted); files are kept as given.
-pub fn collect_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
+pub(crate) fn collect_inputs(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
     let mut out = Vec::new();
     for p in paths {
         if p.is_dir() {

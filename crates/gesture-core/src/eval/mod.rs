@@ -35,8 +35,7 @@ mod scoring;
 
 pub use error::EvalError;
 pub use input::{
-    base_name, collect_inputs, load_clip, load_clip_with, load_sequence, load_sequence_with,
-    load_set, load_set_with, Clip, Sequence,
+    load_clip, load_clip_with, load_sequence, load_set, load_set_with, Clip, Sequence,
 };
 pub use options::{BinSpec, EvalOptions};
 pub use report::{

@@ -36,13 +36,13 @@ impl Default for CcaOptions {
 /// A sequence reduced to whitened principal-component scores, ready to be correlated with
 /// another; build it once per reference sequence and reuse it for every system.
 #[derive(Debug, Clone)]
-pub struct PrincipalBasis {
+pub(crate) struct PrincipalBasis {
     scores: Array2<f64>,
 }
 
 impl PrincipalBasis {
     /// Centres `x` (`[frames, dims]`), keeps its leading principal components and whitens them.
-    pub fn new(x: ArrayView2<'_, f64>, options: &CcaOptions) -> Result<Self> {
+    pub(crate) fn new(x: ArrayView2<'_, f64>, options: &CcaOptions) -> Result<Self> {
         let (frames, dims) = x.dim();
         if dims == 0 {
             return Err(MetricsError::Degenerate(
@@ -98,13 +98,8 @@ impl PrincipalBasis {
         })
     }
 
-    /// Number of components kept.
-    pub fn components(&self) -> usize {
-        self.scores.ncols()
-    }
-
     /// First canonical correlation with `other` (same frame count), in [0, 1].
-    pub fn canonical_correlation(&self, other: &PrincipalBasis) -> Result<f64> {
+    pub(crate) fn canonical_correlation(&self, other: &PrincipalBasis) -> Result<f64> {
         if self.scores.nrows() != other.scores.nrows() {
             return Err(MetricsError::ShapeMismatch {
                 left: self.scores.dim(),

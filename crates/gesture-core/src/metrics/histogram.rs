@@ -31,7 +31,7 @@ impl Bins {
 
     /// The paper's bins: 0–20 cm/s in 1 cm/s steps (the original's 0–1 cm/frame, step 0.05, at
     /// 20 fps). `per_frame_fps` gives them in cm/frame at that frame rate instead.
-    pub fn paper(per_frame_fps: Option<f64>) -> Self {
+    pub(crate) fn paper(per_frame_fps: Option<f64>) -> Self {
         let max = match per_frame_fps {
             Some(fps) if fps > 0.0 => 20.0 / fps,
             _ => 20.0,
@@ -45,14 +45,14 @@ impl Bins {
 
     /// Bins from 0 to the `q`-th percentile of `values` (the reference's speeds), so the
     /// histogram covers the data rather than a fixed range.
-    pub fn covering(values: &[f64], q: f64, count: usize) -> Result<Self> {
+    pub(crate) fn covering(values: &[f64], q: f64, count: usize) -> Result<Self> {
         let mut sorted = values.to_vec();
         let top = percentile(&mut sorted, q)?;
         Bins::new(0.0, top, count)
     }
 
     /// The `count + 1` bin edges, as `numpy.linspace(min, max, count + 1)` computes them.
-    pub fn edges(&self) -> Vec<f64> {
+    pub(crate) fn edges(&self) -> Vec<f64> {
         let step = (self.max - self.min) / self.count as f64;
         let mut edges: Vec<f64> = (0..=self.count)
             .map(|i| i as f64 * step + self.min)
@@ -70,20 +70,20 @@ impl Bins {
 
 /// Counts of values per bin plus the number of values that fell outside the range.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Histogram {
+pub(crate) struct Histogram {
     /// The bins.
-    pub bins: Bins,
+    pub(crate) bins: Bins,
     /// Count per bin.
-    pub counts: Vec<u64>,
+    pub(crate) counts: Vec<u64>,
     /// Values below `bins.min`, above `bins.max`, or not finite.
-    pub outside: u64,
+    pub(crate) outside: u64,
     #[serde(skip)]
     edges: Vec<f64>,
 }
 
 impl Histogram {
     /// An empty histogram over `bins`.
-    pub fn new(bins: Bins) -> Self {
+    pub(crate) fn new(bins: Bins) -> Self {
         Histogram {
             bins,
             counts: vec![0; bins.count],
@@ -93,7 +93,7 @@ impl Histogram {
     }
 
     /// An histogram over `bins` of `values`.
-    pub fn of(bins: Bins, values: impl IntoIterator<Item = f64>) -> Self {
+    pub(crate) fn of(bins: Bins, values: impl IntoIterator<Item = f64>) -> Self {
         let mut h = Histogram::new(bins);
         h.extend(values);
         h
@@ -101,7 +101,7 @@ impl Histogram {
 
     /// Adds values, binning as `numpy.histogram` does (index from the scaled value, then
     /// corrected against the edges so a value on an edge goes to the bin it starts).
-    pub fn extend(&mut self, values: impl IntoIterator<Item = f64>) {
+    pub(crate) fn extend(&mut self, values: impl IntoIterator<Item = f64>) {
         let n = self.bins.count;
         let span = self.bins.max - self.bins.min;
         for v in values {
@@ -120,7 +120,7 @@ impl Histogram {
     }
 
     /// Adds the counts of `other`, which must share the bins.
-    pub fn merge(&mut self, other: &Histogram) -> Result<()> {
+    pub(crate) fn merge(&mut self, other: &Histogram) -> Result<()> {
         if other.bins != self.bins {
             return Err(MetricsError::HistogramLength {
                 left: self.bins.count,
@@ -135,12 +135,12 @@ impl Histogram {
     }
 
     /// Values that fell inside the bins.
-    pub fn inside(&self) -> u64 {
+    pub(crate) fn inside(&self) -> u64 {
         self.counts.iter().sum()
     }
 
     /// Fraction of all values added that fell outside the bins (0 when none were added).
-    pub fn outside_fraction(&self) -> f64 {
+    pub(crate) fn outside_fraction(&self) -> f64 {
         let total = self.inside() + self.outside;
         if total == 0 {
             0.0
@@ -150,7 +150,7 @@ impl Histogram {
     }
 
     /// Relative frequency per bin (counts over the values inside, summing to 1).
-    pub fn relative_frequencies(&self) -> Result<Vec<f64>> {
+    pub(crate) fn relative_frequencies(&self) -> Result<Vec<f64>> {
         let inside = self.inside();
         if inside == 0 {
             return Err(MetricsError::EmptyHistogram);
@@ -163,7 +163,7 @@ impl Histogram {
     }
 
     /// Hellinger distance to `other` (same bins), each normalised first.
-    pub fn hellinger(&self, other: &Histogram) -> Result<f64> {
+    pub(crate) fn hellinger(&self, other: &Histogram) -> Result<f64> {
         hellinger(
             &self.relative_frequencies()?,
             &other.relative_frequencies()?,
@@ -173,7 +173,7 @@ impl Histogram {
 
 /// Hellinger distance `sqrt(1 − Σ sqrt(p_i q_i))` between two histograms with the same bins,
 /// each normalised to sum 1 first: 0 for identical, 1 for disjoint histograms.
-pub fn hellinger(p: &[f64], q: &[f64]) -> Result<f64> {
+pub(crate) fn hellinger(p: &[f64], q: &[f64]) -> Result<f64> {
     if p.len() != q.len() {
         return Err(MetricsError::HistogramLength {
             left: p.len(),
@@ -195,7 +195,7 @@ pub fn hellinger(p: &[f64], q: &[f64]) -> Result<f64> {
 
 /// The `q`-th percentile (0..=100) with linear interpolation between order statistics, as
 /// `numpy.percentile`'s default method; reorders `values` in place (partial selection, O(n)).
-pub fn percentile(values: &mut [f64], q: f64) -> Result<f64> {
+pub(crate) fn percentile(values: &mut [f64], q: f64) -> Result<f64> {
     let n = values.len();
     if n == 0 || !(0.0..=100.0).contains(&q) || values.iter().any(|v| v.is_nan()) {
         return Err(MetricsError::Percentile { q, n });

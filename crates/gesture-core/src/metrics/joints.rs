@@ -35,7 +35,7 @@ impl JointSet {
     }
 
     /// Short label for tables and JSON: `all`, `elbows`, `wrists` or the names joined by `,`.
-    pub fn label(&self) -> String {
+    pub(crate) fn label(&self) -> String {
         match self {
             JointSet::All => "all".into(),
             JointSet::Elbows => "elbows".into(),
@@ -45,7 +45,7 @@ impl JointSet {
     }
 
     /// The joint names this set asks for; `None` for [`JointSet::All`].
-    pub fn names(&self) -> Option<Vec<String>> {
+    pub(crate) fn names(&self) -> Option<Vec<String>> {
         match self {
             JointSet::All => None,
             JointSet::Elbows => Some(vec!["LeftForeArm".into(), "RightForeArm".into()]),
@@ -56,7 +56,11 @@ impl JointSet {
 
     /// Indices of this set's joints in a sequence of `joint_count` joints named `names`.
     /// A name matches exactly or after a `prefix:` (so `mixamorig:LeftHand` is `LeftHand`).
-    pub fn resolve(&self, names: Option<&[String]>, joint_count: usize) -> Result<Vec<usize>> {
+    pub(crate) fn resolve(
+        &self,
+        names: Option<&[String]>,
+        joint_count: usize,
+    ) -> Result<Vec<usize>> {
         let Some(wanted) = self.names() else {
             return Ok((0..joint_count).collect());
         };
@@ -88,7 +92,7 @@ impl JointSet {
 }
 
 /// The columns of `joints` (x, y, z each) of a `[frames, joints * 3]` array, in that order.
-pub fn select_joints(positions: ArrayView2<'_, f64>, joints: &[usize]) -> Array2<f64> {
+pub(crate) fn select_joints(positions: ArrayView2<'_, f64>, joints: &[usize]) -> Array2<f64> {
     let columns: Vec<usize> = joints
         .iter()
         .flat_map(|&j| [3 * j, 3 * j + 1, 3 * j + 2])

@@ -5,7 +5,7 @@ use super::{MetricsError, Result};
 use ndarray::{s, Array2, ArrayView2};
 
 /// Number of joints in a `[frames, joints * 3]` array.
-pub fn joint_count(positions: ArrayView2<'_, f64>) -> Result<usize> {
+pub(crate) fn joint_count(positions: ArrayView2<'_, f64>) -> Result<usize> {
     let columns = positions.ncols();
     if !columns.is_multiple_of(3) {
         return Err(MetricsError::NotXyz { columns });
@@ -15,7 +15,10 @@ pub fn joint_count(positions: ArrayView2<'_, f64>) -> Result<usize> {
 
 /// Euclidean norms of the `order`-th finite difference per joint: `[frames - order, joints]`,
 /// in cm per frameᵒʳᵈᵉʳ (no fps scaling).
-pub fn difference_norms(positions: ArrayView2<'_, f64>, order: usize) -> Result<Array2<f64>> {
+pub(crate) fn difference_norms(
+    positions: ArrayView2<'_, f64>,
+    order: usize,
+) -> Result<Array2<f64>> {
     let joints = joint_count(positions)?;
     let frames = positions.nrows();
     if frames <= order {

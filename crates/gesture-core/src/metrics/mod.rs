@@ -14,11 +14,15 @@ mod position_error;
 mod stats;
 mod unit;
 
-pub use cca::{first_canonical_correlation, CcaOptions, PrincipalBasis};
-pub use histogram::{hellinger, percentile, Bins, Histogram};
-pub use joints::{select_joints, JointSet};
-pub use kinematics::{difference_norms, joint_count, mean_derivative_norm};
-pub use position_error::{average_position_error, mean_absolute_error};
+pub(crate) use cca::PrincipalBasis;
+pub use cca::{first_canonical_correlation, CcaOptions};
+pub use histogram::Bins;
+pub(crate) use histogram::Histogram;
+pub(crate) use joints::select_joints;
+pub use joints::JointSet;
+pub(crate) use kinematics::difference_norms;
+pub use kinematics::mean_derivative_norm;
+pub(crate) use position_error::{average_position_error, mean_absolute_error};
 pub use stats::MeanStd;
 pub use unit::{Derivative, TimeBase, Unit};
 

@@ -22,7 +22,7 @@ fn check_pair(reference: ArrayView2<'_, f64>, predicted: ArrayView2<'_, f64>) ->
 }
 
 /// APE: mean over frames and joints of the Euclidean distance `‖g_kt − ĝ_kt‖₂` (cm).
-pub fn average_position_error(
+pub(crate) fn average_position_error(
     reference: ArrayView2<'_, f64>,
     predicted: ArrayView2<'_, f64>,
 ) -> Result<f64> {
@@ -41,7 +41,7 @@ pub fn average_position_error(
 
 /// MAE per coordinate `[x, y, z]`: mean over frames and joints of `|g − ĝ|` of that coordinate (cm).
 /// Their mean is the GENEA tools' single MAE figure.
-pub fn mean_absolute_error(
+pub(crate) fn mean_absolute_error(
     reference: ArrayView2<'_, f64>,
     predicted: ArrayView2<'_, f64>,
 ) -> Result<[f64; 3]> {

@@ -18,7 +18,7 @@ pub struct MeanStd {
 
 impl MeanStd {
     /// Summarises `values`; `None` when there are none.
-    pub fn of(values: &[f64], unit: Unit) -> Option<Self> {
+    pub(crate) fn of(values: &[f64], unit: Unit) -> Option<Self> {
         if values.is_empty() {
             return None;
         }

@@ -35,7 +35,7 @@ pub enum Unit {
 
 impl Unit {
     /// The unit as printed in tables and written to JSON (`"cm/s^2"`, `"1"`, ...).
-    pub fn as_str(self) -> &'static str {
+    pub(crate) fn as_str(self) -> &'static str {
         match self {
             Unit::Cm => "cm",
             Unit::CmPerSecond => "cm/s",
@@ -68,7 +68,7 @@ pub enum Derivative {
 
 impl Derivative {
     /// The order of the finite difference (1, 2 or 3).
-    pub fn order(self) -> usize {
+    pub(crate) fn order(self) -> usize {
         match self {
             Derivative::Speed => 1,
             Derivative::Acceleration => 2,
@@ -91,7 +91,7 @@ pub enum TimeBase {
 
 impl TimeBase {
     /// Factor turning an n-th difference (cm per frameⁿ) into this time base at `fps`.
-    pub fn scale(self, derivative: Derivative, fps: f64) -> f64 {
+    pub(crate) fn scale(self, derivative: Derivative, fps: f64) -> f64 {
         match self {
             TimeBase::PerSecond => fps.powi(derivative.order() as i32),
             TimeBase::PerFrame => 1.0,
@@ -99,7 +99,7 @@ impl TimeBase {
     }
 
     /// The unit of `derivative` in this time base.
-    pub fn unit(self, derivative: Derivative) -> Unit {
+    pub(crate) fn unit(self, derivative: Derivative) -> Unit {
         match (self, derivative) {
             (TimeBase::PerSecond, Derivative::Speed) => Unit::CmPerSecond,
             (TimeBase::PerSecond, Derivative::Acceleration) => Unit::CmPerSecond2,
