@@ -198,7 +198,7 @@ fn streamed(
     };
     let mut stream = Stream::with_config(gen, audio.sample_rate, config)?;
     let piece = ((audio.sample_rate as u64 * ms as u64 / 1000) as usize).max(1);
-    let width = gen.bundle().manifest.motion.position_dims();
+    let width = gen.bundle().manifest().motion.position_dims();
     let mut rows = Vec::new();
     for chunk in audio.samples.chunks(piece) {
         stream.push_into(chunk, &mut rows)?;
@@ -287,7 +287,7 @@ fn one(
         let positions = motion.rows().mapv(|v| v as f32);
         crate::preview::write(
             kind,
-            &gen.bundle().manifest,
+            gen.bundle().manifest(),
             &positions,
             audio,
             output,

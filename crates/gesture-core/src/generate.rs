@@ -203,7 +203,7 @@ impl Generator {
     /// audio (empty for a match).
     pub fn input_warnings(&self, sample_rate: u32, options: &GenerateOptions) -> Vec<String> {
         let mut w = Vec::new();
-        if let Some(sr) = self.bundle.manifest.features.sample_rate {
+        if let Some(sr) = self.bundle.manifest().features.sample_rate {
             if sample_rate < sr {
                 w.push(format!(
                     "the audio is {} Hz but the model was trained on {sr} Hz speech: the band \
@@ -252,7 +252,7 @@ impl Generator {
                 )
             }
             Speech::Features(feats) => {
-                let expected = self.bundle.manifest.features.dims();
+                let expected = self.bundle.manifest().features.dims();
                 if feats.ncols() != expected {
                     return Err(GenerateError::FeatureWidth {
                         expected,
@@ -274,7 +274,7 @@ impl Generator {
         source_rate: Option<u32>,
         options: &GenerateOptions,
     ) -> Result<Motion, GenerateError> {
-        let m = &self.bundle.manifest;
+        let m = &self.bundle.manifest();
         let mut data = positions.mapv(f64::from);
         drop(positions);
         if let Some(post) = options.postprocess(&m.postprocess) {
@@ -296,7 +296,7 @@ impl Generator {
         audio: &Audio,
         options: &GenerateOptions,
     ) -> Result<Features, GenerateError> {
-        let cfg = &self.bundle.manifest.features;
+        let cfg = &self.bundle.manifest().features;
         if let Some(sr) = cfg
             .sample_rate
             .filter(|&sr| options.band_fill && audio.sample_rate < sr)
@@ -322,7 +322,7 @@ impl Generator {
         source: &mut dyn Source,
         options: &GenerateOptions,
     ) -> Result<(Features, gesture_features::source::SignalInfo), GenerateError> {
-        let cfg = &self.bundle.manifest.features;
+        let cfg = &self.bundle.manifest().features;
         match cfg.sample_rate {
             Some(sr) if options.band_fill => {
                 let mut filled = BandFilled::new(Resampled::new(source, sr), DEFAULT_LEVEL_DB)?;
@@ -346,7 +346,7 @@ impl Generator {
     pub fn network_output(&self, feats: ArrayView2<f32>) -> Result<Array2<f32>, GenerateError> {
         let mut x = feats.to_owned();
         self.normalise(&mut x);
-        match self.bundle.manifest.system {
+        match self.bundle.manifest().system {
             System::Aud2motion => self.run_networks(x.view(), None),
             System::Aud2pose | System::Aud2repr2pose => {
                 self.run_networks(self.pad(&x).view(), None)
@@ -362,7 +362,7 @@ impl Generator {
         &self,
         feats: ArrayView2<f32>,
     ) -> Result<Array2<f32>, GenerateError> {
-        let m = &self.bundle.manifest;
+        let m = &self.bundle.manifest();
         let mut x = feats.to_owned();
         self.normalise(&mut x);
         match m.system {
@@ -370,7 +370,7 @@ impl Generator {
             System::Aud2pose | System::Aud2repr2pose => {
                 let code = self
                     .bundle
-                    .speech
+                    .speech()
                     .windows_naive(self.pad(&x).view(), 2 * m.context + 1)?;
                 self.decode(code)
             }
@@ -386,8 +386,8 @@ impl Generator {
         x: ArrayView2<f32>,
         state: Option<&mut [f32]>,
     ) -> Result<Array2<f32>, GenerateError> {
-        let m = &self.bundle.manifest;
-        let speech = &self.bundle.speech;
+        let m = &self.bundle.manifest();
+        let speech = &self.bundle.speech();
         match m.system {
             System::Aud2motion => Ok(match state {
                 Some(state) => speech.sequence_from(x, state)?,
@@ -402,7 +402,7 @@ impl Generator {
 
     /// The motion decoder on speech-encoder codes (Aud2Repr2Pose), or the codes themselves.
     fn decode(&self, code: Array2<f32>) -> Result<Array2<f32>, GenerateError> {
-        match &self.bundle.decoder {
+        match self.bundle.decoder() {
             Some(dec) => Ok(dec.run(code.view())?),
             None => Ok(code),
         }
@@ -410,7 +410,7 @@ impl Generator {
 
     /// Applies the bundle's input normalisation (if any) to feature rows in place.
     pub(crate) fn normalise(&self, x: &mut Array2<f32>) {
-        if let Some(n) = &self.bundle.manifest.input_norm {
+        if let Some(n) = &self.bundle.manifest().input_norm {
             for mut row in x.axis_iter_mut(Axis(0)) {
                 for ((v, mu), sc) in row.iter_mut().zip(&n.mean).zip(&n.scale) {
                     *v = (*v - mu) / sc;
@@ -422,8 +422,8 @@ impl Generator {
     /// The silence feature vector the windows are padded with, normalised.
     pub(crate) fn padding_row(&self) -> Vec<f32> {
         let mut pad = Array2::from_shape_vec(
-            (1, self.bundle.manifest.padding.len()),
-            self.bundle.manifest.padding.clone(),
+            (1, self.bundle.manifest().padding.len()),
+            self.bundle.manifest().padding.clone(),
         )
         .expect("one row");
         self.normalise(&mut pad);
@@ -432,7 +432,7 @@ impl Generator {
 
     /// `C` frames of (normalised) silence on each side of `x`.
     fn pad(&self, x: &Array2<f32>) -> Array2<f32> {
-        let c = self.bundle.manifest.context;
+        let c = self.bundle.manifest().context;
         let pad = self.padding_row();
         let (t, d) = x.dim();
         let mut p = Array2::<f32>::zeros((t + 2 * c, d));
@@ -447,7 +447,7 @@ impl Generator {
 
     /// `y = y_n · scale + mean`, keeping the position columns only.
     pub(crate) fn denormalise(&self, raw: Array2<f32>) -> Array2<f32> {
-        let m = &self.bundle.manifest;
+        let m = &self.bundle.manifest();
         let norm = &m.output_norm;
         let k = m.motion.position_dims();
         // In place when the output is positions only (an hour of them is 40 MB).

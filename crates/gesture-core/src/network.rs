@@ -63,7 +63,7 @@ fn run(plan: &Plan, shape: &[usize], data: &[f32]) -> Result<(Vec<usize>, Vec<f3
 }
 
 /// A plain feed-forward graph with one `[batch, in]` input and one `[batch, out]` output.
-pub struct Dense {
+pub(crate) struct Dense {
     plan: Plan,
     input: usize,
     output: usize,
@@ -71,7 +71,11 @@ pub struct Dense {
 
 impl Dense {
     /// Prepares `proto` for `[batch, input]` inputs.
-    pub fn new(proto: &ModelProto, input: usize, output: usize) -> Result<Self, NetworkError> {
+    pub(crate) fn new(
+        proto: &ModelProto,
+        input: usize,
+        output: usize,
+    ) -> Result<Self, NetworkError> {
         Ok(Self {
             plan: plan(proto, &[None, Some(input)])?,
             input,
@@ -81,7 +85,7 @@ impl Dense {
 
     /// Runs the graph on every row of `x`, [`CHUNK`] rows at a time: the rows are independent,
     /// and an hour of frames at once would hold every layer's activations for all of them.
-    pub fn run(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
+    pub(crate) fn run(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         if x.ncols() != self.input {
             return Err(NetworkError::Shape(format!(
                 "input has {} columns, not {}",
@@ -120,7 +124,7 @@ impl Dense {
 }
 
 /// The speech network split at its GRU.
-pub struct SpeechNet {
+pub(crate) struct SpeechNet {
     pre: Option<Plan>,
     input: usize,
     gru: Gru,
@@ -135,7 +139,11 @@ const CHUNK: usize = 512;
 
 impl SpeechNet {
     /// Splits and prepares `proto` for `input` feature columns and `output` result columns.
-    pub fn new(proto: &ModelProto, input: usize, output: usize) -> Result<Self, NetworkError> {
+    pub(crate) fn new(
+        proto: &ModelProto,
+        input: usize,
+        output: usize,
+    ) -> Result<Self, NetworkError> {
         let sg = split(proto)?;
         if sg.batch_first {
             return Err(NetworkError::Shape(
@@ -147,7 +155,7 @@ impl SpeechNet {
         } else {
             Some(plan(&sg.pre, &[Some(1), None, Some(input)])?)
         };
-        let dirs = sg.gru.directions.len();
+        let dirs = sg.gru.directions().len();
         let post_shape = match sg.post_input {
             GruOutput::Final => vec![Some(dirs), None, Some(sg.gru.hidden())],
             GruOutput::Sequence => vec![None, Some(dirs), Some(1), Some(sg.gru.hidden())],
@@ -164,7 +172,7 @@ impl SpeechNet {
     }
 
     /// Which GRU output the head reads: windows (`Final`) or whole sequences (`Sequence`).
-    pub fn reads(&self) -> GruOutput {
+    pub(crate) fn reads(&self) -> GruOutput {
         self.post_input
     }
 
@@ -199,7 +207,7 @@ impl SpeechNet {
 
     /// Outputs for every window of `len` frames of `padded` (`[T + len − 1, input]`), sharing
     /// the frame-wise work: window `i` covers padded frames `i .. i + len`.
-    pub fn windows(
+    pub(crate) fn windows(
         &self,
         padded: ArrayView2<f32>,
         len: usize,
@@ -213,7 +221,7 @@ impl SpeechNet {
             let gx = self.gru.project(frames.view());
             let starts: Vec<usize> = (0..end - start).collect();
             let states = self.gru.final_states(&gx, &starts, len);
-            let dirs = self.gru.directions.len();
+            let dirs = self.gru.directions().len();
             let y = self.head(states, &[dirs, end - start, self.gru.hidden()])?;
             out.slice_mut(s![start..end, ..]).assign(&y);
             start = end;
@@ -223,7 +231,7 @@ impl SpeechNet {
 
     /// The same outputs computed window by window, each from scratch: the reference that the
     /// shared computation must equal.
-    pub fn windows_naive(
+    pub(crate) fn windows_naive(
         &self,
         padded: ArrayView2<f32>,
         len: usize,
@@ -234,21 +242,21 @@ impl SpeechNet {
             let frames = self.frames(padded.slice(s![i..i + len, ..]))?;
             let gx = self.gru.project(frames.view());
             let states = self.gru.final_states(&gx, &[0], len);
-            let y = self.head(states, &[self.gru.directions.len(), 1, self.gru.hidden()])?;
+            let y = self.head(states, &[self.gru.directions().len(), 1, self.gru.hidden()])?;
             out.row_mut(i).assign(&y.row(0));
         }
         Ok(out)
     }
 
     /// Length of the recurrent state that [`SpeechNet::sequence_from`] carries between pieces.
-    pub fn state_len(&self) -> usize {
-        self.gru.directions.len() * self.gru.hidden()
+    pub(crate) fn state_len(&self) -> usize {
+        self.gru.directions().len() * self.gru.hidden()
     }
 
     /// [`SpeechNet::sequence`] on the next frames of a sequence, continuing from `state`
     /// (zeros, [`SpeechNet::state_len`] long, at the start): the outputs of pieces run one
     /// after another equal those of one run over the whole. Needs a forward-only GRU.
-    pub fn sequence_from(
+    pub(crate) fn sequence_from(
         &self,
         x: ArrayView2<f32>,
         state: &mut [f32],
@@ -278,7 +286,7 @@ impl SpeechNet {
     /// One output per frame of `x` from a causal pass over the whole sequence (Aud2Motion).
     /// A forward-only GRU runs [`CHUNK`] frames at a time, carrying its state, so that a long
     /// recording's input projections are never held whole.
-    pub fn sequence(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
+    pub(crate) fn sequence(&self, x: ArrayView2<f32>) -> Result<Array2<f32>, NetworkError> {
         if self.gru.is_causal() && x.nrows() > CHUNK {
             let mut state = vec![0.0; self.state_len()];
             let mut out = Array2::<f32>::zeros((x.nrows(), self.output));
@@ -296,7 +304,7 @@ impl SpeechNet {
 
     /// The head on every step's hidden states (`[T, dirs·H]`, as ONNX's `Y`).
     fn head_per_step(&self, y: Array2<f32>) -> Result<Array2<f32>, NetworkError> {
-        let (t, dirs, h) = (y.nrows(), self.gru.directions.len(), self.gru.hidden());
+        let (t, dirs, h) = (y.nrows(), self.gru.directions().len(), self.gru.hidden());
         let states = y
             .as_standard_layout()
             .as_slice()

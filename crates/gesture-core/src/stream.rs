@@ -130,7 +130,7 @@ impl<G: Borrow<Generator>> Stream<G> {
             }
         }
         let gen: &Generator = generator.borrow();
-        let m = &gen.bundle().manifest;
+        let m = &gen.bundle().manifest();
         if sample_rate == 0 {
             return Err(bad("the sample rate must be positive".into()));
         }
@@ -147,7 +147,7 @@ impl<G: Borrow<Generator>> Stream<G> {
                 ))
             })?;
         let state = match m.system {
-            System::Aud2motion => vec![0.0; gen.bundle().speech.state_len()],
+            System::Aud2motion => vec![0.0; gen.bundle().speech().state_len()],
             _ => Vec::new(),
         };
         let dims = m.features.dims();
@@ -173,7 +173,7 @@ impl<G: Borrow<Generator>> Stream<G> {
     /// Seconds between a sound arriving and the motion for it being given out, at most: the
     /// network's look-ahead, the feature margin and one hop.
     pub fn latency_s(&self) -> f64 {
-        let m = &self.gen().bundle().manifest;
+        let m = &self.gen().bundle().manifest();
         m.context as f64 / m.fps + self.config.margin_s + self.config.hop_s
     }
 
@@ -248,7 +248,7 @@ impl<G: Borrow<Generator>> Stream<G> {
     }
 
     fn empty(&self) -> Array2<f32> {
-        Array2::zeros((0, self.gen().bundle().manifest.motion.position_dims()))
+        Array2::zeros((0, self.gen().bundle().manifest().motion.position_dims()))
     }
 
     /// First sample of frame `f`.
@@ -303,7 +303,7 @@ impl<G: Borrow<Generator>> Stream<G> {
 
     /// Drops the audio that no frame still to compute needs.
     fn forget_audio(&mut self) {
-        let history = (self.config.history_s * self.gen().bundle().manifest.fps).ceil() as usize;
+        let history = (self.config.history_s * self.gen().bundle().manifest().fps).ceil() as usize;
         let keep_from = self.feat_end.saturating_sub(history) / self.align * self.align;
         if keep_from > self.audio_start {
             let drop = self.sample_of(keep_from) - self.sample_of(self.audio_start);
@@ -315,7 +315,7 @@ impl<G: Borrow<Generator>> Stream<G> {
     /// Runs the network on the frames whose context has arrived (all of them when `last`).
     fn run_network(&mut self, last: bool) -> Result<Array2<f32>, GenerateError> {
         let gen: &Generator = self.generator.borrow();
-        let m = &gen.bundle().manifest;
+        let m = &gen.bundle().manifest();
         let c = m.context;
         let ready = if last || m.system == System::Aud2motion {
             self.feat_end
