@@ -11,7 +11,6 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
 from harness import cli_path, data_dir
 
 ARCTIC = "speech/arctic/arctic_a0007.wav"
@@ -29,7 +28,7 @@ def run_with_umask(umask: int, *args: str | Path) -> None:
         capture_output=True,
         text=True,
         timeout=600,
-        preexec_fn=set_umask,  # noqa: PLW1509 (no threads are started before it runs)
+        preexec_fn=set_umask,
         check=False,
     )
     assert proc.returncode == 0, proc.stderr
