@@ -1,6 +1,9 @@
 //! Bounds on the audio a decoder accepts. Each guards time and memory against hostile or mistaken
 //! files (a header may declare a billion channels or a week of samples); every one can be raised.
 
+use crate::error::{FeatureError, Result};
+use std::path::Path;
+
 /// Limits checked while decoding: against the header first, then against what actually decodes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AudioLimits {
@@ -36,6 +39,40 @@ impl AudioLimits {
         } else {
             n.floor() as usize
         }
+    }
+
+    /// Refuses a stream whose channel count or rate is beyond these limits.
+    pub(crate) fn check_layout(&self, path: &Path, channels: usize, rate: u32) -> Result<()> {
+        if channels > self.max_channels {
+            return Err(FeatureError::Limit {
+                path: path.into(),
+                what: format!("{channels} channels"),
+                setting: "max-channels",
+                limit: self.max_channels.to_string(),
+            });
+        }
+        if rate > self.max_sample_rate {
+            return Err(FeatureError::Limit {
+                path: path.into(),
+                what: format!("a sample rate of {rate} Hz"),
+                setting: "max-sample-rate",
+                limit: format!("{} Hz", self.max_sample_rate),
+            });
+        }
+        Ok(())
+    }
+
+    /// Refuses `frames` mono frames at `rate` when they last longer than these limits allow.
+    pub(crate) fn check_frames(&self, path: &Path, frames: usize, rate: u32) -> Result<()> {
+        if frames > self.max_frames(rate) {
+            return Err(FeatureError::Limit {
+                path: path.into(),
+                what: format!("{:.1} s of audio", frames as f64 / f64::from(rate.max(1))),
+                setting: "max-audio-seconds",
+                limit: format!("{} s", self.max_seconds),
+            });
+        }
+        Ok(())
     }
 }
 
