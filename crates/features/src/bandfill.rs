@@ -83,7 +83,7 @@ pub fn fill_empty_band(samples: &mut [f32], rate: u32, cutoff_hz: f64, level_db:
 
 /// Count and sum of squares of a signal read in pieces, in order (for its RMS).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Energy {
+pub(crate) struct Energy {
     /// Samples added.
     pub n: usize,
     /// Sum of their squares, accumulated in f64 in order.
@@ -107,7 +107,7 @@ impl Energy {
 /// The noise floor for one signal, planned from its [`Energy`]: [`BandFill::apply`] to its
 /// samples in order, in pieces or at once, adds what [`fill_empty_band`] adds.
 #[derive(Clone)]
-pub struct BandFill {
+pub(crate) struct BandFill {
     gain: f64,
     noise: Noise,
     chain: Vec<Biquad>,

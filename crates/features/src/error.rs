@@ -4,8 +4,10 @@ use std::path::PathBuf;
 
 /// Everything that can go wrong while decoding audio or computing features.
 ///
-/// Variants say what the caller can do about it: fix the file, change the configuration, or
-/// report a bug.
+/// Variants say what the caller can do about it: fix the file ([`Malformed`](Self::Malformed),
+/// [`NonFinite`](Self::NonFinite), …), raise a limit ([`Limit`](Self::Limit)), change the
+/// configuration ([`Config`](Self::Config), [`UnsupportedRate`](Self::UnsupportedRate)), give
+/// longer audio ([`TooShort`](Self::TooShort)), or report a bug ([`Internal`](Self::Internal)).
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum FeatureError {
@@ -73,9 +75,45 @@ pub enum FeatureError {
         /// The limit, with its unit.
         limit: String,
     },
-    /// The feature configuration is invalid.
+    /// The feature configuration is invalid in itself, whatever the audio: a parameter out of
+    /// range, pooled rates that do not meet the output rate, JSON that does not parse. Fix the
+    /// configuration.
     #[error("invalid feature configuration: {0}")]
     Config(String),
+    /// The configuration is valid but cannot analyse audio at this sample rate: a window shorter
+    /// than a sample, a frame step that is not a whole number of samples (frames would drift
+    /// against the motion), a band edge above half the rate, a rate too low for the pitch floor.
+    /// Set the configuration's `sample_rate` so that the audio is resampled, or change the
+    /// configuration.
+    #[error("the feature configuration cannot analyse audio at {rate} Hz: {reason}")]
+    UnsupportedRate {
+        /// The sample rate of the audio analysed, in Hz.
+        rate: f64,
+        /// What does not fit.
+        reason: String,
+    },
+    /// A sample rate that is zero, negative or not a number was given with the samples.
+    #[error("the sample rate must be a positive number of Hz, got {rate}")]
+    BadSampleRate {
+        /// The rate given.
+        rate: f64,
+    },
+    /// Audio in memory holds NaN or infinite samples (the decoders refuse such files with
+    /// [`FeatureError::NonFinite`], naming the file). Clean the signal before analysing it.
+    #[error("the audio contains non-finite samples (NaN or infinity) at sample {index}")]
+    NonFiniteSamples {
+        /// Index of the first bad sample.
+        index: usize,
+    },
+    /// An [`Extractor`](crate::Extractor) was given audio at another rate than the one it was
+    /// planned for. Plan another extractor, or resample the audio.
+    #[error("the extractor was planned for audio at {expected} Hz, got audio at {got} Hz")]
+    WrongSampleRate {
+        /// The rate the extractor was planned for.
+        expected: u32,
+        /// The rate of the audio given.
+        got: u32,
+    },
     /// No preset has this name.
     #[error("unknown feature preset '{name}' (known: {known})")]
     UnknownPreset {
@@ -104,6 +142,13 @@ pub enum FeatureError {
     #[error("the audio changed between passes: {reason}")]
     Unstable {
         /// What differed.
+        reason: String,
+    },
+    /// A step of the analysis failed where it cannot fail (an FFT refusing buffers it planned):
+    /// a bug, to be reported.
+    #[error("internal error in the feature analysis (a bug): {reason}")]
+    Internal {
+        /// What failed.
         reason: String,
     },
 }

@@ -5,11 +5,8 @@ use crate::audio::Audio;
 use crate::config::{FeatureBlock, FeatureConfig};
 use crate::deltas::delta;
 use crate::error::{FeatureError, Result};
-use crate::mel::MelPlan;
-use crate::mfcc::MfccPlan;
+use crate::extractor::Extractor;
 use crate::pool::pool;
-use crate::prosody;
-use crate::resample::resample;
 use ndarray::{concatenate, s, Array2, Axis};
 
 /// Features at the output frame rate: `data` is `[frames, dims]`, frame `k` starts at `k / fps`.
@@ -35,32 +32,11 @@ impl Features {
 /// Errors with [`FeatureError::TooShort`] when the audio yields no frame at all (prosody needs at
 /// least three periods of the pitch floor, 40 ms at 75 Hz, and one time step); MFCC and mel
 /// blocks alone give one (zero-padded) frame for any non-empty input.
+///
+/// This plans the whole analysis for one call: to analyse many signals at one rate, plan an
+/// [`Extractor`] once instead (the same features, bit for bit).
 pub fn extract(audio: &Audio, config: &FeatureConfig) -> Result<Features> {
-    config.validate()?;
-    let resampled;
-    let audio = match config.sample_rate {
-        Some(sr) if sr != audio.sample_rate => {
-            resampled = resample(audio, sr)?;
-            &resampled
-        }
-        _ => audio,
-    };
-    if audio.samples.is_empty() {
-        return Err(FeatureError::TooShort {
-            reason: "the audio has no samples".into(),
-        });
-    }
-    let natives = config
-        .blocks
-        .iter()
-        .map(|block| {
-            native_frames(block, audio).map(|frames| Native {
-                frames,
-                pooled: false,
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
-    assemble(config, natives, audio.duration())
+    Extractor::new(config, audio.sample_rate)?.extract(audio)
 }
 
 /// One block's frames at its native rate, or already pooled (by the same arithmetic as
@@ -71,7 +47,7 @@ pub(crate) struct Native {
 }
 
 /// Adds deltas to each block's native frames, pools them to the output rate, concatenates and
-/// cuts to the shortest block: the last steps of [`extract`] and of
+/// cuts to the shortest block: the last steps of [`Extractor::extract`] and of
 /// [`crate::passes::extract_from`].
 pub(crate) fn assemble(
     config: &FeatureConfig,
@@ -116,18 +92,6 @@ pub fn silence_vector(config: &FeatureConfig) -> Result<Vec<f32>> {
     let audio = Audio::new(vec![0.0; rate as usize], rate);
     let f = extract(&audio, config)?;
     Ok(f.data.row(f.frames() / 2).to_vec())
-}
-
-/// One block at its native frame rate, f64.
-fn native_frames(block: &FeatureBlock, audio: &Audio) -> Result<Array2<f64>> {
-    let (x, sr) = (&audio.samples[..], audio.sample_rate);
-    Ok(match block {
-        FeatureBlock::Mfcc(c) => MfccPlan::new(c, sr)?.compute(x),
-        FeatureBlock::MelSpectrogram(c) => MelPlan::new(c, sr)?.compute(x),
-        FeatureBlock::Prosody(c) => prosody::prosody(x, sr, c)?,
-        FeatureBlock::Pitch(c) => prosody::raw_pitch(x, sr, c)?,
-        FeatureBlock::Intensity(c) => prosody::raw_intensity(x, sr, c)?,
-    })
 }
 
 /// Appends the block's deltas (if configured) and names every column.

@@ -6,7 +6,7 @@
 //! Praat's "Get value at time..." with its default cubic interpolation.
 
 use crate::error::{FeatureError, Result};
-use crate::pitch::{check_input, frame_grid};
+use crate::pitch::{check_finite, check_input, frame_grid};
 use crate::sums::{lanes_sum, weighted_power};
 use serde::{Deserialize, Serialize};
 
@@ -119,7 +119,9 @@ fn bessel_i0(x: f64) -> f64 {
 ///
 /// Frames are centred on the signal like Praat's: `floor((duration − 6.4/min_pitch) / time_step)
 /// + 1` of them. Audio shorter than one window (64 ms by default) is an error,
-/// [`FeatureError::TooShort`], as in Praat; invalid parameters give [`FeatureError::Config`].
+/// [`FeatureError::TooShort`], as in Praat; invalid parameters give [`FeatureError::Config`], a
+/// rate that is not positive [`FeatureError::BadSampleRate`] and a NaN or infinite sample
+/// [`FeatureError::NonFiniteSamples`].
 /// Silent windows get [`SILENCE_DB`], never NaN or −∞.
 pub fn intensity_track(
     samples: &[f32],
@@ -142,6 +144,9 @@ pub struct IntensityPlan {
     time_step: f64,
     n_frames: usize,
     t1: f64,
+    /// Window length in seconds (6.4 periods of the minimum pitch).
+    window: f64,
+    min_pitch: f64,
     half: usize,
     weights: Vec<f64>,
     full_weight: f64,
@@ -156,6 +161,18 @@ impl IntensityPlan {
         time_step: f64,
         config: &IntensityConfig,
     ) -> Result<Self> {
+        let mut plan = Self::for_rate(sample_rate, time_step, config)?;
+        plan.set_length(n)?;
+        Ok(plan)
+    }
+
+    /// Plans the analysis at `sample_rate` of signals of any length (the window), checking what
+    /// does not depend on the length; [`track_of`](Self::track_of) then analyses each signal.
+    pub(crate) fn for_rate(
+        sample_rate: f64,
+        time_step: f64,
+        config: &IntensityConfig,
+    ) -> Result<Self> {
         check_input("intensity", &[], sample_rate, time_step)?;
         if !(config.min_pitch.is_finite() && config.min_pitch > 0.0) {
             return Err(FeatureError::Config(format!(
@@ -165,16 +182,6 @@ impl IntensityPlan {
         }
         let dx = 1.0 / sample_rate;
         let window = 6.4 / config.min_pitch;
-        let Some((n_frames, t1)) = frame_grid(n, dx, window, time_step) else {
-            return Err(FeatureError::TooShort {
-                reason: format!(
-                    "intensity analysis needs at least {:.4} s (6.4 periods of {} Hz), got {:.4} s",
-                    window,
-                    config.min_pitch,
-                    n as f64 * dx
-                ),
-            });
-        };
         // Kaiser–Bessel window over ±half, indexed by offset + half.
         let half_duration = 0.5 * window;
         let half = (half_duration / dx).floor() as usize;
@@ -193,16 +200,42 @@ impl IntensityPlan {
             .collect();
         let full_weight = lanes_sum(&weights);
         Ok(Self {
-            n,
+            n: 0,
             dx,
             time_step,
-            n_frames,
-            t1,
+            n_frames: 0,
+            t1: 0.0,
+            window,
+            min_pitch: config.min_pitch,
             half,
             weights,
             full_weight,
             subtract_mean: config.subtract_mean,
         })
+    }
+
+    /// Places the frames on a signal of `n` samples, centred as Praat centres them.
+    fn set_length(&mut self, n: usize) -> Result<()> {
+        let Some((n_frames, t1)) = frame_grid(n, self.dx, self.window, self.time_step) else {
+            return Err(FeatureError::TooShort {
+                reason: format!(
+                    "intensity analysis needs at least {:.4} s (6.4 periods of {} Hz), got {:.4} s",
+                    self.window,
+                    self.min_pitch,
+                    n as f64 * self.dx
+                ),
+            });
+        };
+        (self.n, self.n_frames, self.t1) = (n, n_frames, t1);
+        Ok(())
+    }
+
+    /// The track of `samples`, as [`intensity_track`] gives it at the planned rate, bit for bit.
+    pub(crate) fn track_of(&mut self, samples: &[f32]) -> Result<IntensityTrack> {
+        check_finite(samples)?;
+        self.set_length(samples.len())?;
+        let db = self.frames_range(samples, 0, 0..self.n_frames);
+        Ok(self.track(db))
     }
 
     /// Number of frames.

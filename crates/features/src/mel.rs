@@ -106,24 +106,31 @@ impl MelPlan {
         let hop_exact = config.hop_s * fs;
         let hop = hop_exact.round() as usize;
         if n_fft < 2 || hop == 0 {
-            return Err(FeatureError::Config(format!(
-                "mel window {} s / hop {} s is too short at {sample_rate} Hz",
-                config.n_fft_s, config.hop_s
-            )));
+            return Err(FeatureError::UnsupportedRate {
+                rate: fs,
+                reason: format!(
+                    "the mel window {} s / hop {} s is too short",
+                    config.n_fft_s, config.hop_s
+                ),
+            });
         }
         if (hop as f64 - hop_exact).abs() > 1e-6 * hop_exact {
-            return Err(FeatureError::Config(format!(
-                "a mel hop of {} s is {hop_exact} samples at {sample_rate} Hz, not a whole number: \
-                 frames would drift against the motion; set the configuration's sample_rate \
-                 (e.g. 16000 or 48000)",
-                config.hop_s
-            )));
+            return Err(FeatureError::UnsupportedRate {
+                rate: fs,
+                reason: format!(
+                    "a mel hop of {} s is {hop_exact} samples, not a whole number: frames would \
+                     drift against the motion; set the configuration's sample_rate (e.g. 16000 \
+                     or 48000)",
+                    config.hop_s
+                ),
+            });
         }
         let fmax = config.fmax.unwrap_or(fs / 2.0);
         if fmax > fs / 2.0 + 1e-9 {
-            return Err(FeatureError::Config(format!(
-                "mel fmax {fmax} Hz exceeds half the sample rate ({sample_rate} Hz)"
-            )));
+            return Err(FeatureError::UnsupportedRate {
+                rate: fs,
+                reason: format!("the mel fmax {fmax} Hz exceeds half the sample rate"),
+            });
         }
         let window = (0..n_fft)
             .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos())

@@ -56,25 +56,32 @@ impl MfccPlan {
         let frame_len = round_half_up(config.winlen * fs);
         let frame_step = round_half_up(config.winstep * fs);
         if frame_len == 0 || frame_step == 0 {
-            return Err(FeatureError::Config(format!(
-                "MFCC window {} s / step {} s is shorter than one sample at {sample_rate} Hz",
-                config.winlen, config.winstep
-            )));
+            return Err(FeatureError::UnsupportedRate {
+                rate: fs,
+                reason: format!(
+                    "the MFCC window {} s / step {} s is shorter than one sample",
+                    config.winlen, config.winstep
+                ),
+            });
         }
         let step_exact = config.winstep * fs;
         if (frame_step as f64 - step_exact).abs() > 1e-6 * step_exact.max(1.0) {
-            return Err(FeatureError::Config(format!(
-                "an MFCC step of {} s is {step_exact} samples at {sample_rate} Hz, not a whole \
-                 number: frames would drift against the motion; set the configuration's \
-                 sample_rate (e.g. 16000 or 44100)",
-                config.winstep
-            )));
+            return Err(FeatureError::UnsupportedRate {
+                rate: fs,
+                reason: format!(
+                    "an MFCC step of {} s is {step_exact} samples, not a whole number: frames \
+                     would drift against the motion; set the configuration's sample_rate (e.g. \
+                     16000 or 44100)",
+                    config.winstep
+                ),
+            });
         }
         let highfreq = config.highfreq.unwrap_or(fs / 2.0);
         if highfreq > fs / 2.0 + 1e-9 {
-            return Err(FeatureError::Config(format!(
-                "MFCC highfreq {highfreq} Hz exceeds half the sample rate ({sample_rate} Hz)"
-            )));
+            return Err(FeatureError::UnsupportedRate {
+                rate: fs,
+                reason: format!("the MFCC highfreq {highfreq} Hz exceeds half the sample rate"),
+            });
         }
         let nfft = config.nfft;
         let nfilt = config.nfilt;
@@ -98,9 +105,13 @@ impl MfccPlan {
             let (a, b, c) = (bins[j], bins[j + 1], bins[j + 2]);
             let (ai, bi, ci) = (a as usize, b as usize, c as usize);
             if ci > nbins {
-                return Err(FeatureError::Config(format!(
-                    "MFCC filter {j} reaches FFT bin {ci}, beyond the {nbins} bins of nfft {nfft}"
-                )));
+                return Err(FeatureError::UnsupportedRate {
+                    rate: fs,
+                    reason: format!(
+                        "MFCC filter {j} reaches FFT bin {ci}, beyond the {nbins} bins of nfft \
+                         {nfft}"
+                    ),
+                });
             }
             let mut weights = vec![0.0; ci.saturating_sub(ai)];
             for i in ai..bi {

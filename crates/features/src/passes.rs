@@ -224,11 +224,9 @@ impl FrameRows {
 
 /// The error [`crate::pitch::pitch_track`] and [`crate::intensity::intensity_track`] give for a
 /// non-finite sample.
-fn non_finite(what: &str, index: Option<usize>) -> Result<()> {
+fn non_finite(index: Option<usize>) -> Result<()> {
     match index {
-        Some(index) => Err(FeatureError::Config(format!(
-            "{what}: input sample {index} is NaN or infinite"
-        ))),
+        Some(index) => Err(FeatureError::NonFiniteSamples { index }),
         None => Ok(()),
     }
 }
@@ -248,7 +246,7 @@ impl BlockPass {
             let pitch = match kind {
                 PraatKind::Intensity => None,
                 _ => {
-                    non_finite("pitch", bad)?;
+                    non_finite(bad)?;
                     let plan = PitchPlan::new(n, fs, config.time_step, &config.pitch, peak)?;
                     Some((Box::new(plan), 0))
                 }
@@ -256,7 +254,7 @@ impl BlockPass {
             let intensity = match kind {
                 PraatKind::Pitch => None,
                 _ => {
-                    non_finite("intensity", bad)?;
+                    non_finite(bad)?;
                     let plan = IntensityPlan::new(n, fs, config.time_step, &config.intensity)?;
                     let frames = plan.frames();
                     Some((plan, Vec::with_capacity(frames)))

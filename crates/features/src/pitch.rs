@@ -163,21 +163,22 @@ pub(crate) fn check_input(
     time_step: f64,
 ) -> Result<()> {
     if !(sample_rate.is_finite() && sample_rate > 0.0) {
-        return Err(FeatureError::Config(format!(
-            "{what}: sample rate must be positive, got {sample_rate}"
-        )));
+        return Err(FeatureError::BadSampleRate { rate: sample_rate });
     }
     if !(time_step.is_finite() && time_step > 0.0) {
         return Err(FeatureError::Config(format!(
             "{what}: time step must be positive, got {time_step} s"
         )));
     }
-    if let Some(index) = samples.iter().position(|s| !s.is_finite()) {
-        return Err(FeatureError::Config(format!(
-            "{what}: input sample {index} is NaN or infinite"
-        )));
+    check_finite(samples)
+}
+
+/// Refuses NaN and infinite samples, naming the first.
+pub(crate) fn check_finite(samples: &[f32]) -> Result<()> {
+    match samples.iter().position(|s| !s.is_finite()) {
+        Some(index) => Err(FeatureError::NonFiniteSamples { index }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Tracks the pitch of `samples` (mono, in [-1, 1]) at `sample_rate` with frames every `time_step` s.
@@ -185,8 +186,10 @@ pub(crate) fn check_input(
 /// Frames are placed as Praat places them (see [`PitchTrack`]); their count is
 /// `floor((duration − 3/floor) / time_step) + 1`. Audio shorter than one analysis window
 /// (3 / floor seconds, 40 ms by default) is an error, [`FeatureError::TooShort`], as in Praat.
-/// A sample rate too low for the floor (a window of fewer than 6 samples) or invalid parameters
-/// give [`FeatureError::Config`].
+/// A sample rate too low for the floor (a window of fewer than 6 samples) gives
+/// [`FeatureError::UnsupportedRate`], invalid parameters [`FeatureError::Config`], a rate that is
+/// not positive [`FeatureError::BadSampleRate`] and a NaN or infinite sample
+/// [`FeatureError::NonFiniteSamples`].
 pub fn pitch_track(
     samples: &[f32],
     sample_rate: f64,
@@ -272,27 +275,45 @@ impl PitchPlan {
     ) -> Result<Self> {
         check_input("pitch", &[], sample_rate, time_step)?;
         config.validate()?;
-        let dx = 1.0 / sample_rate;
-        let window = 3.0 / config.floor;
-        let Some((n_frames, t1)) = frame_grid(n, dx, window, time_step) else {
-            return Err(FeatureError::TooShort {
-                reason: format!(
-                    "pitch analysis needs at least {:.4} s (3 periods of the {} Hz floor), got \
-                     {:.4} s",
-                    window,
-                    config.floor,
-                    n as f64 * dx
-                ),
-            });
-        };
+        let (n_frames, t1) = grid(n, sample_rate, time_step, config)?;
+        let mut analyser = FrameAnalyser::new(sample_rate, config)?;
+        analyser.set_signal(n, global_peak);
         Ok(Self {
-            analyser: FrameAnalyser::new(n, sample_rate, config, global_peak)?,
+            analyser,
             candidates: Candidates::new(n_frames, config.max_candidates),
             n_frames,
             t1,
             time_step,
             config: config.clone(),
         })
+    }
+
+    /// Plans the analysis at `sample_rate` of signals of any length, checking what does not
+    /// depend on the length: each signal then goes through [`track_of`](Self::track_of), which
+    /// reuses the FFTs, the window and the candidates' memory.
+    pub(crate) fn for_rate(sample_rate: f64, time_step: f64, config: &PitchConfig) -> Result<Self> {
+        check_input("pitch", &[], sample_rate, time_step)?;
+        config.validate()?;
+        Ok(Self {
+            analyser: FrameAnalyser::new(sample_rate, config)?,
+            candidates: Candidates::new(0, config.max_candidates),
+            n_frames: 0,
+            t1: 0.0,
+            time_step,
+            config: config.clone(),
+        })
+    }
+
+    /// The track of `samples`, as [`pitch_track`] gives it at the planned rate, bit for bit.
+    pub(crate) fn track_of(&mut self, samples: &[f32]) -> Result<PitchTrack> {
+        check_finite(samples)?;
+        let n = samples.len();
+        let (n_frames, t1) = grid(n, self.analyser.sample_rate(), self.time_step, &self.config)?;
+        self.analyser.set_signal(n, global_peak(samples));
+        self.candidates.clear(n_frames);
+        (self.n_frames, self.t1) = (n_frames, t1);
+        self.analyse_range(samples, 0, 0..n_frames)?;
+        Ok(self.track())
     }
 
     /// Number of frames.
@@ -329,6 +350,10 @@ impl PitchPlan {
 
     /// The track along the best path through every frame's candidates.
     pub fn finish(self) -> PitchTrack {
+        self.track()
+    }
+
+    fn track(&self) -> PitchTrack {
         let f0 = path::best_path(&self.candidates, self.time_step, &self.config);
         PitchTrack {
             t1: self.t1,
@@ -336,6 +361,21 @@ impl PitchPlan {
             f0,
         }
     }
+}
+
+/// The frame grid of `n` samples at `sample_rate` ([`frame_grid`] with windows of three floor
+/// periods), or [`FeatureError::TooShort`] when not one window fits.
+fn grid(n: usize, sample_rate: f64, time_step: f64, config: &PitchConfig) -> Result<(usize, f64)> {
+    let dx = 1.0 / sample_rate;
+    let window = 3.0 / config.floor;
+    frame_grid(n, dx, window, time_step).ok_or_else(|| FeatureError::TooShort {
+        reason: format!(
+            "pitch analysis needs at least {:.4} s (3 periods of the {} Hz floor), got {:.4} s",
+            window,
+            config.floor,
+            n as f64 * dx
+        ),
+    })
 }
 
 #[cfg(test)]
@@ -395,7 +435,7 @@ mod tests {
         let cfg = PitchConfig::default();
         assert!(matches!(
             pitch_track(&x, 0.0, 0.005, &cfg),
-            Err(FeatureError::Config(_))
+            Err(FeatureError::BadSampleRate { .. })
         ));
         assert!(matches!(
             pitch_track(&x, 16_000.0, -1.0, &cfg),
@@ -413,7 +453,7 @@ mod tests {
         nan[5] = f32::NAN;
         assert!(matches!(
             pitch_track(&nan, 16_000.0, 0.005, &cfg),
-            Err(FeatureError::Config(_))
+            Err(FeatureError::NonFiniteSamples { index: 5 })
         ));
     }
 
@@ -429,7 +469,11 @@ mod tests {
                 };
                 match pitch_track(&x, rate, 0.01, &config) {
                     Ok(track) => assert!(track.f0.iter().all(|f| f.is_finite() && *f >= 0.0)),
-                    Err(FeatureError::Config(_) | FeatureError::TooShort { .. }) => {}
+                    Err(
+                        FeatureError::Config(_)
+                        | FeatureError::UnsupportedRate { .. }
+                        | FeatureError::TooShort { .. },
+                    ) => {}
                     Err(e) => panic!("unexpected error {e}"),
                 }
             }

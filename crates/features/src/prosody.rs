@@ -4,9 +4,8 @@
 //! in milliseconds. Column order `[intensity, Δintensity, pitch, Δpitch]` as the original code.
 
 use crate::config::ProsodyConfig;
-use crate::error::Result;
-use crate::intensity::{intensity_track, IntensityTrack};
-use crate::pitch::{pitch_track, PitchTrack};
+use crate::intensity::IntensityTrack;
+use crate::pitch::PitchTrack;
 use ndarray::Array2;
 
 /// The sampling grid: `numpy.arange(0, duration − Δ, Δ)`.
@@ -27,23 +26,8 @@ pub struct ProsodyTracks {
     pub intensity: IntensityTrack,
 }
 
-/// Runs both Praat analyses.
-pub fn tracks(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Result<ProsodyTracks> {
-    let fs = sample_rate as f64;
-    Ok(ProsodyTracks {
-        pitch: pitch_track(samples, fs, config.time_step, &config.pitch)?,
-        intensity: intensity_track(samples, fs, config.time_step, &config.intensity)?,
-    })
-}
-
-/// Raw F0 in Hz (0 where unvoiced or undefined) on the sampling grid, as a `[n, 1]` matrix.
-pub fn raw_pitch(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Result<Array2<f64>> {
-    let fs = sample_rate as f64;
-    let track = pitch_track(samples, fs, config.time_step, &config.pitch)?;
-    Ok(raw_pitch_of(&track, samples.len() as f64 / fs, config))
-}
-
-/// [`raw_pitch`] from the track of a signal lasting `duration` seconds.
+/// Raw F0 in Hz (0 where unvoiced or undefined) on the sampling grid of a signal lasting
+/// `duration` seconds, from its track, as a `[n, 1]` matrix.
 pub fn raw_pitch_of(track: &PitchTrack, duration: f64, config: &ProsodyConfig) -> Array2<f64> {
     let times = sample_times(duration, config.time_step);
     Array2::from_shape_fn((times.len(), 1), |(i, _)| {
@@ -51,18 +35,8 @@ pub fn raw_pitch_of(track: &PitchTrack, duration: f64, config: &ProsodyConfig) -
     })
 }
 
-/// Raw intensity in dB (0 where undefined) on the sampling grid, as a `[n, 1]` matrix.
-pub fn raw_intensity(
-    samples: &[f32],
-    sample_rate: u32,
-    config: &ProsodyConfig,
-) -> Result<Array2<f64>> {
-    let fs = sample_rate as f64;
-    let track = intensity_track(samples, fs, config.time_step, &config.intensity)?;
-    Ok(raw_intensity_of(&track, samples.len() as f64 / fs, config))
-}
-
-/// [`raw_intensity`] from the track of a signal lasting `duration` seconds.
+/// Raw intensity in dB (0 where undefined) on the sampling grid of a signal lasting `duration`
+/// seconds, from its track, as a `[n, 1]` matrix.
 pub fn raw_intensity_of(
     track: &IntensityTrack,
     duration: f64,
@@ -77,17 +51,8 @@ pub fn raw_intensity_of(
     })
 }
 
-/// The four normalised prosodic features on the sampling grid, `[n, 4]`.
-pub fn prosody(samples: &[f32], sample_rate: u32, config: &ProsodyConfig) -> Result<Array2<f64>> {
-    let t = tracks(samples, sample_rate, config)?;
-    Ok(prosody_of(
-        &t,
-        samples.len() as f64 / sample_rate as f64,
-        config,
-    ))
-}
-
-/// [`prosody`] from the tracks of a signal lasting `duration` seconds.
+/// The four normalised prosodic features on the sampling grid of a signal lasting `duration`
+/// seconds, from its tracks, `[n, 4]`.
 pub fn prosody_of(t: &ProsodyTracks, duration: f64, config: &ProsodyConfig) -> Array2<f64> {
     let times = sample_times(duration, config.time_step);
     let dt_ms = config.time_step * 1000.0;

@@ -15,15 +15,7 @@ pub fn resample(audio: &Audio, to: u32) -> Result<Audio> {
     if from == to {
         return Ok(audio.clone());
     }
-    let n = audio.samples.len();
-    let mut samples = Vec::with_capacity(output_len(n, from, to));
-    let mut r = StreamResampler::new(from, to)?;
-    let mut keep = |y: &[f32]| {
-        samples.extend_from_slice(y);
-        Ok(())
-    };
-    r.push(&audio.samples, &mut keep)?;
-    r.finish(&mut keep)?;
+    let samples = StreamResampler::new(from, to)?.whole(&audio.samples)?;
     Ok(Audio {
         samples,
         sample_rate: to,
@@ -38,7 +30,7 @@ fn output_len(n: usize, from: u32, to: u32) -> usize {
 
 /// [`resample`] of a signal that arrives in pieces: the samples it hands on, all pieces taken
 /// together, are exactly those of resampling the whole at once.
-pub struct StreamResampler {
+pub(crate) struct StreamResampler {
     from: u32,
     to: u32,
     r: FftFixedInOut<f64>,
@@ -94,6 +86,33 @@ impl StreamResampler {
     /// Ends the input: hands on the rest, so that `round(n · to / from)` samples were given in
     /// all for the `n` taken.
     pub fn finish(mut self, out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
+        self.end(out)
+    }
+
+    /// `x` resampled as a whole, as [`resample`] gives it; the resampler is then ready for the
+    /// next signal, as if new (its filter and FFTs are planned once).
+    pub fn whole(&mut self, x: &[f32]) -> Result<Vec<f32>> {
+        let mut samples = Vec::with_capacity(output_len(x.len(), self.from, self.to));
+        let mut keep = |y: &[f32]| {
+            samples.extend_from_slice(y);
+            Ok(())
+        };
+        let done = self.push(x, &mut keep).and_then(|()| self.end(&mut keep));
+        self.reset();
+        done.map(|()| samples)
+    }
+
+    /// Back to the state of a new resampler.
+    fn reset(&mut self) {
+        self.r.reset();
+        self.staged.clear();
+        self.delay_left = self.r.output_delay();
+        self.taken = 0;
+        self.given = 0;
+    }
+
+    /// [`finish`](Self::finish), leaving the resampler to be [`reset`](Self::reset).
+    fn end(&mut self, out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
         let expected = output_len(self.taken, self.from, self.to);
         debug_assert!(self.given <= expected, "pieces gave more than the whole");
         // As resampling the whole: chunks until the filter's delay and `expected` samples are out.

@@ -1,8 +1,9 @@
 //! Per-frame analysis: windowed autocorrelation and its voiced candidates.
 //!
-//! [`FrameAnalyser`] holds everything planned once per call (the FFTs, the Hann window and its
-//! autocorrelation, the global peak) and the scratch buffers, so analysing a frame allocates
-//! nothing. [`Candidates`] stores every frame's candidate list back to back, in blocks.
+//! [`FrameAnalyser`] holds everything planned once per rate and configuration (the FFTs, the Hann
+//! window and its autocorrelation) and the scratch buffers, so analysing a frame allocates
+//! nothing; the signal's length and global peak are set per signal. [`Candidates`] stores every
+//! frame's candidate list back to back, in blocks.
 
 use std::sync::Arc;
 
@@ -66,6 +67,20 @@ impl Candidates {
             intensities: Vec::with_capacity(n_frames),
             scratch: vec![Candidate::default(); capacity.min(BLOCK)],
         }
+    }
+
+    /// Empties the store for `n_frames` new frames, keeping the memory of its first block.
+    pub fn clear(&mut self, n_frames: usize) {
+        self.blocks.truncate(1);
+        if let Some(first) = self.blocks.first_mut() {
+            first.clear();
+        }
+        self.starts.clear();
+        self.starts.reserve(n_frames);
+        self.counts.clear();
+        self.counts.reserve(n_frames);
+        self.intensities.clear();
+        self.intensities.reserve(n_frames);
     }
 
     /// Frames stored.
@@ -159,22 +174,27 @@ pub(super) struct FrameAnalyser {
 }
 
 fn fft_error(e: impl std::fmt::Display) -> FeatureError {
-    FeatureError::Config(format!("pitch: internal FFT error: {e}"))
+    FeatureError::Internal {
+        reason: format!("pitch: FFT: {e}"),
+    }
 }
 
 impl FrameAnalyser {
-    /// Plans the analysis of `x` (mono) at `sample_rate` with `config`.
-    /// Plans the analysis of a signal of `n` samples whose [`global_peak`] is `global_peak`.
-    pub fn new(n: usize, sample_rate: f64, config: &PitchConfig, global_peak: f64) -> Result<Self> {
+    /// Plans the analysis at `sample_rate` with `config`; [`set_signal`](Self::set_signal) then
+    /// says which signal the frames come from.
+    pub fn new(sample_rate: f64, config: &PitchConfig) -> Result<Self> {
         let dx = 1.0 / sample_rate;
         let periods_per_window = 3.0;
         let raw_len = (periods_per_window / config.floor / dx).floor() as usize;
         let half = (raw_len / 2).saturating_sub(1);
         if half < 2 {
-            return Err(FeatureError::Config(format!(
-                "pitch: a sample rate of {sample_rate} Hz is too low for a {} Hz floor",
-                config.floor
-            )));
+            return Err(FeatureError::UnsupportedRate {
+                rate: sample_rate,
+                reason: format!(
+                    "pitch: three periods of the {} Hz floor span fewer than 6 samples",
+                    config.floor
+                ),
+            });
         }
         let window_len = 2 * half;
         let period_len = (1.0 / dx / config.floor).floor() as usize;
@@ -200,7 +220,7 @@ impl FrameAnalyser {
         let forward = planner.plan_fft_forward(fft_len);
         let inverse = planner.plan_fft_inverse(fft_len);
         let mut analyser = Self {
-            n,
+            n: 0,
             sample_rate,
             dx,
             floor: config.floor,
@@ -212,7 +232,7 @@ impl FrameAnalyser {
             max_lag,
             r_max_lag,
             inv_window_r: vec![0.0; r_max_lag + 1],
-            global_peak,
+            global_peak: 0.0,
             buffer: forward.make_input_vec(),
             spectrum: forward.make_output_vec(),
             scratch_forward: forward.make_scratch_vec(),
@@ -229,6 +249,17 @@ impl FrameAnalyser {
             analyser.inv_window_r[lag] = r0 / analyser.buffer[lag];
         }
         Ok(analyser)
+    }
+
+    /// The sample rate planned for.
+    pub fn sample_rate(&self) -> f64 {
+        self.sample_rate
+    }
+
+    /// Frames to come are from a signal of `n` samples whose [`global_peak`] is `global_peak`.
+    pub fn set_signal(&mut self, n: usize, global_peak: f64) {
+        self.n = n;
+        self.global_peak = global_peak;
     }
 
     /// Replaces the first `window_len` samples of the buffer (the rest must be zero on entry and
