@@ -1,9 +1,12 @@
 //! Feature-extraction throughput on 60 s of real speech (the ZEGGS take, 16 kHz): MFCC,
 //! spectrogram and prosody at the paper's settings, and the `mfcc+prosody` set end to end.
 //! `benches/reference_timing.py` times the Python references on the same audio.
+//!
+//! Then the streaming case: the features of a 2.5 s stretch, as a stream recomputes them every
+//! 0.2 s, by `extract()` (planning everything per call) and by one reused `Extractor`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use gesture::features::{decode_file, extract, preset, Audio};
+use gesture::features::{decode_file, extract, preset, Audio, Extractor};
 use std::path::PathBuf;
 
 fn minute_of_speech() -> Audio {
@@ -22,6 +25,24 @@ fn bench(c: &mut Criterion) {
         let cfg = preset(name).expect("a known preset");
         g.bench_function(name, |b| {
             b.iter(|| extract(&audio, &cfg).expect("features"))
+        });
+    }
+    g.finish();
+
+    let stretch = Audio::new(
+        audio.samples[..5 * audio.sample_rate as usize / 2].to_vec(),
+        audio.sample_rate,
+    );
+    let mut g = c.benchmark_group("features_2.5s_stretch");
+    // mfcc+prosody at the recording's rate; trinity-demo resamples to 44.1 kHz first.
+    for name in ["mfcc+prosody", "trinity-demo"] {
+        let cfg = preset(name).expect("a known preset");
+        g.bench_function(format!("{name}/extract"), |b| {
+            b.iter(|| extract(&stretch, &cfg).expect("features"))
+        });
+        let mut extractor = Extractor::new(&cfg, stretch.sample_rate).expect("a plan");
+        g.bench_function(format!("{name}/extractor"), |b| {
+            b.iter(|| extractor.extract(&stretch).expect("features"))
         });
     }
     g.finish();

@@ -1,5 +1,6 @@
 //! Feature extraction on the real recordings in ../shared/data: alignment with the motion frame
-//! rate, finiteness on silence and very short audio.
+//! rate, finiteness on silence and very short audio, and a planned `Extractor` reused on
+//! stretch after stretch giving what `extract` gives.
 
 use gesture_features::{decode_file, extract, preset, silence_vector, Audio, FeatureError};
 use std::path::PathBuf;
@@ -69,4 +70,83 @@ fn audio_shorter_than_one_window_is_one_padded_frame() {
 fn empty_audio_is_a_clear_error() {
     let e = extract(&Audio::new(vec![], 16_000), &preset("mfcc").unwrap()).unwrap_err();
     assert!(matches!(e, FeatureError::TooShort { .. }), "{e}");
+}
+
+/// Stretches of `audio` as a streaming generator takes them: `len` seconds ending every `hop`
+/// seconds, then a few odd ones (shorter than Praat's window, the whole recording).
+fn stretches(audio: &Audio, len: f64, hop: f64, count: usize) -> Vec<Audio> {
+    let rate = audio.sample_rate as usize;
+    let n = audio.samples.len();
+    let mut out: Vec<Audio> = (1..=count)
+        .map(|k| {
+            let end = ((len + k as f64 * hop) * rate as f64) as usize;
+            let end = end.min(n);
+            let start = end.saturating_sub((len * rate as f64) as usize);
+            Audio::new(audio.samples[start..end].to_vec(), audio.sample_rate)
+        })
+        .collect();
+    // 30 ms: too short for prosody (an error, after which the extractor must still work).
+    out.insert(
+        1,
+        Audio::new(audio.samples[..rate * 3 / 100].to_vec(), audio.sample_rate),
+    );
+    out.push(Audio::new(
+        audio.samples[..n.min(rate * 4)].to_vec(),
+        audio.sample_rate,
+    ));
+    out
+}
+
+#[test]
+fn a_reused_extractor_equals_extract_on_every_stretch_for_every_preset() {
+    use gesture_features::presets::PRESETS;
+    use gesture_features::Extractor;
+    // 16 kHz (no resampling for the paper's presets), 48 kHz and 44.1 kHz stereo.
+    for file in [
+        "speech/arctic/arctic_a0007.wav",
+        "speech/alsa/Front_Center.wav",
+        "speech/trinity/audio3_20sec.wav",
+    ] {
+        let audio = decode_file(data(file)).unwrap();
+        let stretches = stretches(&audio, 2.5, 0.2, 3);
+        for &(name, _) in PRESETS {
+            let config = preset(name).unwrap();
+            let mut extractor = Extractor::new(&config, audio.sample_rate).unwrap();
+            for (i, stretch) in stretches.iter().enumerate() {
+                let what = format!("{file}, {name}, stretch {i} ({:.3} s)", stretch.duration());
+                match (extract(stretch, &config), extractor.extract(stretch)) {
+                    (Ok(a), Ok(b)) => assert_eq!(a, b, "{what}"),
+                    (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{what}"),
+                    (a, b) => panic!("{what}: extract {a:?}, extractor {b:?}"),
+                }
+            }
+        }
+        println!(
+            "{file}: {} presets × {} stretches bit-identical",
+            PRESETS.len(),
+            stretches.len()
+        );
+    }
+}
+
+#[test]
+fn an_extractor_refuses_audio_at_another_rate() {
+    use gesture_features::Extractor;
+    let audio = decode_file(data("speech/arctic/arctic_a0007.wav")).unwrap();
+    let mut extractor = Extractor::new(&preset("trinity-demo").unwrap(), 44_100).unwrap();
+    let e = extractor.extract(&audio).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            FeatureError::WrongSampleRate {
+                expected: 44_100,
+                got: 16_000
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "the extractor was planned for audio at 44100 Hz, got audio at 16000 Hz"
+    );
 }
