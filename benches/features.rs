@@ -3,7 +3,8 @@
 //! `benches/reference_timing.py` times the Python references on the same audio.
 //!
 //! Then the streaming case: the features of a 2.5 s stretch, as a stream recomputes them every
-//! 0.2 s, by `extract()` (planning everything per call) and by one reused `Extractor`.
+//! 0.2 s, by `extract()` (planning everything per call) and by one reused `Extractor`, and what
+//! planning an `Extractor` costs alone.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gesture::features::{decode_file, extract, preset, Audio, Extractor};
@@ -39,6 +40,9 @@ fn bench(c: &mut Criterion) {
         let cfg = preset(name).expect("a known preset");
         g.bench_function(format!("{name}/extract"), |b| {
             b.iter(|| extract(&stretch, &cfg).expect("features"))
+        });
+        g.bench_function(format!("{name}/plan"), |b| {
+            b.iter(|| Extractor::new(&cfg, stretch.sample_rate).expect("a plan"))
         });
         let mut extractor = Extractor::new(&cfg, stretch.sample_rate).expect("a plan");
         g.bench_function(format!("{name}/extractor"), |b| {
