@@ -9,7 +9,7 @@ use gesture_features::bandfill::{fill_empty_band, BandFilled, DEFAULT_LEVEL_DB};
 use gesture_features::resample::{resample, Resampled};
 use gesture_features::source::Source;
 use gesture_features::FileSource;
-use gesture_features::{extract, extract_from, Audio, AudioLimits, FeatureError, Features};
+use gesture_features::{extract_from, Audio, AudioLimits, Extractor, FeatureError, Features};
 use ndarray::{s, Array2, ArrayView2, Axis};
 use std::path::Path;
 
@@ -296,11 +296,39 @@ impl Generator {
         audio: &Audio,
         options: &GenerateOptions,
     ) -> Result<Features, GenerateError> {
-        let cfg = &self.bundle.manifest().features;
-        if let Some(sr) = cfg
+        let mut extractor = self.extractor(audio.sample_rate, options)?;
+        self.features_with(&mut extractor, audio, options)
+    }
+
+    /// Whether audio at `rate` is upsampled and band-filled before analysis.
+    fn band_filled_rate(&self, rate: u32, options: &GenerateOptions) -> Option<u32> {
+        self.bundle
+            .manifest()
+            .features
             .sample_rate
-            .filter(|&sr| options.band_fill && audio.sample_rate < sr)
-        {
+            .filter(|&sr| options.band_fill && rate < sr)
+    }
+
+    /// The bundle's feature analysis planned once for speech at `rate` Hz (for
+    /// [`features_with`](Self::features_with); a stream keeps one).
+    pub fn extractor(
+        &self,
+        rate: u32,
+        options: &GenerateOptions,
+    ) -> Result<Extractor, GenerateError> {
+        let at = self.band_filled_rate(rate, options).unwrap_or(rate);
+        Ok(Extractor::new(&self.bundle.manifest().features, at)?)
+    }
+
+    /// [`features`](Self::features) with an analysis planned by [`extractor`](Self::extractor)
+    /// for `audio`'s rate and the same options: the same features, bit for bit.
+    pub fn features_with(
+        &self,
+        extractor: &mut Extractor,
+        audio: &Audio,
+        options: &GenerateOptions,
+    ) -> Result<Features, GenerateError> {
+        if let Some(sr) = self.band_filled_rate(audio.sample_rate, options) {
             let mut up = resample(audio, sr)?;
             fill_empty_band(
                 &mut up.samples,
@@ -308,9 +336,9 @@ impl Generator {
                 audio.sample_rate as f64 / 2.0,
                 DEFAULT_LEVEL_DB,
             );
-            return Ok(extract(&up, cfg)?);
+            return Ok(extractor.extract(&up)?);
         }
-        Ok(extract(audio, cfg)?)
+        Ok(extractor.extract(audio)?)
     }
 
     /// The bundle's features of the recording `source` reads, computed in passes over it

@@ -103,6 +103,8 @@ pub struct Stream<G: Borrow<Generator>> {
     emitted: usize,
     /// Aud2Motion's recurrent state.
     state: Vec<f32>,
+    /// The feature analysis, planned once for the stream (FFTs, filterbanks, windows).
+    extractor: gesture_features::Extractor,
 }
 
 impl<G: Borrow<Generator>> Stream<G> {
@@ -151,6 +153,11 @@ impl<G: Borrow<Generator>> Stream<G> {
             _ => Vec::new(),
         };
         let dims = m.features.dims();
+        let options = GenerateOptions {
+            band_fill: config.band_fill,
+            ..GenerateOptions::default()
+        };
+        let extractor = gen.extractor(sample_rate, &options)?;
         Ok(Self {
             generator,
             config,
@@ -167,6 +174,7 @@ impl<G: Borrow<Generator>> Stream<G> {
             feat_end: 0,
             emitted: 0,
             state,
+            extractor,
         })
     }
 
@@ -264,7 +272,8 @@ impl<G: Borrow<Generator>> Stream<G> {
             band_fill: self.config.band_fill,
             ..GenerateOptions::default()
         };
-        let feats = match self.gen().features(&audio, &options) {
+        let gen: &Generator = self.generator.borrow();
+        let feats = match gen.features_with(&mut self.extractor, &audio, &options) {
             Ok(f) => f.data,
             // Not yet enough audio for one frame: wait for more.
             Err(GenerateError::Features(FeatureError::TooShort { .. })) if !last => {
