@@ -8,7 +8,8 @@
 //! Sequences run in parallel on `available_parallelism` threads.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use gesture_core::eval::{evaluate, EvalOptions, Sequence, SystemInput};
+use gesture_core::eval::{evaluate, EvalOptions, SystemInput};
+use gesture_core::Motion;
 use ndarray::Array2;
 
 const SEQUENCES: usize = 45;
@@ -26,7 +27,7 @@ fn smooth_motion(seq: usize, phase: f64) -> Array2<f64> {
     })
 }
 
-fn sequences(phase: f64) -> Vec<Sequence> {
+fn sequences(phase: f64) -> Vec<Motion> {
     let names: Vec<String> = (0..JOINTS)
         .map(|j| match j {
             10 => "LeftForeArm".into(),
@@ -37,12 +38,11 @@ fn sequences(phase: f64) -> Vec<Sequence> {
         })
         .collect();
     (0..SEQUENCES)
-        .map(|i| Sequence {
-            name: format!("take{i:02}"),
-            positions: smooth_motion(i, phase),
-            joint_names: Some(names.clone()),
-            fps: 20.0,
-            source: format!("take{i:02}.npy").into(),
+        .map(|i| {
+            Motion::new(smooth_motion(i, phase), 20.0)
+                .and_then(|m| m.with_names(names.clone()))
+                .expect("75 joints, 20 fps")
+                .with_name(format!("take{i:02}"))
         })
         .collect()
 }

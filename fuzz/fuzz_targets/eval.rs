@@ -4,7 +4,8 @@
 #![no_main]
 
 use arbitrary::Arbitrary;
-use gesture_core::eval::{evaluate, EvalOptions, Sequence, SystemInput};
+use gesture_core::eval::{evaluate, EvalOptions, SystemInput};
+use gesture_core::Motion;
 use libfuzzer_sys::fuzz_target;
 use ndarray::Array2;
 
@@ -26,7 +27,7 @@ struct Input {
 
 const NAMES: [&str; 6] = ["Hips", "LeftForeArm", "RightForeArm", "LeftHand", "RightHand", "Head"];
 
-fn sequence(s: &Seq) -> Sequence {
+fn sequence(s: &Seq) -> Motion {
     let frames = usize::from(s.frames % 40);
     let joints = usize::from(s.joints % 7);
     let cols = joints * 3;
@@ -38,19 +39,20 @@ fn sequence(s: &Seq) -> Sequence {
             f64::from(s.values[i % s.values.len()])
         }
     });
-    Sequence {
-        name: format!("take{}", s.name % 4),
-        positions,
-        joint_names: s
-            .named
-            .then(|| (0..joints).map(|j| NAMES[j % NAMES.len()].to_string()).collect()),
-        fps: if s.fps_tenths == 0 { 20.0 } else { f64::from(s.fps_tenths) / 10.0 },
-        source: format!("take{}.npy", s.name % 4).into(),
+    let fps = if s.fps_tenths == 0 { 20.0 } else { f64::from(s.fps_tenths) / 10.0 };
+    let motion = Motion::new(positions, fps)
+        .expect("3 columns a joint, a positive rate")
+        .with_name(format!("take{}", s.name % 4));
+    match s.named {
+        true => motion
+            .with_names((0..joints).map(|j| NAMES[j % NAMES.len()].to_string()).collect())
+            .expect("one name a joint"),
+        false => motion,
     }
 }
 
 fuzz_target!(|input: Input| {
-    let reference: Vec<Sequence> = input.reference.iter().take(4).map(sequence).collect();
+    let reference: Vec<Motion> = input.reference.iter().take(4).map(sequence).collect();
     let systems: Vec<SystemInput> = input
         .systems
         .iter()

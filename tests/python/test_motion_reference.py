@@ -421,3 +421,14 @@ def test_exit_codes_and_no_overwrite(tmp_path: Path) -> None:
         p.name for p in tmp_path.iterdir() if p.name.startswith(".gesture-tmp")
     ]
     assert leftovers == []
+    # The table is only ever .npy: another name is refused before any work, not written as npy.
+    misnamed = subprocess.run(
+        [CLI, "motion", str(data_file(CRLF)), "-o", str(tmp_path / "z.bvh")],
+        check=False,
+        capture_output=True,
+        text=True,
+    )
+    assert misnamed.returncode == 2 and "z.bvh: a capture's table is written as .npy" in (
+        misnamed.stderr
+    ), misnamed.stderr
+    assert not (tmp_path / "z.bvh").exists() and not (tmp_path / "z.json").exists()

@@ -4,8 +4,9 @@
 use crate::usage::usage;
 use anyhow::{Context, Result};
 use clap::{ArgAction, Args};
-use gesture_core::eval::{self, BinSpec, EvalOptions, EvalReport, SystemInput};
-use gesture_core::metrics::{CcaOptions, JointSet, MeanStd, TimeBase};
+use gesture_core::eval::{self, BinSpec, EvalOptions, SystemInput};
+use gesture_core::metrics::{CcaOptions, JointSet, TimeBase};
+use gesture_core::motion::read::LoadOptions;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -118,8 +119,13 @@ pub fn run(args: EvalArgs) -> Result<u8> {
         },
         ..EvalOptions::default()
     };
-    let reference = eval::load_set_with(&args.reference, args.fps, &args.limits.limits())
-        .context("reading --reference")?;
+    // Every set at --fps: BVH takes resampled in their rotations, the rate of a .npy without one.
+    let load = LoadOptions {
+        bvh_fps: Some(args.fps),
+        default_fps: args.fps,
+        limits: args.limits.limits(),
+    };
+    let reference = eval::load_set(&args.reference, &load).context("reading --reference")?;
     let mut systems = Vec::with_capacity(predicted.len());
     for (i, paths) in predicted.iter().enumerate() {
         let name = args
@@ -132,12 +138,12 @@ pub fn run(args: EvalArgs) -> Result<u8> {
                 "two --predicted sets are named '{name}': give each a --name"
             )));
         }
-        let sequences = eval::load_set_with(paths, args.fps, &args.limits.limits())
+        let sequences = eval::load_set(paths, &load)
             .with_context(|| format!("reading --predicted set '{name}'"))?;
         systems.push(SystemInput { name, sequences });
     }
     let report = eval::evaluate(&reference, &systems, &options)?;
-    crate::output::print_stdout(&render_table(&report))?;
+    crate::output::print_stdout(&report.table())?;
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
         crate::output::write_atomic(path, args.force, |w| Ok(writeln!(w, "{text}")?))?;
@@ -159,144 +165,4 @@ fn default_name(paths: &[PathBuf], index: usize) -> String {
     dir.and_then(Path::file_name)
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| format!("system {}", index + 1))
-}
-
-fn fmt_stat(s: Option<&MeanStd>, digits: usize) -> String {
-    match s {
-        Some(s) if s.n > 0 => format!("{:.*} ± {:.*}", digits, s.mean, digits, s.std),
-        _ => "n/a".into(),
-    }
-}
-
-/// The paper-style tables: APE / speed / acc / jerk, then Hellinger distances, then extras.
-fn render_table(r: &EvalReport) -> String {
-    use std::fmt::Write;
-    let mut out = String::new();
-    let rows: Vec<&gesture_core::eval::SystemReport> =
-        std::iter::once(&r.reference).chain(&r.systems).collect();
-    let width = rows
-        .iter()
-        .map(|s| s.name.len())
-        .max()
-        .unwrap_or(12)
-        .max(12)
-        + 2;
-    let _ = writeln!(
-        out,
-        "{} sequences at {} fps; joints: {} ({}); mean ± std over sequences",
-        r.sequences.len(),
-        r.fps,
-        r.joints,
-        r.joint_count
-    );
-    let head = [
-        "APE (cm)".to_string(),
-        format!("speed ({})", r.reference.speed.unit),
-        format!("acc ({})", r.reference.acceleration.unit),
-        format!("jerk ({})", r.reference.jerk.unit),
-    ];
-    let _ = write!(out, "\n{:width$}", "system");
-    for h in &head {
-        let _ = write!(out, "{h:>22}");
-    }
-    out.push('\n');
-    for s in &rows {
-        let ape = if s.ape.is_none() && s.name == r.reference.name {
-            "0".to_string()
-        } else {
-            fmt_stat(s.ape.as_ref(), 2)
-        };
-        let _ = writeln!(
-            out,
-            "{:width$}{:>22}{:>22}{:>22}{:>22}",
-            s.name,
-            ape,
-            fmt_stat(Some(&s.speed), 2),
-            fmt_stat(Some(&s.acceleration), 2),
-            fmt_stat(Some(&s.jerk), 2)
-        );
-    }
-
-    let _ = writeln!(
-        out,
-        "\nHellinger distance between speed histograms: per sequence mean ± std [pooled]"
-    );
-    let _ = write!(out, "{:width$}", "system");
-    for set in &r.histogram_sets {
-        let _ = write!(out, "{:>28}", set.set);
-    }
-    out.push('\n');
-    for s in &rows {
-        let _ = write!(out, "{:width$}", s.name);
-        for h in &s.hellinger {
-            let cell = if h.available {
-                let pooled = h.pooled.map_or("n/a".into(), |p| format!("{p:.3}"));
-                format!("{} [{pooled}]", fmt_stat(h.per_sequence.as_ref(), 3))
-            } else {
-                "n/a".into()
-            };
-            let _ = write!(out, "{cell:>28}");
-        }
-        out.push('\n');
-    }
-    let _ = writeln!(out, "\nBins ({}):", r.bins_mode);
-    for set in &r.histogram_sets {
-        match &set.bins {
-            Some(b) => {
-                let outside: Vec<String> = rows
-                    .iter()
-                    .filter_map(|s| {
-                        let h = s.hellinger.iter().find(|h| h.set == set.set)?;
-                        Some(format!(
-                            "{} {:.1}%",
-                            s.name,
-                            100.0 * h.outside_fraction.unwrap_or(f64::NAN)
-                        ))
-                    })
-                    .collect();
-                let _ = writeln!(
-                    out,
-                    "  {} ({} joints): {:.3}..{:.3} {}, {} bins; outside: {}",
-                    set.set,
-                    set.joints,
-                    b.min,
-                    b.max,
-                    set.unit,
-                    b.count,
-                    outside.join(", ")
-                );
-            }
-            None => {
-                let _ = writeln!(
-                    out,
-                    "  {}: unavailable ({})",
-                    set.set,
-                    set.note.as_deref().unwrap_or("")
-                );
-            }
-        }
-    }
-    if !r.systems.is_empty() {
-        let _ = writeln!(
-            out,
-            "\n{:width$}{:>22}{:>22}",
-            "system",
-            "MAE (cm)",
-            format!("CCA ({} PCs)", r.cca_components)
-        );
-        for s in &r.systems {
-            let cca = match (&s.cca, s.cca_undefined) {
-                (c, 0) => fmt_stat(c.as_ref(), 3),
-                (c, n) => format!("{} ({n} undef.)", fmt_stat(c.as_ref(), 3)),
-            };
-            let _ = writeln!(
-                out,
-                "{:width$}{:>22}{:>22}",
-                s.name,
-                fmt_stat(s.mae.as_ref(), 2),
-                cca
-            );
-        }
-    }
-    out
 }

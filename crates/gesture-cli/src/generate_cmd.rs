@@ -284,15 +284,7 @@ fn one(
     motion.save(output, Some(format), args.force)?;
     if let Some(kind) = args.preview {
         let audio = (!args.from_features).then_some(input);
-        let positions = motion.rows().mapv(|v| v as f32);
-        crate::preview::write(
-            kind,
-            gen.bundle().manifest(),
-            &positions,
-            audio,
-            output,
-            args.force,
-        )?;
+        crate::preview::write(kind, &motion, audio, output, args.force)?;
     }
     Ok(())
 }

@@ -91,11 +91,7 @@ pub fn run(args: MotionArgs) -> Result<()> {
         limits: args.limits.limits(),
     };
     // Every output is checked before the file is read.
-    let mut outputs = gesture_core::Format::Npy.outputs(&args.output)?;
-    outputs.extend(args.bvh_out.clone());
-    for p in &outputs {
-        gesture_core::output::check_output(p, args.force)?;
-    }
+    capture::check_outputs(&args.output, args.bvh_out.as_deref(), args.force)?;
     let capture = capture::load(&args.input, &options)?;
     capture.save(&args.output, args.bvh_out.as_deref(), args.force)?;
     Ok(())

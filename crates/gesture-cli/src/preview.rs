@@ -3,9 +3,8 @@
 
 use anyhow::Result;
 use clap::ValueEnum;
-use gesture_core::bundle::Manifest;
+use gesture_core::Motion;
 use gesture_render::{Format, RenderOptions, Scene};
-use ndarray::Array2;
 use std::path::{Path, PathBuf};
 
 /// What `--preview` writes.
@@ -27,21 +26,19 @@ impl Preview {
     }
 }
 
-/// Writes the preview of `positions` (`[frames, joints*3]` in the model's units) for `output`.
+/// Writes the preview of generated `motion` (in cm, as bundles hold positions) for `output`.
 pub fn write(
     kind: Preview,
-    manifest: &Manifest,
-    positions: &Array2<f32>,
+    motion: &Motion,
     audio: Option<&Path>,
     output: &Path,
     force: bool,
 ) -> Result<()> {
-    // Bundles hold positions in cm (loading refuses any other unit), as the drawing expects.
     let label = output
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let scene = Scene::generated(manifest, positions, label)?;
+    let scene = Scene::of(motion.clone().with_name(label))?;
     let path = kind.path(output);
     match kind {
         Preview::Mp4 => {

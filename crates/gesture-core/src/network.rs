@@ -231,6 +231,7 @@ impl SpeechNet {
 
     /// The same outputs computed window by window, each from scratch: the reference that the
     /// shared computation must equal.
+    #[cfg(feature = "naive-reference")]
     pub(crate) fn windows_naive(
         &self,
         padded: ArrayView2<f32>,

@@ -249,13 +249,8 @@ pub fn write_csv(
     data: &ndarray::Array2<f32>,
     force: bool,
 ) -> Result<(), OutputError> {
-    write_atomic(path, force, |w| -> std::io::Result<()> {
-        writeln!(w, "{}", header.join(","))?;
-        for row in data.rows() {
-            let line: Vec<String> = row.iter().map(|v| v.to_string()).collect();
-            writeln!(w, "{}", line.join(","))?;
-        }
-        Ok(())
+    write_atomic(path, force, |w| {
+        crate::motion::csv::write_table(w, header, data.view())
     })
 }
 

@@ -32,7 +32,7 @@ pub enum RenderError {
     },
     /// A motion file that cannot be read or turned into positions (the message names the file).
     #[error(transparent)]
-    Motion(gesture_core::eval::EvalError),
+    Motion(gesture_core::motion::read::LoadError),
     /// A motion that cannot be resampled to the scene's frame rate.
     #[error("resampling {} to {fps} fps", path.display())]
     Resample {
@@ -49,13 +49,13 @@ pub enum RenderError {
         /// The motion file.
         path: PathBuf,
     },
-    /// Generated positions whose columns are not 3 per joint of the model.
-    #[error("preview: {columns} columns for {joints} joints")]
-    PositionColumns {
-        /// Columns of the positions.
-        columns: usize,
-        /// Joints of the model.
-        joints: usize,
+    /// A motion whose parts do not agree (a per-joint list of the wrong length).
+    #[error("{motion}: {source}")]
+    Inconsistent {
+        /// The motion, as its file or name.
+        motion: String,
+        /// What does not agree.
+        source: gesture_core::motion::MotionError,
     },
     /// A frame rate outside (0, 240].
     #[error("--fps must be in (0, 240], got {fps}")]

@@ -1,9 +1,8 @@
 //! Drawing motion: skeleton previews, the HTML viewer page and the evaluation's plots.
 //!
 //! - A [`Scene`] holds the [`Motion`]s one preview shows on a shared time axis: loaded from
-//!   `.bvh` / `.npy` files with [`Scene::load`] (cut and resampled as a [`Timing`] says), built
-//!   from positions in memory with [`Scene::new`], or from a model's output with
-//!   [`Scene::generated`].
+//!   `.bvh` / `.npy` files with [`Scene::load`] (cut and resampled as a [`Timing`] says), or
+//!   built from motions in memory with [`Scene::new`] (one generated motion: [`Scene::of`]).
 //! - A [`Drawing`] draws a scene as skeletons (per motion a front and a side view) in a
 //!   [`Format`] chosen by [`RenderOptions`]: an animated GIF into any writer
 //!   ([`Drawing::write_gif`]), a PNG contact sheet or an MP4 with the speech through ffmpeg into
@@ -18,22 +17,22 @@
 //! Draw two frames of a one-bone skeleton as a GIF in memory:
 //!
 //! ```
-//! use gesture_render::{Drawing, Format, Motion, RenderOptions, Scene, Timing};
+//! use gesture_core::Motion;
+//! use gesture_render::{Drawing, Format, RenderOptions, Scene};
 //! use ndarray::Array2;
-//!
-//! let motion = Motion {
-//!     label: "wave".into(),
-//!     names: vec!["Hips".into(), "LeftHand".into()],
-//!     parents: vec![None, Some(0)],
-//!     // [frames, joints*3] in cm, y up: the hand moves right.
-//!     positions: Array2::from_shape_fn((2, 6), |(t, c)| match c {
-//!         1 => 100.0,
-//!         3 => 20.0 * t as f32,
-//!         4 => 150.0,
-//!         _ => 0.0,
-//!     }),
-//! };
-//! let scene = Scene::new(vec![motion], 20.0, Timing::default())?;
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! // [frames, joints·3] in cm, y up: the hand moves right.
+//! let rows = Array2::from_shape_fn((2, 6), |(t, c)| match c {
+//!     1 => 100.0,
+//!     3 => 20.0 * t as f64,
+//!     4 => 150.0,
+//!     _ => 0.0,
+//! });
+//! let motion = Motion::new(rows, 20.0)?
+//!     .with_names(vec!["Hips".into(), "LeftHand".into()])?
+//!     .with_parents(vec![None, Some(0)])?
+//!     .with_name("wave");
+//! let scene = Scene::of(motion)?;
 //! let options = RenderOptions {
 //!     format: Format::Gif,
 //!     view: (64, 64),
@@ -43,7 +42,7 @@
 //! let mut gif = Vec::new();
 //! drawing.write_gif(&mut gif)?;
 //! assert!(gif.starts_with(b"GIF89a"));
-//! # Ok::<(), gesture_render::RenderError>(())
+//! # Ok(()) }
 //! ```
 //!
 //! Files: a BVH take as an MP4 with its speech, then as a viewer page:
@@ -83,5 +82,5 @@ pub mod viewer;
 
 pub use drawing::{Drawing, Format, RenderOptions, VIEW_SIZES};
 pub use error::{RenderError, Warning};
-pub use scene::{Motion, Scene, Timing};
+pub use scene::{Scene, Timing};
 pub use video::check_ffmpeg;

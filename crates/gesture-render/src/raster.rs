@@ -4,7 +4,8 @@
 //! motions so that sizes compare.
 
 use crate::error::RenderError;
-use crate::scene::{Motion, Scene};
+use crate::scene::{label, names, parent, point, Scene};
+use gesture_core::Motion;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -83,7 +84,7 @@ pub(crate) fn fit_cameras(motions: &[Motion], w: u32, h: u32) -> Vec<Camera> {
 /// 1 when no such pair is named.
 pub(crate) fn facing(m: &Motion) -> f32 {
     let bare = |n: &str| n.rsplit(':').next().unwrap_or(n).to_ascii_lowercase();
-    let names: Vec<String> = m.names.iter().map(|n| bare(n)).collect();
+    let names: Vec<String> = names(m).iter().map(|n| bare(n)).collect();
     let mut left_x = 0.0f32;
     for (j, n) in names.iter().enumerate() {
         let Some(rest) = n.strip_prefix("left") else {
@@ -93,7 +94,7 @@ pub(crate) fn facing(m: &Motion) -> f32 {
             .iter()
             .position(|o| o.strip_prefix("right") == Some(rest))
         {
-            left_x += m.at(0, j)[0] - m.at(0, r)[0];
+            left_x += point(m, 0, j)[0] - point(m, 0, r)[0];
         }
     }
     if left_x < 0.0 {
@@ -106,10 +107,11 @@ pub(crate) fn facing(m: &Motion) -> f32 {
 fn bounding_box(m: &Motion) -> ([f32; 3], [f32; 3]) {
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
-    for row in m.positions.rows() {
-        for (a, v) in row.iter().enumerate() {
-            lo[a % 3] = lo[a % 3].min(*v);
-            hi[a % 3] = hi[a % 3].max(*v);
+    for row in m.rows().rows() {
+        for (a, &v) in row.iter().enumerate() {
+            let v = v as f32;
+            lo[a % 3] = lo[a % 3].min(v);
+            hi[a % 3] = hi[a % 3].max(v);
         }
     }
     if !lo[0].is_finite() {
@@ -191,19 +193,20 @@ impl<'a> Renderer<'a> {
                     FLOOR.stroke_width(1),
                 ))
                 .map_err(err)?;
-                for j in 0..motion.joints() {
-                    if let Some(p) = motion.parents.get(j).copied().flatten() {
-                        let colour = side_colour(&motion.names[j]);
+                let joint_names = names(motion);
+                for (j, name) in joint_names.iter().enumerate() {
+                    if let Some(p) = parent(motion, j) {
+                        let colour = side_colour(name);
                         area.draw(&PathElement::new(
-                            vec![at(motion.at(k, p)), at(motion.at(k, j))],
+                            vec![at(point(motion, k, p)), at(point(motion, k, j))],
                             colour.stroke_width(3),
                         ))
                         .map_err(err)?;
                     }
                 }
-                for j in 0..motion.joints() {
-                    let colour = side_colour(&motion.names[j]);
-                    area.draw(&Circle::new(at(motion.at(k, j)), 3, colour.filled()))
+                for (j, name) in joint_names.iter().enumerate() {
+                    let colour = side_colour(name);
+                    area.draw(&Circle::new(at(point(motion, k, j)), 3, colour.filled()))
                         .map_err(err)?;
                 }
                 if self.text {
@@ -212,7 +215,7 @@ impl<'a> Renderer<'a> {
                         View::Side => "side",
                     };
                     let caption = if v == 0 {
-                        format!("{}  {name}", motion.label)
+                        format!("{}  {name}", label(motion))
                     } else {
                         name.to_string()
                     };
@@ -264,16 +267,15 @@ mod tests {
         let speed = if move_it { 20.0 } else { 0.0 };
         let positions = Array2::from_shape_fn((4, 6), |(t, c)| match c {
             1 => 100.0,
-            3 => speed * t as f32,
+            3 => speed * t as f64,
             4 => 150.0,
             _ => 0.0,
         });
-        let motion = Motion {
-            label: "test".into(),
-            names: vec!["Hips".into(), "LeftHand".into()],
-            parents: vec![None, Some(0)],
-            positions,
-        };
+        let motion = Motion::new(positions, 20.0)
+            .and_then(|m| m.with_names(vec!["Hips".into(), "LeftHand".into()]))
+            .and_then(|m| m.with_parents(vec![None, Some(0)]))
+            .expect("motion")
+            .with_name("test");
         Scene::new(vec![motion], 20.0, Timing::default()).unwrap()
     }
 
@@ -311,11 +313,15 @@ mod tests {
 
     #[test]
     fn facing_comes_from_left_and_right_joints() {
-        let mut m = two_joint_scene(false).motions.remove(0);
-        m.names = vec!["mixamorig:LeftArm".into(), "mixamorig:RightArm".into()];
-        m.positions.row_mut(0)[3] = -20.0; // right arm at −x: faces +z
+        let arms = vec!["mixamorig:LeftArm".into(), "mixamorig:RightArm".into()];
+        let mut m = two_joint_scene(false)
+            .motions
+            .remove(0)
+            .with_names(arms)
+            .expect("2 names");
+        m.rows_mut().row_mut(0)[3] = -20.0; // right arm at −x: faces +z
         assert_eq!(facing(&m), 1.0);
-        m.positions.row_mut(0)[3] = 20.0;
+        m.rows_mut().row_mut(0)[3] = 20.0;
         assert_eq!(facing(&m), -1.0);
     }
 
@@ -328,7 +334,7 @@ mod tests {
         assert_eq!(cams[0].centre, [30.0, 125.0, 0.0]);
         for k in 0..scene.frames() {
             for j in 0..2 {
-                let (x, y) = cams[0].project(View::Front, scene.motions[0].at(k, j), 100, 100);
+                let (x, y) = cams[0].project(View::Front, point(&scene.motions[0], k, j), 100, 100);
                 assert!((0..100).contains(&x) && (0..100).contains(&y), "{x} {y}");
             }
         }

@@ -1,50 +1,41 @@
-//! The motions one preview shows: joint positions in cm with their parents, every motion on one
-//! time axis at the output frame rate (resampled where its own rate differs), cut to the shortest.
-//!
-//! [`Motion`] is this crate's own until `gesture_core` has one to take its place: every other
-//! module reads motions through this one.
+//! The motions one preview shows: [`Motion`]s of `gesture_core` on one time axis at the output
+//! frame rate (resampled where their own rate differs), cut to the shortest. Each is labelled
+//! with its [name](Motion::name); a motion drawn here always has joint names and parents
+//! ([`Scene::new`] fills in what is unknown).
 
 use crate::error::{RenderError, Warning};
-use gesture_core::bundle::Manifest;
 use gesture_core::bvh::BvhLimits;
-use gesture_core::eval::load_clip_with;
-use gesture_core::resample::resample_rows;
-use ndarray::{s, Array2};
+use gesture_core::motion::read::LoadOptions;
+use gesture_core::Motion;
 use std::path::{Path, PathBuf};
 
 /// Rate of a `.npy` motion whose sidecar gives none (`generate`'s rate).
 const DEFAULT_NPY_FPS: f64 = 20.0;
 
-/// One motion of a scene.
-#[derive(Debug, Clone)]
-pub struct Motion {
-    /// Shown above its panel (default: the file name).
-    pub label: String,
-    /// Joint names (for colouring left and right), one per 3 columns.
-    pub names: Vec<String>,
-    /// Parent of each joint; joints without one are drawn as dots only.
-    pub parents: Vec<Option<usize>>,
-    /// `[frames, joints*3]` in cm, x y z per joint, y up.
-    pub positions: Array2<f32>,
+/// The label drawn above a motion's panel.
+pub(crate) fn label(m: &Motion) -> &str {
+    m.name().unwrap_or_default()
 }
 
-impl Motion {
-    /// Number of joints.
-    pub fn joints(&self) -> usize {
-        self.names.len()
-    }
+/// Joint names (a scene's motions always have them).
+pub(crate) fn names(m: &Motion) -> &[String] {
+    m.names().unwrap_or_default()
+}
 
-    /// Position of joint `j` at frame `k`.
-    pub fn at(&self, k: usize, j: usize) -> [f32; 3] {
-        let r = self.positions.row(k);
-        [r[3 * j], r[3 * j + 1], r[3 * j + 2]]
-    }
+/// The parent of joint `j`, when it has one.
+pub(crate) fn parent(m: &Motion, j: usize) -> Option<usize> {
+    m.parents().and_then(|p| p.get(j).copied().flatten())
+}
+
+/// Position of joint `j` at frame `k`, as drawing works on it.
+pub(crate) fn point(m: &Motion, k: usize, j: usize) -> [f32; 3] {
+    m.at(k, j).map(|v| v as f32)
 }
 
 /// Motions on a shared time axis.
 #[derive(Debug, Clone)]
 pub struct Scene {
-    /// The motions, in the order given (drawn left to right).
+    /// The motions, in the order given (drawn left to right), in cm with y up.
     pub motions: Vec<Motion>,
     /// Frames per second of every motion here.
     pub fps: f64,
@@ -84,8 +75,8 @@ impl Timing {
 }
 
 impl Scene {
-    /// Loads `.bvh` / `.npy` (+ sidecar) files; `labels` name them in order (file stems for the
-    /// rest). BVH takes are resampled in their rotations, `.npy` positions linearly. `warn`
+    /// Loads `.bvh` / `.npy` (+ sidecar) files with [`Motion::load`]; `labels` name them in order
+    /// (file stems for the rest). BVH takes are resampled in their rotations, `.npy` positions linearly. `warn`
     /// hears of motions drawn without bones ([`Warning::NoParents`]).
     pub fn load(
         paths: &[PathBuf],
@@ -104,9 +95,11 @@ impl Scene {
         let mut fps = timing.fps;
         let mut motions = Vec::with_capacity(paths.len());
         for (i, path) in paths.iter().enumerate() {
-            let label = labels.get(i).cloned().unwrap_or_else(|| stem(path));
-            let (motion, rate) = load_motion(path, label, fps, limits, &mut warn)?;
-            fps.get_or_insert(rate);
+            let mut motion = load_motion(path, fps, limits, &mut warn)?;
+            if let Some(label) = labels.get(i) {
+                motion = motion.with_name(label.clone());
+            }
+            fps.get_or_insert(motion.fps());
             motions.push(motion);
         }
         let fps = fps.unwrap_or(DEFAULT_NPY_FPS);
@@ -114,16 +107,14 @@ impl Scene {
     }
 
     /// A scene of motions already at `fps`, cut to `timing` (its `fps` is checked, not used).
+    /// Joints without names are called `joint0`, `joint1`, …; without parents they are drawn
+    /// as dots only; a motion without a name gets an empty label.
     pub fn new(motions: Vec<Motion>, fps: f64, timing: Timing) -> Result<Scene, RenderError> {
         timing.check()?;
         if motions.is_empty() {
             return Err(RenderError::NoMotion);
         }
-        let frames = motions
-            .iter()
-            .map(|m| m.positions.nrows())
-            .min()
-            .unwrap_or(0);
+        let frames = motions.iter().map(Motion::frames).min().unwrap_or(0);
         let first = (timing.start * fps).round().max(0.0) as usize;
         let wanted = match timing.duration {
             Some(d) => ((d * fps).round() as usize).max(1),
@@ -137,12 +128,9 @@ impl Scene {
             });
         }
         let motions = motions
-            .into_iter()
-            .map(|mut m| {
-                m.positions = m.positions.slice(s![first..end, ..]).to_owned();
-                m
-            })
-            .collect();
+            .iter()
+            .map(|m| drawable(m, first..end))
+            .collect::<Result<_, _>>()?;
         Ok(Scene {
             motions,
             fps,
@@ -150,33 +138,15 @@ impl Scene {
         })
     }
 
-    /// The scene of one generated motion: `positions` (`[frames, joints*3]` in cm, as bundles
-    /// hold them) on the skeleton and at the rate of the model `manifest` describes, `label`
-    /// above it.
-    pub fn generated(
-        manifest: &Manifest,
-        positions: &Array2<f32>,
-        label: String,
-    ) -> Result<Scene, RenderError> {
-        let joints = &manifest.motion.joints;
-        if positions.ncols() != 3 * joints.len() {
-            return Err(RenderError::PositionColumns {
-                columns: positions.ncols(),
-                joints: joints.len(),
-            });
-        }
-        let motion = Motion {
-            label,
-            names: joints.iter().map(|j| j.name.clone()).collect(),
-            parents: joints.iter().map(|j| j.parent).collect(),
-            positions: positions.clone(),
-        };
-        Scene::new(vec![motion], manifest.fps, Timing::default())
+    /// The scene of one motion at its own rate, e.g. a generated one, whole.
+    pub fn of(motion: Motion) -> Result<Scene, RenderError> {
+        let fps = motion.fps();
+        Scene::new(vec![motion], fps, Timing::default())
     }
 
     /// Number of frames (the same for every motion).
     pub fn frames(&self) -> usize {
-        self.motions.first().map_or(0, |m| m.positions.nrows())
+        self.motions.first().map_or(0, Motion::frames)
     }
 
     /// Seconds shown.
@@ -185,66 +155,67 @@ impl Scene {
     }
 }
 
-/// Loads one file at `fps` (its own rate when `None`); returns it with its rate.
+/// Frames `range` of `m`, with every joint named and given a parent entry.
+fn drawable(m: &Motion, range: std::ops::Range<usize>) -> Result<Motion, RenderError> {
+    let inconsistent = |source| RenderError::Inconsistent {
+        motion: m.describe(),
+        source,
+    };
+    let mut out = m.frames_in(range).map_err(inconsistent)?;
+    let joints = out.joint_count();
+    if out.names().is_none() {
+        let names = (0..joints).map(|j| format!("joint{j}")).collect();
+        out = out.with_names(names).map_err(inconsistent)?;
+    }
+    if out.parents().is_none() {
+        out = out.with_parents(vec![None; joints]).map_err(inconsistent)?;
+    }
+    if out.name().is_none() {
+        out = out.with_name("");
+    }
+    Ok(out)
+}
+
+/// Loads one file at `fps` (its own rate when `None`).
 fn load_motion(
     path: &Path,
-    label: String,
     fps: Option<f64>,
     limits: &BvhLimits,
     warn: &mut impl FnMut(Warning),
-) -> Result<(Motion, f64), RenderError> {
+) -> Result<Motion, RenderError> {
     if !path.is_file() {
         return Err(RenderError::MissingMotion {
             path: path.to_path_buf(),
         });
     }
-    // Loading errors name the file.
-    let clip = load_clip_with(path, fps, DEFAULT_NPY_FPS, limits).map_err(RenderError::Motion)?;
-    let seq = clip.sequence;
-    let joints = seq.joint_count();
-    let names = seq
-        .joint_names
-        .unwrap_or_else(|| (0..joints).map(|j| format!("joint{j}")).collect());
-    let parents = match clip.parents {
-        Some(p) => p,
-        None => {
-            warn(Warning::NoParents {
-                path: path.to_path_buf(),
-                sidecar: path.with_extension("json"),
-            });
-            vec![None; joints]
-        }
+    let options = LoadOptions {
+        bvh_fps: fps,
+        default_fps: DEFAULT_NPY_FPS,
+        limits: *limits,
     };
-    let mut data = seq.positions;
-    let mut rate = seq.fps;
-    if let Some(out) = fps.filter(|&f| (f - rate).abs() > 1e-9) {
-        data = resample_rows(data.view(), rate, out).map_err(|source| RenderError::Resample {
+    // Loading errors name the file.
+    let mut motion = Motion::load(path, &options).map_err(RenderError::Motion)?;
+    if motion.parents().is_none() {
+        warn(Warning::NoParents {
             path: path.to_path_buf(),
-            fps: out,
-            source,
-        })?;
-        rate = out;
+            sidecar: path.with_extension("json"),
+        });
     }
-    if data.nrows() == 0 {
+    if let Some(out) = fps.filter(|&f| (f - motion.fps()).abs() > 1e-9) {
+        motion = motion
+            .resampled(out)
+            .map_err(|source| RenderError::Resample {
+                path: path.to_path_buf(),
+                fps: out,
+                source,
+            })?;
+    }
+    if motion.frames() == 0 {
         return Err(RenderError::EmptyMotion {
             path: path.to_path_buf(),
         });
     }
-    Ok((
-        Motion {
-            label,
-            names,
-            parents,
-            positions: data.mapv(|v| v as f32),
-        },
-        rate,
-    ))
-}
-
-fn stem(p: &Path) -> String {
-    p.file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default()
+    Ok(motion)
 }
 
 #[cfg(test)]
@@ -252,12 +223,8 @@ mod tests {
     use super::*;
 
     fn motion(frames: usize) -> Motion {
-        Motion {
-            label: "m".into(),
-            names: vec!["a".into()],
-            parents: vec![None],
-            positions: Array2::from_shape_fn((frames, 3), |(t, _)| t as f32),
-        }
+        let rows = ndarray::Array2::from_shape_fn((frames, 3), |(t, _)| t as f64);
+        Motion::new(rows, 20.0).expect("motion").with_name("m")
     }
 
     #[test]
@@ -269,7 +236,13 @@ mod tests {
         };
         let scene = Scene::new(vec![motion(100), motion(30)], 20.0, timing).unwrap();
         assert_eq!(scene.frames(), 20);
-        assert_eq!(scene.motions[1].at(0, 0)[0], 10.0);
+        assert_eq!(point(&scene.motions[1], 0, 0)[0], 10.0);
+        assert_eq!(
+            names(&scene.motions[1]),
+            ["joint0"],
+            "unnamed joints are numbered"
+        );
+        assert_eq!(parent(&scene.motions[1], 0), None);
         assert!((scene.start - 0.5).abs() < 1e-12);
         let past = Timing {
             start: 5.0,

@@ -3,7 +3,7 @@
 //! compact JSON (integers in 0.1 mm), the audio as a base64 `data:` URI.
 
 use crate::error::RenderError;
-use crate::scene::Scene;
+use crate::scene::{label, names, Scene};
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -69,7 +69,7 @@ fn page(scene: &Scene, audio: Option<String>) -> Result<String, RenderError> {
         title: scene
             .motions
             .iter()
-            .map(|m| m.label.as_str())
+            .map(label)
             .collect::<Vec<_>>()
             .join(" | "),
         fps: scene.fps,
@@ -80,13 +80,13 @@ fn page(scene: &Scene, audio: Option<String>) -> Result<String, RenderError> {
             .motions
             .iter()
             .map(|m| PageMotion {
-                label: &m.label,
-                names: &m.names,
-                parents: &m.parents,
+                label: label(m),
+                names: names(m),
+                parents: m.parents().unwrap_or_default(),
                 positions: m
-                    .positions
+                    .rows()
                     .iter()
-                    .map(|&v| (v * 100.0).round() as i32)
+                    .map(|&v| (v as f32 * 100.0).round() as i32)
                     .collect(),
             })
             .collect(),
@@ -156,17 +156,15 @@ fn audio_type(bytes: &[u8], path: &Path) -> Option<&'static str> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Motion, Timing};
+    use crate::scene::Timing;
+    use gesture_core::Motion;
     use ndarray::Array2;
 
     #[test]
     fn page_embeds_rounded_positions_and_cannot_close_its_script() {
-        let motion = Motion {
-            label: "</script><b>".into(),
-            names: vec!["Hips".into()],
-            parents: vec![None],
-            positions: Array2::from_elem((2, 3), 12.34567),
-        };
+        let motion = Motion::new(Array2::from_elem((2, 3), 12.34567), 20.0)
+            .expect("motion")
+            .with_name("</script><b>");
         let scene = Scene::new(vec![motion], 20.0, Timing::default()).unwrap();
         let html = page(&scene, None).unwrap();
         assert!(!html.contains(PLACEHOLDER));

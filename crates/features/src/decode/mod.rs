@@ -162,6 +162,19 @@ impl Source for FileSource {
     }
 }
 
+/// Opens `path` for a decoder, and the error a decoder gives for what it cannot read in it.
+pub(super) fn open(path: &Path) -> Result<(File, impl Fn(String) -> FeatureError + '_)> {
+    let file = File::open(path).map_err(|source| FeatureError::Io {
+        path: path.into(),
+        source,
+    })?;
+    let malformed = move |reason: String| FeatureError::Malformed {
+        path: path.into(),
+        reason,
+    };
+    Ok((file, malformed))
+}
+
 fn read_prefix(path: &Path, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut f = File::open(path)?;
     let mut n = 0;

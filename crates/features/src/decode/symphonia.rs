@@ -13,7 +13,6 @@ use ::symphonia::core::formats::FormatOptions;
 use ::symphonia::core::io::MediaSourceStream;
 use ::symphonia::core::meta::MetadataOptions;
 use ::symphonia::core::probe::Hint;
-use std::fs::File;
 use std::path::Path;
 
 /// [`decode_symphonia`], with a panic inside Symphonia (it asserts on some damaged headers, e.g.
@@ -28,14 +27,7 @@ pub(super) fn decode_guarded(
 
 /// Decodes any container/codec Symphonia knows (WAV, FLAC, MP3, Ogg Vorbis, MP4/AAC, MKV, …).
 fn decode_symphonia(path: &Path, limits: &AudioLimits, sink: &mut dyn Sink) -> Result<usize> {
-    let file = File::open(path).map_err(|source| FeatureError::Io {
-        path: path.into(),
-        source,
-    })?;
-    let malformed = |reason: String| FeatureError::Malformed {
-        path: path.into(),
-        reason,
-    };
+    let (file, malformed) = super::open(path)?;
     let mss = MediaSourceStream::new(Box::new(file), Default::default());
     // Gapless: trim encoder delay and padding (MP3, AAC) so sample 0 is the recording's first.
     let format_opts = FormatOptions {

@@ -2,10 +2,9 @@
 
 use super::mix::MonoMixer;
 use super::read_prefix;
-use crate::error::{FeatureError, Result};
+use crate::error::Result;
 use crate::limits::AudioLimits;
 use crate::source::{SignalInfo, Sink};
-use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
@@ -34,14 +33,7 @@ pub(super) fn decode_wav(
     limits: &AudioLimits,
     sink: &mut dyn Sink,
 ) -> Result<Option<usize>> {
-    let file = File::open(path).map_err(|source| FeatureError::Io {
-        path: path.into(),
-        source,
-    })?;
-    let malformed = |reason: String| FeatureError::Malformed {
-        path: path.into(),
-        reason,
-    };
+    let (file, malformed) = super::open(path)?;
     let reader = match hound::WavReader::new(BufReader::new(file)) {
         Ok(r) => r,
         // Layouts hound does not read (64-bit float, A-law, …) go to Symphonia.

@@ -2,13 +2,14 @@
 //! them and computing the metrics.
 
 use crate::metrics::MetricsError;
+use crate::motion::read::LoadError;
 use std::path::PathBuf;
 
 /// What can go wrong in an evaluation.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum EvalError {
-    /// A file or directory could not be read.
+    /// A directory could not be listed.
     #[error("{}: {source}", path.display())]
     Io {
         /// The path.
@@ -16,79 +17,9 @@ pub enum EvalError {
         /// The I/O error.
         source: std::io::Error,
     },
-    /// A `.npy` file that is not a float32/float64 array.
-    #[error("{}: {reason}", path.display())]
-    Npy {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        reason: String,
-    },
-    /// An array of the wrong shape.
-    #[error("{}: array of shape {shape:?}: {reason}", path.display())]
-    BadShape {
-        /// The file.
-        path: PathBuf,
-        /// Its shape.
-        shape: Vec<usize>,
-        /// What was expected.
-        reason: String,
-    },
-    /// A NaN or infinite position.
-    #[error("{}: non-finite value at frame {frame}, column {column}", path.display())]
-    NonFinite {
-        /// The file.
-        path: PathBuf,
-        /// Frame (row).
-        frame: usize,
-        /// Column.
-        column: usize,
-    },
-    /// A malformed JSON sidecar.
-    #[error("{} line {line}: {reason}", path.display())]
-    Sidecar {
-        /// The sidecar file.
-        path: PathBuf,
-        /// Line of the problem (1-based; 0 when not tied to a line).
-        line: usize,
-        /// What is wrong.
-        reason: String,
-    },
-    /// The sidecar names a different number of joints than the array holds.
-    #[error("{}: names {named} joints but the array has {columns} columns ({} joints)", path.display(), columns / 3)]
-    SidecarJoints {
-        /// The sidecar file.
-        path: PathBuf,
-        /// Joints named.
-        named: usize,
-        /// Columns in the array.
-        columns: usize,
-    },
-    /// A frame rate that is not a positive number.
-    #[error("{}: invalid frame rate {fps}", path.display())]
-    BadFps {
-        /// The file.
-        path: PathBuf,
-        /// The rate.
-        fps: f64,
-    },
-    /// A BVH file could not be read (the reader's message names the file and line).
+    /// A motion file could not be read (the message names the file).
     #[error(transparent)]
-    BvhFile(crate::bvh::BvhError),
-    /// A BVH input could not be read or turned into positions.
-    #[error("{}: {reason}", path.display())]
-    Bvh {
-        /// The file.
-        path: PathBuf,
-        /// What went wrong (the BVH reader's messages carry line numbers).
-        reason: String,
-    },
-    /// A file that is neither `.npy` nor `.bvh`.
-    #[error("{}: unsupported input (expected .npy positions or .bvh)", path.display())]
-    UnsupportedFormat {
-        /// The file.
-        path: PathBuf,
-    },
+    Load(#[from] LoadError),
     /// An input path that does not exist.
     #[error("{}: no such file or directory", path.display())]
     MissingPath {
@@ -110,6 +41,14 @@ pub enum EvalError {
         first: PathBuf,
         /// Second file.
         second: PathBuf,
+    },
+    /// A motion without a name, which nothing can pair.
+    #[error("motion {index} of {set} has no name to pair it by")]
+    Unnamed {
+        /// The set (`the reference` or the system's name).
+        set: String,
+        /// The motion's place in the set.
+        index: usize,
     },
     /// Reference and predicted sets do not hold the same base names.
     #[error("system '{system}': unmatched sequence names: only in the reference: [{}]; only in the predictions: [{}]", only_in_reference.join(", "), only_in_predicted.join(", "))]
@@ -186,8 +125,9 @@ impl EvalError {
             EvalError::NoInputs { .. }
                 | EvalError::MissingPath { .. }
                 | EvalError::DuplicateName { .. }
+                | EvalError::Unnamed { .. }
                 | EvalError::UnmatchedNames { .. }
-                | EvalError::UnsupportedFormat { .. }
+                | EvalError::Load(LoadError::UnsupportedFormat { .. })
                 | EvalError::JointSet { .. }
                 | EvalError::InvalidOption { .. }
         )

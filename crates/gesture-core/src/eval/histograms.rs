@@ -2,7 +2,7 @@
 //! reference binned once ([`SetPlan`]).
 
 use super::kinematics::{speed_values, Kinematics};
-use super::{BinSpec, HellingerReport, Sequence};
+use super::{BinSpec, HellingerReport, Motion};
 use crate::metrics::{Bins, Histogram, JointSet, TimeBase};
 
 /// A histogram set resolved on the reference.
@@ -21,7 +21,7 @@ pub(super) struct SetPlan {
 /// the reference's speeds; a set that does not resolve or has no bins carries a note instead.
 pub(super) fn plan_set(
     set: &JointSet,
-    refs: &[&Sequence],
+    refs: &[&Motion],
     ref_kin: &[Kinematics],
     spec: &BinSpec,
     tb: TimeBase,
@@ -36,10 +36,10 @@ pub(super) fn plan_set(
         ref_pooled: None,
     };
     for r in refs {
-        match set.resolve(r.joint_names.as_deref(), r.joint_count()) {
+        match set.resolve(r.names(), r.joint_count()) {
             Ok(idx) => plan.ref_idx.push(idx),
             Err(e) => {
-                plan.note = Some(format!("{}: {e}", r.source.display()));
+                plan.note = Some(format!("{}: {e}", r.describe()));
                 plan.ref_idx.clear();
                 return plan;
             }

@@ -1,6 +1,7 @@
 //! Evaluation of predicted motion against a reference, as the paper's Tables 1–3 report it.
 //!
-//! Sequences are paired by base name ([`load_set`] reads a directory or files); every set is cut,
+//! Motions are paired by name ([`load_set`] reads a directory or files, naming each motion for
+//! its file); every set is cut,
 //! per name, to the common length of the reference and all systems, so every row is computed on
 //! the same frames. [`evaluate`] then computes, per sequence and as mean ± std over sequences:
 //! APE and MAE to the reference, mean speed / acceleration / jerk, the first canonical
@@ -8,19 +9,18 @@
 //! all joints, elbows and wrists, using the same bins for every set.
 //!
 //! ```
-//! use gesture_core::eval::{evaluate, EvalOptions, Sequence, SystemInput};
+//! use gesture_core::eval::{evaluate, EvalOptions, SystemInput};
+//! use gesture_core::Motion;
 //! use ndarray::Array2;
-//! let seq = |f: f64| Sequence {
-//!     name: "take".into(),
-//!     positions: Array2::from_shape_fn((40, 3), |(t, c)| f * (t as f64 * 0.3 + c as f64).sin()),
-//!     joint_names: None,
-//!     fps: 20.0,
-//!     source: "take.npy".into(),
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let take = |f: f64| -> Result<Motion, gesture_core::motion::MotionError> {
+//!     let rows = Array2::from_shape_fn((40, 3), |(t, c)| f * (t as f64 * 0.3 + c as f64).sin());
+//!     Ok(Motion::new(rows, 20.0)?.with_name("take"))
 //! };
-//! let system = SystemInput { name: "model".into(), sequences: vec![seq(2.0)] };
-//! let report = evaluate(&[seq(1.0)], &[system], &EvalOptions::default())?;
+//! let system = SystemInput { name: "model".into(), sequences: vec![take(2.0)?] };
+//! let report = evaluate(&[take(1.0)?], &[system], &EvalOptions::default())?;
 //! assert!(report.systems[0].speed.mean > report.reference.speed.mean);
-//! # Ok::<(), gesture_core::eval::EvalError>(())
+//! # Ok(()) }
 //! ```
 
 mod error;
@@ -32,54 +32,56 @@ mod pairing;
 mod pool;
 mod report;
 mod scoring;
+mod table;
 
 pub use error::EvalError;
-pub use input::{
-    load_clip, load_clip_with, load_sequence, load_set, load_set_with, Clip, Sequence,
-};
+pub use input::load_set;
 pub use options::{BinSpec, EvalOptions};
 pub use report::{
     EvalReport, HellingerReport, HistogramSet, SequenceFigures, SequenceInfo, SystemReport,
 };
 
 use crate::metrics::{select_joints, Derivative, JointSet, MetricsError, PrincipalBasis, Unit};
+use crate::Motion;
 use histograms::{plan_set, SetPlan};
 use kinematics::{kinematics, Kinematics};
 use ndarray::{s, Array2};
-use pairing::{common_lengths, pair_by_name};
+use pairing::{check_names, common_lengths, key, pair_by_name, source};
 use pool::par_map;
 use scoring::Context;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-/// One predicted set of sequences: a system.
+/// One predicted set of motions: a system.
 #[derive(Debug, Clone)]
 pub struct SystemInput {
     /// Name shown in the table.
     pub name: String,
-    /// Its sequences, one per reference name.
-    pub sequences: Vec<Sequence>,
+    /// Its motions, one per reference name (each must have a [name](Motion::name)).
+    pub sequences: Vec<Motion>,
 }
 
 /// Evaluates every system against the reference (see the module docs for what is computed).
+/// Every motion needs a [name](Motion::name): motions pair by name.
 pub fn evaluate(
-    reference: &[Sequence],
+    reference: &[Motion],
     systems: &[SystemInput],
     options: &EvalOptions,
 ) -> Result<EvalReport, EvalError> {
     let first = reference.first().ok_or_else(|| EvalError::NoInputs {
         path: PathBuf::from("<reference>"),
     })?;
-    let fps = first.fps;
+    check_names(reference, systems)?;
+    let fps = first.fps();
     let tb = options.time_base;
     let all_seqs = reference
         .iter()
         .chain(systems.iter().flat_map(|s| s.sequences.iter()));
     for seq in all_seqs {
-        if (seq.fps - fps).abs() > 1e-9 * fps {
+        if (seq.fps() - fps).abs() > 1e-9 * fps {
             return Err(EvalError::FpsMismatch {
-                path: seq.source.clone(),
-                fps: seq.fps,
+                path: source(seq),
+                fps: seq.fps(),
                 expected: fps,
             });
         }
@@ -87,7 +89,7 @@ pub fn evaluate(
 
     let (refs, paired) = pair_by_name(reference, systems)?;
     let frames = common_lengths(&refs, &paired)?;
-    let cut = |seq: &Sequence, f: usize| seq.positions.slice(s![..f, ..]).to_owned();
+    let cut = |seq: &Motion, f: usize| seq.rows().slice(s![..f, ..]).to_owned();
     let ref_pos: Vec<Array2<f64>> = refs.iter().zip(&frames).map(|(r, &f)| cut(r, f)).collect();
 
     // Main joint set, resolved on each reference sequence.
@@ -96,15 +98,15 @@ pub fn evaluate(
         .map(|r| {
             options
                 .joints
-                .resolve(r.joint_names.as_deref(), r.joint_count())
-                .map_err(|source| EvalError::JointSet {
-                    path: r.source.clone(),
-                    source,
+                .resolve(r.names(), r.joint_count())
+                .map_err(|e| EvalError::JointSet {
+                    path: source(r),
+                    source: e,
                 })
         })
         .collect::<Result<_, _>>()?;
     let ref_kin: Vec<Kinematics> = par_map(&refs, |i, r| {
-        kinematics(ref_pos[i].view(), &ref_main[i], tb, fps, &r.name)
+        kinematics(ref_pos[i].view(), &ref_main[i], tb, fps, key(r))
     })
     .into_iter()
     .collect::<Result<_, _>>()?;
@@ -166,7 +168,7 @@ pub fn evaluate(
             .iter()
             .zip(&frames)
             .map(|(r, &f)| SequenceInfo {
-                name: r.name.clone(),
+                name: key(r).to_string(),
                 frames: f,
             })
             .collect(),
@@ -193,7 +195,7 @@ pub fn evaluate(
 mod tests {
     use super::*;
 
-    fn seq(name: &str, frames: usize, shift: f64, named: bool) -> Sequence {
+    fn seq(name: &str, frames: usize, shift: f64, named: bool) -> Motion {
         let names = [
             "Hips",
             "LeftForeArm",
@@ -201,15 +203,16 @@ mod tests {
             "LeftHand",
             "RightHand",
         ];
-        Sequence {
-            name: name.into(),
-            positions: Array2::from_shape_fn((frames, 15), |(t, c)| {
-                let t = t as f64 / 20.0;
-                (c as f64 + 1.0) * (1.7 * t + c as f64).sin() + shift
-            }),
-            joint_names: named.then(|| names.iter().map(|s| s.to_string()).collect()),
-            fps: 20.0,
-            source: format!("{name}.npy").into(),
+        let rows = Array2::from_shape_fn((frames, 15), |(t, c)| {
+            let t = t as f64 / 20.0;
+            (c as f64 + 1.0) * (1.7 * t + c as f64).sin() + shift
+        });
+        let m = Motion::new(rows, 20.0).expect("motion").with_name(name);
+        match named {
+            true => m
+                .with_names(names.iter().map(|s| s.to_string()).collect())
+                .expect("names"),
+            false => m,
         }
     }
 
@@ -251,6 +254,22 @@ mod tests {
             .as_deref()
             .unwrap_or("")
             .contains("joint names"));
+    }
+
+    #[test]
+    fn motions_without_a_name_cannot_be_paired() {
+        let unnamed = Motion::new(Array2::zeros((40, 3)), 20.0).expect("motion");
+        let sys = SystemInput {
+            name: "x".into(),
+            sequences: vec![unnamed],
+        };
+        let reference = vec![seq("a", 40, 0.0, false)];
+        let err = evaluate(&reference, &[sys], &EvalOptions::default()).expect_err("unnamed");
+        assert!(err.is_usage());
+        assert!(
+            err.to_string().contains("motion 0 of x has no name"),
+            "{err}"
+        );
     }
 
     #[test]

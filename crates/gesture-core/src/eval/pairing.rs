@@ -1,47 +1,77 @@
 //! Pairing: the sequences of every set matched to the reference's by base name and cut to a
 //! common length per name; joints matched by name or position.
 
-use super::{EvalError, Sequence, SystemInput};
+use super::{EvalError, SystemInput};
 use crate::metrics::JointSet;
+use crate::Motion;
 use std::collections::HashMap;
+use std::path::PathBuf;
+
+/// The key that pairs a motion: its name ([`check_names`] made sure there is one).
+pub(super) fn key(m: &Motion) -> &str {
+    m.name().unwrap_or_default()
+}
+
+/// The file (or name) messages give for a motion.
+pub(super) fn source(m: &Motion) -> PathBuf {
+    m.describe().into()
+}
+
+/// Refuses a motion without a name: nothing would pair it.
+pub(super) fn check_names(reference: &[Motion], systems: &[SystemInput]) -> Result<(), EvalError> {
+    let sets = std::iter::once(("the reference", reference)).chain(
+        systems
+            .iter()
+            .map(|s| (s.name.as_str(), s.sequences.as_slice())),
+    );
+    for (set, motions) in sets {
+        if let Some(index) = motions.iter().position(|m| m.name().is_none()) {
+            return Err(EvalError::Unnamed {
+                set: set.to_string(),
+                index,
+            });
+        }
+    }
+    Ok(())
+}
 
 /// The reference in name order, and per system its sequences in the same order. Refuses two
 /// sequences of one set with the same name and names that are not in every set.
 pub(super) fn pair_by_name<'a>(
-    reference: &'a [Sequence],
+    reference: &'a [Motion],
     systems: &'a [SystemInput],
-) -> Result<(Vec<&'a Sequence>, Vec<Vec<&'a Sequence>>), EvalError> {
-    let mut refs: Vec<&Sequence> = reference.iter().collect();
-    refs.sort_by(|a, b| a.name.cmp(&b.name));
+) -> Result<(Vec<&'a Motion>, Vec<Vec<&'a Motion>>), EvalError> {
+    let mut refs: Vec<&Motion> = reference.iter().collect();
+    refs.sort_by(|a, b| key(a).cmp(key(b)));
     for w in refs.windows(2) {
-        if w[0].name == w[1].name {
+        if key(w[0]) == key(w[1]) {
             return Err(EvalError::DuplicateName {
-                name: w[0].name.clone(),
-                first: w[0].source.clone(),
-                second: w[1].source.clone(),
+                name: key(w[0]).to_string(),
+                first: source(w[0]),
+                second: source(w[1]),
             });
         }
     }
-    let mut paired: Vec<Vec<&Sequence>> = Vec::with_capacity(systems.len());
+    let mut paired: Vec<Vec<&Motion>> = Vec::with_capacity(systems.len());
     for system in systems {
-        let mut by_name: HashMap<&str, &Sequence> = HashMap::new();
+        let mut by_name: HashMap<&str, &Motion> = HashMap::new();
         for seq in &system.sequences {
-            if let Some(prev) = by_name.insert(&seq.name, seq) {
+            if let Some(prev) = by_name.insert(key(seq), seq) {
                 return Err(EvalError::DuplicateName {
-                    name: seq.name.clone(),
-                    first: prev.source.clone(),
-                    second: seq.source.clone(),
+                    name: key(seq).to_string(),
+                    first: source(prev),
+                    second: source(seq),
                 });
             }
         }
         let only_in_reference: Vec<String> = refs
             .iter()
-            .filter(|r| !by_name.contains_key(r.name.as_str()))
-            .map(|r| r.name.clone())
+            .filter(|r| !by_name.contains_key(key(r)))
+            .map(|r| key(r).to_string())
             .collect();
         let mut only_in_predicted: Vec<String> = by_name
             .keys()
-            .filter(|n| !refs.iter().any(|r| r.name == **n))
+            .filter(|n| !refs.iter().any(|r| key(r) == **n))
             .map(|n| n.to_string())
             .collect();
         only_in_predicted.sort();
@@ -52,7 +82,7 @@ pub(super) fn pair_by_name<'a>(
                 only_in_predicted,
             });
         }
-        paired.push(refs.iter().map(|r| by_name[r.name.as_str()]).collect());
+        paired.push(refs.iter().map(|r| by_name[key(r)]).collect());
     }
     Ok((refs, paired))
 }
@@ -60,8 +90,8 @@ pub(super) fn pair_by_name<'a>(
 /// Per reference name, the shortest length among the reference and the systems (`paired`, in
 /// the reference's order); refuses a name with fewer than the 4 frames jerk needs.
 pub(super) fn common_lengths(
-    refs: &[&Sequence],
-    paired: &[Vec<&Sequence>],
+    refs: &[&Motion],
+    paired: &[Vec<&Motion>],
 ) -> Result<Vec<usize>, EvalError> {
     let frames: Vec<usize> = refs
         .iter()
@@ -76,7 +106,7 @@ pub(super) fn common_lengths(
     for (r, &f) in refs.iter().zip(&frames) {
         if f < 4 {
             return Err(EvalError::TooShort {
-                name: r.name.clone(),
+                name: key(r).to_string(),
                 frames: f,
             });
         }
@@ -87,11 +117,11 @@ pub(super) fn common_lengths(
 /// Maps reference joint indices to a predicted sequence's: by name when both are named,
 /// otherwise by position (same joint count required).
 pub(super) fn map_joints(
-    reference: &Sequence,
+    reference: &Motion,
     ref_idx: &[usize],
-    pred: &Sequence,
+    pred: &Motion,
 ) -> Result<Vec<usize>, String> {
-    match (&reference.joint_names, &pred.joint_names) {
+    match (reference.names(), pred.names()) {
         (Some(rn), Some(pn)) => {
             let names = ref_idx.iter().map(|&i| rn[i].clone()).collect();
             JointSet::Named(names)

@@ -3,9 +3,9 @@
 
 use super::histograms::{unavailable, SetPlan};
 use super::kinematics::{kinematics, speed_values, Kinematics};
-use super::pairing::map_joints;
+use super::pairing::{key, map_joints, source};
 use super::pool::par_map;
-use super::{EvalError, HellingerReport, Sequence, SequenceFigures, SystemReport};
+use super::{EvalError, HellingerReport, Motion, SequenceFigures, SystemReport};
 use crate::metrics::{
     average_position_error, mean_absolute_error, select_joints, CcaOptions, Derivative, Histogram,
     MeanStd, MetricsError, PrincipalBasis, TimeBase, Unit,
@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 
 /// What every set is compared with: the reference, paired, cut and analysed once.
 pub(super) struct Context<'a> {
-    pub(super) refs: &'a [&'a Sequence],
+    pub(super) refs: &'a [&'a Motion],
     pub(super) frames: &'a [usize],
     pub(super) ref_pos: &'a [Array2<f64>],
     pub(super) ref_main: &'a [Vec<usize>],
@@ -100,7 +100,7 @@ impl Context<'_> {
                 outside.insert(p.label.clone(), h.outside_fraction());
             }
             per_sequence.push(SequenceFigures {
-                name: r.name.clone(),
+                name: key(r).to_string(),
                 frames: self.frames[i],
                 ape: None,
                 mae_xyz: None,
@@ -150,24 +150,24 @@ impl Context<'_> {
     pub(super) fn system_report(
         &self,
         name: &str,
-        seqs: &[&Sequence],
+        seqs: &[&Motion],
     ) -> Result<SystemReport, EvalError> {
-        let mismatch = |seq: &Sequence, reason: String| EvalError::JointMismatch {
+        let mismatch = |seq: &Motion, reason: String| EvalError::JointMismatch {
             system: name.to_string(),
-            path: seq.source.clone(),
+            path: source(seq),
             reason,
         };
         // Per sequence (in parallel): figures, and per plan its histogram or why there is none.
         let results = par_map(seqs, |i, pred| {
             let r = self.refs[i];
             let f = self.frames[i];
-            let pos = pred.positions.slice(s![..f, ..]);
+            let pos = pred.rows().slice_move(s![..f, ..]);
             let main = map_joints(r, &self.ref_main[i], pred).map_err(|e| mismatch(pred, e))?;
-            let k = kinematics(pos, &main, self.tb, self.fps, &pred.name)?;
+            let k = kinematics(pos, &main, self.tb, self.fps, key(pred))?;
             let ref_sel = select_joints(self.ref_pos[i].view(), &self.ref_main[i]);
             let pred_sel = select_joints(pos, &main);
             let wrap = |source| EvalError::Metrics {
-                sequence: pred.name.clone(),
+                sequence: key(pred).to_string(),
                 source,
             };
             let ape = average_position_error(ref_sel.view(), pred_sel.view()).map_err(wrap)?;
@@ -189,7 +189,7 @@ impl Context<'_> {
                 let idx = match map_joints(r, &p.ref_idx[i], pred) {
                     Ok(idx) => idx,
                     Err(e) => {
-                        hists.push(Err(format!("{}: {e}", pred.source.display())));
+                        hists.push(Err(format!("{}: {e}", pred.describe())));
                         continue;
                     }
                 };
@@ -199,7 +199,7 @@ impl Context<'_> {
                 hists.push(Ok(h));
             }
             let figures = SequenceFigures {
-                name: pred.name.clone(),
+                name: key(pred).to_string(),
                 frames: f,
                 ape: Some(ape),
                 mae_xyz: Some(mae),

@@ -280,12 +280,8 @@ impl Capture {
         bvh_out: Option<&Path>,
         force: bool,
     ) -> Result<(), super::SaveError> {
-        use crate::output::{check_output, write_bytes};
-        let mut outputs = super::Format::Npy.outputs(npy)?;
-        outputs.extend(bvh_out.map(Path::to_path_buf));
-        for p in &outputs {
-            check_output(p, force)?;
-        }
+        use crate::output::write_bytes;
+        let outputs = check_outputs(npy, bvh_out, force)?;
         let json = self.sidecar.to_json();
         let mut npy_bytes = Vec::new();
         ndarray_npy::WriteNpyExt::write_npy(&self.table, &mut npy_bytes).map_err(|e| {
@@ -308,4 +304,25 @@ impl Capture {
         }
         Ok(())
     }
+}
+
+/// Checks the outputs of [`Capture::save`] before any work: the table's name ends in `.npy`, and
+/// neither it, its sidecar nor `bvh_out` exists without `force` or lies in a missing directory.
+/// Gives the table, the sidecar and `bvh_out`, in that order.
+pub fn check_outputs(
+    npy: &Path,
+    bvh_out: Option<&Path>,
+    force: bool,
+) -> Result<Vec<std::path::PathBuf>, super::SaveError> {
+    if super::Format::from_path(npy) != Some(super::Format::Npy) {
+        return Err(super::SaveError::NotNpy {
+            path: npy.to_path_buf(),
+        });
+    }
+    let mut outputs = super::Format::Npy.outputs(npy)?;
+    outputs.extend(bvh_out.map(Path::to_path_buf));
+    for p in &outputs {
+        crate::output::check_output(p, force)?;
+    }
+    Ok(outputs)
 }

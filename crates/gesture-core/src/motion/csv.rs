@@ -2,6 +2,7 @@
 //! (the shortest text that reads back as the same `f32`).
 
 use super::{Motion, MotionError};
+use ndarray::ArrayView2;
 use std::io::Write;
 
 /// The header's column names (`joint{j}` for joints without names).
@@ -20,15 +21,25 @@ pub fn header(motion: &Motion) -> Vec<String> {
 
 /// Writes `motion` as CSV to `w`.
 pub fn write(motion: &Motion, w: &mut impl Write) -> std::io::Result<()> {
-    writeln!(w, "{}", header(motion).join(","))?;
+    write_table(w, &header(motion), motion.rows().mapv(|v| v as f32).view())
+}
+
+/// Writes any table as CSV: a line of `header`, then a line per row, each value the shortest
+/// text that reads back as the same `f32` (motion, feature tables).
+pub fn write_table(
+    w: &mut impl Write,
+    header: &[String],
+    rows: ArrayView2<'_, f32>,
+) -> std::io::Result<()> {
+    writeln!(w, "{}", header.join(","))?;
     let mut line = String::new();
-    for row in motion.rows().rows() {
+    for row in rows.rows() {
         line.clear();
         for (k, v) in row.iter().enumerate() {
             if k > 0 {
                 line.push(',');
             }
-            line.push_str(&(*v as f32).to_string());
+            line.push_str(&v.to_string());
         }
         writeln!(w, "{line}")?;
     }

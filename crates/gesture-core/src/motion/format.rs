@@ -84,6 +84,13 @@ pub enum SaveError {
         /// The output.
         path: PathBuf,
     },
+    /// A capture table (positions, perhaps velocities) named other than `.npy`, the one format
+    /// it is written in.
+    #[error("{}: a capture's table is written as .npy: give the output that extension (a BVH of it is written separately)", path.display())]
+    NotNpy {
+        /// The output.
+        path: PathBuf,
+    },
     /// The extension names no motion format and none was given.
     #[error("{}: the extension names no motion format (bvh, npy, csv or json)", path.display())]
     UnknownFormat {
@@ -104,7 +111,9 @@ impl SaveError {
     pub fn is_usage(&self) -> bool {
         match self {
             SaveError::Output(e) => e.is_usage(),
-            SaveError::SidecarName { .. } | SaveError::UnknownFormat { .. } => true,
+            SaveError::SidecarName { .. }
+            | SaveError::UnknownFormat { .. }
+            | SaveError::NotNpy { .. } => true,
             _ => false,
         }
     }

@@ -96,6 +96,7 @@ pub struct Motion {
     offsets: Option<Vec<[f64; 3]>>,
     end_sites: Option<Vec<bool>>,
     units: String,
+    name: Option<String>,
     provenance: Provenance,
 }
 
@@ -125,6 +126,7 @@ impl Motion {
             offsets: None,
             end_sites: None,
             units: "cm".into(),
+            name: None,
             provenance: Provenance::Unknown,
         })
     }
@@ -138,14 +140,7 @@ impl Motion {
                 got: positions.dim().2,
             });
         }
-        let flat = positions
-            .as_standard_layout()
-            .into_owned()
-            .into_shape_with_order((t, 3 * j))
-            .map_err(|_| MotionError::ShapeMismatch {
-                expected: 3 * j,
-                got: 0,
-            })?;
+        let flat = Array2::from_shape_fn((t, 3 * j), |(f, c)| positions[[f, c / 3, c % 3]]);
         Motion::new(flat, fps)
     }
 
@@ -206,6 +201,14 @@ impl Motion {
     /// The length unit of the positions (default `cm`); values are not converted.
     pub fn with_units(mut self, units: impl Into<String>) -> Motion {
         self.units = units.into();
+        self
+    }
+
+    /// What to call the motion: shown in drawings and messages, the key that pairs motions in
+    /// an evaluation, the animation's name in exported files ([`load`](Self::load) gives the
+    /// file's stem).
+    pub fn with_name(mut self, name: impl Into<String>) -> Motion {
+        self.name = Some(name.into());
         self
     }
 
@@ -300,6 +303,35 @@ impl Motion {
         &self.provenance
     }
 
+    /// What the motion is called, when it has a name (see [`with_name`](Self::with_name)).
+    pub fn name(&self) -> Option<&str> {
+        self.name.as_deref()
+    }
+
+    /// How messages refer to the motion: the file it was read from, else its name, else
+    /// `<motion>`.
+    pub fn describe(&self) -> String {
+        match (&self.provenance, &self.name) {
+            (Provenance::File { path, .. }, _) => path.clone(),
+            (_, Some(name)) => name.clone(),
+            _ => "<motion>".into(),
+        }
+    }
+
+    /// The frames `range` only (same joints, rate and name).
+    pub fn frames_in(&self, range: std::ops::Range<usize>) -> Result<Motion, MotionError> {
+        if range.start > range.end || range.end > self.frames() {
+            return Err(MotionError::FrameRange {
+                start: range.start,
+                end: range.end,
+                frames: self.frames(),
+            });
+        }
+        let mut out = self.clone();
+        out.data = self.data.slice(ndarray::s![range, ..]).to_owned();
+        Ok(out)
+    }
+
     /// Index of the joint named `name`.
     pub fn index_of(&self, name: &str) -> Option<usize> {
         self.names.as_ref()?.iter().position(|n| n == name)
@@ -351,6 +383,7 @@ impl Motion {
             .with_names(names.iter().map(|n| n.as_ref().to_string()).collect())?
             .with_units(self.units.clone())
             .with_provenance(self.provenance.clone());
+        out.name = self.name.clone();
         if let Some(parents) = &self.parents {
             let mut kept_parents = Vec::with_capacity(idx.len());
             let mut kept_offsets = Vec::with_capacity(idx.len());

@@ -118,19 +118,28 @@ pub enum LoadError {
 }
 
 /// Reads the motion in `path`: `.npy` (with `X.json` beside it when there is one) or `.bvh`
-/// (real joints only, end sites left out, with the skeleton's parents and offsets).
+/// (real joints only, end sites left out, with the skeleton's parents and offsets). The motion
+/// is named for the file's stem.
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Motion, LoadError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
+    let motion = match ext.as_deref() {
         Some("npy") => load_npy(path, options.default_fps),
         Some("bvh") => load_bvh(path, options.bvh_fps, &options.limits),
         _ => Err(LoadError::UnsupportedFormat {
             path: path.to_path_buf(),
         }),
-    }
+    }?;
+    Ok(motion.with_name(stem(path)))
+}
+
+/// A file's name without its extension.
+pub(crate) fn stem(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// A BVH take: resampled to `fps` in its rotations (as `gesture-cli motion` does), then forward
@@ -365,5 +374,49 @@ mod tests {
         let other = dir.path().join("m.txt");
         let e = Motion::load(&other, &LoadOptions::default()).expect_err("not a motion");
         assert!(matches!(e, LoadError::UnsupportedFormat { .. }), "{e}");
+    }
+
+    #[test]
+    fn the_parents_of_bvh_and_sidecar_are_kept() {
+        let dir = tempfile::tempdir().expect("dir");
+        let bvh = dir.path().join("t.bvh");
+        std::fs::write(
+            &bvh,
+            "HIERARCHY\nROOT Hips\n{\n OFFSET 0 90 0\n CHANNELS 3 Xposition Yposition Zposition\n \
+             JOINT Spine\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  \
+             End Site\n  {\n   OFFSET 0 5 0\n  }\n }\n JOINT LeftLeg\n {\n  OFFSET 5 -3 0\n  \
+             CHANNELS 3 Zrotation Xrotation Yrotation\n }\n}\nMOTION\nFrames: 2\n\
+             Frame Time: 0.05\n0 0 0 0 0 0 0 0 0\n1 0 0 0 0 0 0 0 0\n",
+        )
+        .expect("bvh");
+        let keep_rate = LoadOptions {
+            bvh_fps: None,
+            ..LoadOptions::default()
+        };
+        let take = load(&bvh, &keep_rate).expect("reads");
+        assert_eq!(take.parents(), Some(&[None, Some(0), Some(0)][..]));
+        assert_eq!(take.joint_count(), 3, "end sites left out");
+        assert_eq!(take.name(), Some("t"));
+
+        let npy = dir.path().join("m.npy");
+        ndarray_npy::write_npy(&npy, &Array2::<f32>::zeros((4, 6))).expect("npy");
+        let sidecar = npy.with_extension("json");
+        let write = |text: &str| std::fs::write(&sidecar, text).expect("sidecar");
+        write(r#"{"joints": ["a", "b"], "parents": [null, 0], "fps": 30}"#);
+        let m = load(&npy, &keep_rate).expect("reads");
+        assert_eq!(m.parents(), Some(&[None, Some(0)][..]));
+        assert_eq!(m.fps(), 30.0);
+        write(r#"{"joints": [{"name": "a", "parent": null}, {"name": "b", "parent": 0}]}"#);
+        let m = load(&npy, &keep_rate).expect("reads");
+        assert_eq!(m.parents(), Some(&[None, Some(0)][..]));
+        write(r#"{"joints": ["a", "b"], "parents": [null, 7]}"#);
+        let e = load(&npy, &keep_rate).expect_err("parent beyond the joints");
+        assert!(matches!(e, LoadError::Sidecar { .. }), "{e}");
+        write(r#"{"joints": ["a", "b"], "units": "m"}"#);
+        let m = load(&npy, &keep_rate).expect("reads");
+        assert_eq!((m.parents(), m.fps()), (None, 20.0));
+        write(r#"{"joints": ["a", "b"], "units": "km"}"#);
+        let e = load(&npy, &keep_rate).expect_err("unknown units");
+        assert!(e.to_string().contains("unknown \"units\" \"km\""), "{e}");
     }
 }

@@ -59,6 +59,16 @@ pub enum MotionError {
     /// What is asked needs something the motion does not carry (joint names, parents, offsets).
     #[error("the motion has no {0}")]
     Missing(&'static str),
+    /// A frame range outside the motion.
+    #[error("frames {start}..{end} are not within the motion's {frames} frames")]
+    FrameRange {
+        /// First frame asked for.
+        start: usize,
+        /// One past the last.
+        end: usize,
+        /// Frames of the motion.
+        frames: usize,
+    },
 }
 
 /// Subtracts joint `root`'s position from every joint, frame by frame (the root ends at 0).

@@ -11,7 +11,8 @@
 use super::{ColumnLayout, Motion, Provenance};
 use crate::postprocess::PostProcess;
 use crate::skeleton::Skeleton;
-use serde::{Deserialize, Serialize};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Deserializer, Serialize};
 
 /// The format name this module writes.
 pub const FORMAT: &str = "gesture-motion";
@@ -44,42 +45,79 @@ impl SidecarJoint {
     }
 }
 
-/// The sidecar's content. Optional fields are left out when empty.
+/// Reads a key no reader relies on (what produced the motion, how it was stored): a value of
+/// another shape, as another tool may write under the same name, reads as absent.
+fn lenient<'de, D: Deserializer<'de>, T: DeserializeOwned>(d: D) -> Result<Option<T>, D::Error> {
+    let value = serde_json::Value::deserialize(d)?;
+    Ok(T::deserialize(value).ok())
+}
+
+/// The sidecar's content. Optional fields are left out when empty. The keys a reader uses
+/// (`version`, `fps`, `units`, `joints`, `parents`, `offsets`, `end_sites`) are checked; the
+/// others are kept when they have the shape this module writes and dropped otherwise.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sidecar {
     /// `gesture-motion` (older files: `gesture-motion/1`, `gesture-generated/1`; absent for
     /// other tools).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "lenient")]
     pub format: Option<String>,
     /// Schema version ([`VERSION`]); absent before version 2.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub version: Option<u32>,
     /// The model that generated the motion.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub model: Option<String>,
     /// The file the motion was read from.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub source: Option<String>,
     /// That file's frame rate.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub source_fps: Option<f64>,
     /// How frames were resampled from the source (`rotations`, `positions`, `none`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub resampling: Option<String>,
     /// Frames per second.
     #[serde(default)]
     pub fps: Option<f64>,
     /// Number of frames.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub frames: Option<usize>,
     /// Length unit of the positions: `cm` (default), `m` or `mm`.
     #[serde(default)]
     pub units: Option<String>,
     /// Element type of the `.npy` (`float32`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub dtype: Option<String>,
     /// Shape of the `.npy`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub shape: Option<Vec<usize>>,
     /// The joints in column order.
     pub joints: Vec<SidecarJoint>,
@@ -93,16 +131,32 @@ pub struct Sidecar {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub end_sites: Option<Vec<bool>>,
     /// Column layout, when the table holds more than positions.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub layout: Option<ColumnLayout>,
     /// Post-processing applied.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub postprocess: Option<PostProcess>,
     /// The joint hip-centring subtracted (null when off).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub hip_joint: Option<Option<String>>,
     /// The kept joints as a BVH skeleton (file order, parents before children).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "lenient",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub skeleton: Option<Skeleton>,
 }
 
@@ -260,6 +314,21 @@ mod tests {
         let other: Sidecar = serde_json::from_str(other).expect("other tool");
         assert_eq!(other.parents(), Some(vec![None, Some(0)]));
         assert_eq!(other.scale_to_cm(), Ok(100.0));
+        // Informational keys in another tool's shapes are dropped; the joints still read.
+        let foreign = r#"{"joints": ["a"], "shape": "1x3", "skeleton": [1, 2], "model": {"n": 1},
+                         "hip_joint": 4, "format": 7}"#;
+        let foreign: Sidecar = serde_json::from_str(foreign).expect("lenient");
+        assert_eq!(foreign.names(), ["a"]);
+        assert_eq!(
+            (foreign.shape, foreign.skeleton, foreign.model),
+            (None, None, None)
+        );
+        assert_eq!((foreign.hip_joint, foreign.format), (None, None));
+        let bad_fps = r#"{"joints": ["a"], "fps": "fast"}"#;
+        assert!(
+            serde_json::from_str::<Sidecar>(bad_fps).is_err(),
+            "fps is checked"
+        );
         let newer = text.replace("\"version\": 2", "\"version\": 9");
         let newer: Sidecar = serde_json::from_str(&newer).expect("parses");
         assert_eq!(newer.check(), Err(SidecarError::Newer { found: 9 }));
