@@ -13,6 +13,7 @@ mod output;
 mod preview;
 mod progress;
 mod render_cmd;
+mod serve_cmd;
 mod smooth_arg;
 mod usage;
 mod view_cmd;
@@ -62,6 +63,9 @@ enum Command {
     Render(render_cmd::RenderArgs),
     /// One self-contained HTML page that plays the 3D skeleton in sync with the speech.
     View(view_cmd::ViewArgs),
+    /// Serve the model over HTTP: motion files for audio files (`POST /v1/generate`), the
+    /// model's description; Ctrl-C or SIGTERM stops it after the requests in flight.
+    Serve(serve_cmd::ServeArgs),
 }
 
 /// Exit code of a one-output command: 0, or 2 for usage/setup errors and 1 for a bad input.
@@ -77,10 +81,14 @@ fn single(r: anyhow::Result<()>) -> ExitCode {
 
 fn main() -> ExitCode {
     purge_freed_memory_at_once();
-    output::remove_partial_files_on_interrupt();
     gesture_features::decode::silence_caught_decoder_panics();
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    // A server stops on its own terms (the requests in flight finish); commands that write
+    // files remove what they left half-written.
+    if !matches!(cli.command, Command::Serve(_)) {
+        output::remove_partial_files_on_interrupt();
+    }
     // Batch commands report per-file failures themselves (exit 1); their errors are setup errors.
     let batch = |r: anyhow::Result<i32>| match r {
         Ok(code) => ExitCode::from(code as u8),
@@ -95,6 +103,7 @@ fn main() -> ExitCode {
         Command::Motion(args) => single(motion_cmd::run(args)),
         Command::Render(args) => single(render_cmd::run(args)),
         Command::View(args) => single(view_cmd::run(args)),
+        Command::Serve(args) => single(serve_cmd::run(args)),
         Command::Eval(mut args) => {
             if let Some(m) = matches.subcommand_matches("eval") {
                 args.group_predicted(m);

@@ -37,6 +37,8 @@ fn is_usage(e: &(dyn std::error::Error + 'static)) -> bool {
             .is_some_and(EvalError::is_usage)
         || e.downcast_ref::<gesture_render::RenderError>()
             .is_some_and(gesture_render::RenderError::is_usage)
+        || e.downcast_ref::<gesture_server::ServerError>()
+            .is_some_and(gesture_server::ServerError::is_usage)
 }
 
 /// 2 when the chain holds a usage error, else 1.

@@ -38,6 +38,18 @@ impl Format {
         path.extension()?.to_str()?.parse().ok()
     }
 
+    /// Writes `motion` in this format to `w`: the one file of the format (for `.npy` the array
+    /// alone; [`Motion::save`] writes its sidecar beside it), the bytes [`Motion::save`] writes.
+    pub fn write_to(self, motion: &Motion, w: &mut impl std::io::Write) -> Result<(), WriteError> {
+        match self {
+            Format::Npy => npy::write_table(motion, w)?,
+            Format::Csv => super::csv::write(motion, w)?,
+            Format::Json => super::json::write(motion, w)?,
+            Format::Bvh => crate::bvh::write_to(&super::bvh::to_bvh(motion)?, w)?,
+        }
+        Ok(())
+    }
+
     /// The files writing `path` in this format creates: the file, and for `.npy` its sidecar.
     pub fn outputs(self, path: &Path) -> Result<Vec<PathBuf>, SaveError> {
         let mut out = vec![path.to_path_buf()];
@@ -69,6 +81,27 @@ impl std::str::FromStr for Format {
             .find(|f| f.extension() == lower)
             .ok_or_else(|| format!("unknown motion format '{s}' (bvh, npy, csv or json)"))
     }
+}
+
+/// Why a motion could not be written to a writer ([`Format::write_to`]).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum WriteError {
+    /// The writer failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// Writing the `.npy` failed.
+    #[error(transparent)]
+    Npy(#[from] ndarray_npy::WriteNpyError),
+    /// Writing the JSON failed.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+    /// The motion cannot be written as BVH.
+    #[error(transparent)]
+    Bvh(#[from] ToBvhError),
+    /// Writing the BVH text failed.
+    #[error(transparent)]
+    BvhText(#[from] crate::bvh::BvhError),
 }
 
 /// Why a motion could not be saved.
@@ -139,20 +172,62 @@ pub(crate) fn save(
         check_overwrite(o, force)?;
     }
     match format {
-        Format::Npy => {
-            write_atomic(path, force, |w| npy::write_table(motion, w))?;
-            let side = npy::sidecar(motion).to_json();
-            write_atomic(&outputs[1], force, |w| {
-                std::io::Write::write_all(w, side.as_bytes())
-            })?;
-        }
-        Format::Csv => write_atomic(path, force, |w| super::csv::write(motion, w))?,
-        Format::Json => write_atomic(path, force, |w| super::json::write(motion, w))?,
+        // The motion is turned into BVH before any file is made: one it cannot give leaves
+        // nothing behind.
         Format::Bvh => {
             let bvh = super::bvh::to_bvh(motion)?;
-            // A frame at a time into the temporary file (removed if the motion is refused).
             write_atomic(path, force, |w| crate::bvh::write_to(&bvh, w))?;
         }
+        _ => write_atomic(path, force, |w| format.write_to(motion, w))?,
+    }
+    if format == Format::Npy {
+        let side = npy::sidecar(motion).to_json();
+        write_atomic(&outputs[1], force, |w| {
+            std::io::Write::write_all(w, side.as_bytes())
+        })?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::Joint;
+    use ndarray::Array2;
+
+    #[test]
+    fn write_to_gives_the_bytes_save_writes() {
+        let rows = Array2::from_shape_fn((3, 6), |(t, c)| (t * 6 + c) as f64 * 0.5);
+        let joints = [("Hips", None), ("Spine", Some(0))].map(|(n, p)| Joint {
+            name: n.into(),
+            parent: p,
+            offset: [0.0, 10.0, 0.0],
+        });
+        let motion = Motion::on_joints(rows, 20.0, &joints).expect("motion");
+        let dir = tempfile::tempdir().expect("dir");
+        for format in Format::ALL {
+            let path = dir.path().join(format!("m.{format}"));
+            let path = match format {
+                // The .npy's sidecar would take m.json's name.
+                Format::Npy => dir.path().join("table.npy"),
+                _ => path,
+            };
+            motion.save(&path, Some(format), false).expect("saved");
+            let mut bytes = Vec::new();
+            format.write_to(&motion, &mut bytes).expect("written");
+            assert_eq!(std::fs::read(&path).expect("read"), bytes, "{format}");
+        }
+        // Without a skeleton there is no BVH, and nothing is left behind.
+        let bare = Motion::new(Array2::zeros((2, 3)), 20.0).expect("motion");
+        let path = dir.path().join("bare.bvh");
+        assert!(matches!(
+            bare.save(&path, None, false),
+            Err(SaveError::Bvh(_))
+        ));
+        assert!(!path.exists());
+        let e = Format::Bvh
+            .write_to(&bare, &mut Vec::new())
+            .expect_err("no skeleton");
+        assert!(matches!(e, WriteError::Bvh(_)), "{e}");
+    }
 }

@@ -461,4 +461,4 @@ impl Motion {
     }
 }
 
-pub use format::SaveError;
+pub use format::{SaveError, WriteError};

@@ -1,0 +1,43 @@
+//! `GET /v1/health` and `GET /v1/model`: that the server is up, and what its model gives.
+
+use crate::{AppState, ServerError};
+use axum::extract::State;
+use axum::Json;
+use gesture_core::{Generator, Stream};
+use serde_json::{json, Value};
+use std::sync::Arc;
+
+/// `{"status": "ok"}`.
+pub(crate) async fn health() -> Json<Value> {
+    Json(json!({ "status": "ok" }))
+}
+
+/// The model's description, made once at start.
+pub(crate) async fn model(State(state): State<Arc<AppState>>) -> Json<Value> {
+    Json(state.model.clone())
+}
+
+/// `{"name", "system", "fps", "sample_rate", "lookahead_s", "joints": [{"name", "parent"}]}`:
+/// the sample rate the model was trained at (null when it takes any), and how far behind the
+/// speech a stream's frames come at most.
+pub(crate) fn describe(generator: &Generator) -> Result<Value, ServerError> {
+    let manifest = generator.bundle().manifest();
+    let rate = manifest.features.sample_rate;
+    let lookahead = Stream::new(generator, rate.unwrap_or(16_000))
+        .map_err(|e| ServerError::Config(format!("the model cannot stream: {e}")))?
+        .latency_s();
+    let joints: Vec<Value> = manifest
+        .motion
+        .joints
+        .iter()
+        .map(|j| json!({ "name": j.name, "parent": j.parent }))
+        .collect();
+    Ok(json!({
+        "name": manifest.name,
+        "system": manifest.system,
+        "fps": manifest.fps,
+        "sample_rate": rate,
+        "lookahead_s": lookahead,
+        "joints": joints,
+    }))
+}
