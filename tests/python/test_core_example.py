@@ -53,7 +53,7 @@ def parse_bvh(path: Path) -> tuple[int, float, np.ndarray]:
 
 def run_example(exe: Path, audio: Path, out: Path) -> str:
     proc = subprocess.run(
-        [str(exe), str(audio), str(out)], capture_output=True, text=True, timeout=600
+        [str(exe), str(audio), str(out)], check=False, capture_output=True, text=True, timeout=600
     )
     assert proc.returncode == 0, proc.stderr
     return proc.stdout
@@ -86,8 +86,14 @@ def test_example_on_band_limited_speech_and_its_errors(example: Path, tmp_path: 
     assert out.read_bytes() == cli.read_bytes()
     # It refuses to overwrite, and says why, like the CLI.
     again = subprocess.run(
-        [str(example), str(ARCTIC), str(out)], capture_output=True, text=True, timeout=600
+        [str(example), str(ARCTIC), str(out)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert again.returncode != 0 and "already exists" in again.stderr, again.stderr
-    usage = subprocess.run([str(example)], capture_output=True, text=True, timeout=60)
+    usage = subprocess.run(
+        [str(example)], check=False, capture_output=True, text=True, timeout=60
+    )
     assert usage.returncode != 0 and "usage: generate IN.wav OUT.bvh" in usage.stderr

@@ -43,16 +43,24 @@ pub struct ServeArgs {
     /// that finds them all busy is answered 429.
     #[arg(long, value_name = "N")]
     pub workers: Option<usize>,
+    /// After Ctrl-C or SIGTERM, seconds the requests in flight may take before the server
+    /// stops anyway.
+    #[arg(long, value_name = "S", default_value_t = ServerConfig::default().shutdown_grace.as_secs_f64())]
+    pub shutdown_grace: f64,
     #[command(flatten)]
     pub bundle_limits: crate::limits::BundleLimitArgs,
 }
 
 pub fn run(args: ServeArgs) -> Result<()> {
-    if !(args.idle_timeout.is_finite() && args.idle_timeout > 0.0) {
-        return Err(crate::usage::usage(format!(
-            "--idle-timeout must be a positive number of seconds, got {}",
-            args.idle_timeout
-        )));
+    for (flag, seconds) in [
+        ("--idle-timeout", args.idle_timeout),
+        ("--shutdown-grace", args.shutdown_grace),
+    ] {
+        if !(seconds.is_finite() && seconds > 0.0 && seconds < 1e9) {
+            return Err(crate::usage::usage(format!(
+                "{flag} must be a positive number of seconds, got {seconds}"
+            )));
+        }
     }
     let mut config = ServerConfig::default();
     config.addr = SocketAddr::new(args.host, args.port);
@@ -62,6 +70,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
     config.max_stream_seconds = args.max_stream_seconds;
     config.idle_timeout = Duration::from_secs_f64(args.idle_timeout);
     config.cors = args.cors;
+    config.shutdown_grace = Duration::from_secs_f64(args.shutdown_grace);
     if let Some(w) = args.workers {
         config.workers = w;
     }

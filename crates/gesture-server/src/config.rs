@@ -19,13 +19,17 @@ pub struct ServerConfig {
     pub max_body_bytes: usize,
     /// Longest audio one stream may send, in seconds (default 3600).
     pub max_stream_seconds: f64,
-    /// A stream that sends nothing for this long is closed (default 30 s).
+    /// A stream that sends nothing for this long is closed, and a request body that takes
+    /// longer than this to arrive is answered 408 (default 30 s).
     pub idle_timeout: Duration,
     /// The origin allowed to call from a browser page (CORS), when set (default none).
     pub cors: Option<String>,
     /// Generations run at once, each on a thread of its own (default: the number of cores); a
     /// request that finds them all busy is answered 429.
     pub workers: usize,
+    /// After Ctrl-C or SIGTERM, how long the requests in flight may take to finish before the
+    /// server stops anyway (default 30 s).
+    pub shutdown_grace: Duration,
 }
 
 impl Default for ServerConfig {
@@ -39,6 +43,7 @@ impl Default for ServerConfig {
             idle_timeout: Duration::from_secs(30),
             cors: None,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            shutdown_grace: Duration::from_secs(30),
         }
     }
 }

@@ -6,10 +6,10 @@
 
 use crate::error::ApiError;
 use crate::AppState;
-use axum::body::Bytes;
-use axum::extract::rejection::{BytesRejection, QueryRejection};
+use axum::body::{Body, Bytes};
+use axum::extract::rejection::QueryRejection;
 use axum::extract::{Query, State};
-use axum::http::{header, HeaderValue, StatusCode};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use gesture_core::postprocess::Smoothing;
 use gesture_core::{Format, GenerateError, GenerateOptions, Speech};
@@ -69,23 +69,12 @@ impl GenerateQuery {
 pub(crate) async fn generate(
     State(state): State<Arc<AppState>>,
     query: Result<Query<GenerateQuery>, QueryRejection>,
-    body: Result<Bytes, BytesRejection>,
+    headers: HeaderMap,
+    body: Body,
 ) -> Result<Response, ApiError> {
     let Query(query) = query.map_err(|e| ApiError::bad_request(e.body_text()))?;
     let (format, options) = query.parse()?;
-    let body = body.map_err(|e| {
-        let status = e.status();
-        match status {
-            StatusCode::PAYLOAD_TOO_LARGE => ApiError::new(
-                status,
-                format!(
-                    "the body is larger than the {} MiB this server takes",
-                    state.config.max_body_bytes >> 20
-                ),
-            ),
-            _ => ApiError::new(status, e.body_text()),
-        }
-    })?;
+    let body = read_body(&state, &headers, body).await?;
     if body.is_empty() {
         return Err(ApiError::bad_request(
             "the body is empty: send the bytes of an audio file",
@@ -116,6 +105,50 @@ pub(crate) async fn generate(
         HeaderValue::from_static(content_type(format)),
     );
     Ok(response)
+}
+
+/// The whole body, within the size limit (a larger declared length is refused before
+/// anything is read) and the idle timeout.
+async fn read_body(state: &AppState, headers: &HeaderMap, body: Body) -> Result<Bytes, ApiError> {
+    let limit = state.config.max_body_bytes;
+    let too_large = || {
+        ApiError::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!(
+                "the body is larger than the {} MiB this server takes",
+                limit >> 20
+            ),
+        )
+    };
+    let declared = headers
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit as u64) {
+        return Err(too_large());
+    }
+    let timeout = state.config.idle_timeout;
+    match tokio::time::timeout(timeout, axum::body::to_bytes(body, limit)).await {
+        Err(_) => Err(ApiError::new(
+            StatusCode::REQUEST_TIMEOUT,
+            format!("the body did not arrive within {} s", timeout.as_secs_f64()),
+        )),
+        Ok(Err(e)) if is_length_limit(&e) => Err(too_large()),
+        Ok(Err(e)) => Err(ApiError::bad_request(format!("reading the body: {e}"))),
+        Ok(Ok(bytes)) => Ok(bytes),
+    }
+}
+
+/// Whether reading a body stopped at the size limit.
+fn is_length_limit(e: &axum::Error) -> bool {
+    let mut source: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(s) = source {
+        if s.is::<http_body_util::LengthLimitError>() {
+            return true;
+        }
+        source = s.source();
+    }
+    false
 }
 
 /// Generation on a blocking thread: the body as a temporary file, read like any other.

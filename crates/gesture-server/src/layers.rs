@@ -1,9 +1,9 @@
-//! What wraps every route: the request log, CORS, the connection limit, the bearer token and
-//! the body limit, outermost first.
+//! What wraps every route: the request log, CORS, the connection limit and the bearer token,
+//! outermost first.
 
 use crate::error::ApiError;
 use crate::{AppState, ServerError};
-use axum::extract::{DefaultBodyLimit, Request, State};
+use axum::extract::{Request, State};
 use axum::http::{header, HeaderValue, Method, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::Response;
@@ -18,7 +18,6 @@ pub(crate) fn wrap(
     state: Arc<AppState>,
 ) -> Result<Router, ServerError> {
     let mut app = routes
-        .layer(DefaultBodyLimit::max(state.config.max_body_bytes))
         .layer(middleware::from_fn_with_state(
             Arc::clone(&state),
             authorise,
@@ -44,6 +43,14 @@ pub(crate) fn wrap(
 /// 404 as JSON.
 pub(crate) async fn not_found() -> ApiError {
     ApiError::new(StatusCode::NOT_FOUND, "no such route")
+}
+
+/// 405 as JSON.
+pub(crate) async fn method_not_allowed() -> ApiError {
+    ApiError::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "this route does not take that method",
+    )
 }
 
 /// With a token set, every request carries `Authorization: Bearer <token>` or gets 401 before

@@ -36,9 +36,11 @@ use axum::routing::{get, post};
 use axum::Router;
 use gesture_core::Generator;
 use std::future::Future;
+use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::sync::Arc;
-use tokio::sync::Semaphore;
+use std::time::Duration;
+use tokio::sync::{Notify, Semaphore};
 
 /// What every route shares.
 pub(crate) struct AppState {
@@ -77,26 +79,38 @@ pub fn router(generator: Arc<Generator>, config: &ServerConfig) -> Result<Router
         .route("/v1/health", get(model::health))
         .route("/v1/model", get(model::model))
         .route("/v1/generate", post(generate::generate))
-        .fallback(layers::not_found);
+        .fallback(layers::not_found)
+        .method_not_allowed_fallback(layers::method_not_allowed);
     layers::wrap(routes, state)
 }
 
-/// Serves `app` on `listener` until `shutdown` completes, then waits for the requests in
-/// flight.
+/// Serves `app` on `listener` until `shutdown` completes, then gives the requests in flight up
+/// to `grace` to finish (connections still open after that are dropped).
 pub async fn serve(
     listener: tokio::net::TcpListener,
     app: Router,
     shutdown: impl Future<Output = ()> + Send + 'static,
+    grace: Duration,
 ) -> Result<(), ServerError> {
-    axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown)
-        .await?;
-    Ok(())
+    let stop = Arc::new(Notify::new());
+    let stopped = Arc::clone(&stop);
+    let server = axum::serve(listener, app)
+        .with_graceful_shutdown(async move { stopped.notified().await })
+        .into_future();
+    tokio::pin!(server);
+    tokio::select! {
+        done = &mut server => return Ok(done?),
+        () = shutdown => stop.notify_one(),
+    }
+    match tokio::time::timeout(grace, server).await {
+        Ok(done) => Ok(done?),
+        Err(_) => Ok(()),
+    }
 }
 
 /// Runs a server on `generator` until Ctrl-C or SIGTERM: binds `config.addr`, tells
 /// `on_listen` the address it got (port 0 picks one), serves, and returns once the requests in
-/// flight have finished.
+/// flight have finished (or [`ServerConfig::shutdown_grace`] has passed).
 pub fn run(
     generator: Arc<Generator>,
     config: ServerConfig,
@@ -114,8 +128,11 @@ pub fn run(
                 source,
             })?;
         on_listen(listener.local_addr()?);
-        serve(listener, app, termination()).await
-    })
+        serve(listener, app, termination(), config.shutdown_grace).await
+    })?;
+    // Generations still running past the grace period are not waited for.
+    runtime.shutdown_timeout(Duration::from_millis(100));
+    Ok(())
 }
 
 /// Completes on Ctrl-C (SIGINT) or SIGTERM.

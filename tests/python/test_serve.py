@@ -1,0 +1,314 @@
+"""`gesture-cli serve` as a client sees it: the real server on a free loopback port, driven over
+real sockets (http.client from the standard library), against `gesture-cli generate`'s files."""
+
+from __future__ import annotations
+
+import http.client
+import json
+import re
+import signal
+import socket
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from harness import cli_path, run_cli, speech_files
+
+TRINITY = next(p for p in speech_files() if p.name == "audio3_20sec.wav")
+
+
+@dataclass
+class Server:
+    """A running server: its process and where it listens."""
+
+    proc: subprocess.Popen[str]
+    host: str
+    port: int
+    log: list[str]
+
+    def request(
+        self,
+        method: str,
+        path: str,
+        body: bytes | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> tuple[int, dict[str, str], bytes]:
+        conn = http.client.HTTPConnection(self.host, self.port, timeout=300)
+        try:
+            conn.request(method, path, body=body, headers=headers or {})
+            r = conn.getresponse()
+            return r.status, {k.lower(): v for k, v in r.getheaders()}, r.read()
+        finally:
+            conn.close()
+
+    def error(self, method: str, path: str, body: bytes | None = None, **kw: object) -> tuple[int, str]:
+        status, headers, data = self.request(method, path, body, **kw)  # type: ignore[arg-type]
+        assert headers["content-type"] == "application/json", headers
+        return status, json.loads(data)["error"]
+
+
+@contextmanager
+def serving(*args: str) -> Iterator[Server]:
+    """Starts `gesture-cli serve --port 0 ARGS`, waits for its address, stops it at the end
+    (SIGTERM) and checks that it exited 0."""
+    proc = subprocess.Popen(
+        [str(cli_path()), "serve", "--port", "0", *args],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        text=True,
+    )
+    assert proc.stderr is not None
+    first = proc.stderr.readline()
+    m = re.search(r"listening on http://([\d.]+):(\d+)", first)
+    assert m, f"no address in {first!r}"
+    log: list[str] = []
+    reader = threading.Thread(target=lambda: log.extend(proc.stderr), daemon=True)  # type: ignore[arg-type]
+    reader.start()
+    server = Server(proc, m.group(1), int(m.group(2)), log)
+    try:
+        yield server
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 0
+        reader.join(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[Server]:
+    with serving() as s:
+        yield s
+
+
+def test_health_and_model(server: Server) -> None:
+    status, _, body = server.request("GET", "/v1/health")
+    assert (status, json.loads(body)) == (200, {"status": "ok"})
+    status, _, body = server.request("GET", "/v1/model")
+    model = json.loads(body)
+    assert status == 200
+    bundle = json.loads((Path(__file__).parents[2] / "models/default/bundle.json").read_text())
+    assert model["name"] == bundle["name"] and model["system"] == bundle["system"]
+    assert model["fps"] == 20 and model["sample_rate"] == bundle["features"]["sample_rate"]
+    assert [j["name"] for j in model["joints"]] == [j["name"] for j in bundle["motion"]["joints"]]
+    assert [j["parent"] for j in model["joints"]] == [j["parent"] for j in bundle["motion"]["joints"]]
+    # Context C = 30 frames at 20 fps, plus the stream's 0.25 s margin and 0.2 s hop.
+    assert model["lookahead_s"] == pytest.approx(1.5 + 0.25 + 0.2)
+
+
+@pytest.mark.parametrize("audio", speech_files(), ids=lambda p: p.name)
+def test_generate_returns_the_files_the_cli_writes(server: Server, audio: Path, tmp_path: Path) -> None:
+    body = audio.read_bytes()
+    for fmt in ("bvh", "npy"):
+        status, headers, data = server.request("POST", f"/v1/generate?format={fmt}", body)
+        assert status == 200, data[:300]
+        out = tmp_path / f"cli.{fmt}"
+        run_cli("generate", audio, "-o", out)
+        assert data == out.read_bytes(), f"{audio.name} {fmt}"
+    # Options as the CLI's flags.
+    query = "/v1/generate?format=csv&smooth=euro&hip_center=false"
+    status, headers, data = server.request("POST", query, body)
+    assert status == 200 and headers["content-type"].startswith("text/csv")
+    out = tmp_path / "cli.csv"
+    run_cli("generate", audio, "-o", out, "--smooth", "euro", "--no-hip-center")
+    assert data == out.read_bytes()
+
+
+def test_bad_requests_get_clear_errors_and_the_server_goes_on(server: Server) -> None:
+    status, message = server.error("POST", "/v1/generate", b"RIFF not really a wav")
+    assert status == 400 and message.startswith("the request body:"), message
+    assert "gesture-request" not in message, "the temporary file is not named"
+    status, message = server.error("POST", "/v1/generate", b"")
+    assert status == 400 and "empty" in message
+    status, message = server.error("POST", "/v1/generate?format=glb", b"x")
+    assert status == 400 and "format" in message
+    status, message = server.error("POST", "/v1/generate?smooth=wobble", b"x")
+    assert status == 400 and message.startswith("smooth:")
+    status, message = server.error("POST", "/v1/generate?hip_center=maybe", b"x")
+    assert status == 400 and "hip_center" in message
+    status, message = server.error("POST", "/v1/generate?colour=blue", b"x")
+    assert status == 400 and "colour" in message
+    status, message = server.error("GET", "/v1/nothing")
+    assert status == 404
+    status, message = server.error("GET", "/v1/generate")
+    assert status == 405 and "method" in message
+    # Still serving.
+    assert server.request("GET", "/v1/health")[0] == 200
+
+
+def raw_post(server: Server, head: str, body: bytes) -> tuple[int, dict[str, str]]:
+    """POSTs over a bare socket, sending on a thread of its own: a server that answers before
+    reading the whole body (and closes) fails the send, not the answer."""
+    sock = socket.create_connection((server.host, server.port), timeout=30)
+
+    def send() -> None:
+        try:
+            sock.sendall(f"POST /v1/generate HTTP/1.1\r\nHost: test\r\n{head}\r\n".encode() + body)
+        except OSError:
+            pass
+
+    sender = threading.Thread(target=send)
+    sender.start()
+    reply = b""
+    while b"\r\n\r\n" not in reply or not reply.rstrip().endswith(b"}"):
+        chunk = sock.recv(65536)
+        if not chunk:
+            break
+        reply += chunk
+    sender.join(timeout=30)
+    sock.close()
+    status = int(reply.split(b" ", 2)[1])
+    return status, json.loads(reply.split(b"\r\n\r\n", 1)[1])
+
+
+def test_body_limit_refuses_large_and_declared_huge_bodies() -> None:
+    with serving("--max-body-mb", "1") as s:
+        big = b"\0" * (2 << 20)
+        status, error = raw_post(s, f"Content-Length: {len(big)}\r\n", big)
+        assert status == 413 and "1 MiB" in error["error"], error
+        # Chunked, with no length declared: refused once the limit is passed.
+        chunks = b"".join(b"%x\r\n" % 65536 + big[:65536] + b"\r\n" for _ in range(32))
+        status, error = raw_post(s, "Transfer-Encoding: chunked\r\n", chunks + b"0\r\n\r\n")
+        assert status == 413, error
+        # A client that declares 2 GB and sends a little: refused at once, not read.
+        start = time.monotonic()
+        status, error = raw_post(s, f"Content-Length: {2 << 30}\r\n", b"RIFF" + b"\0" * 1000)
+        assert status == 413 and time.monotonic() - start < 5, error
+        assert s.request("GET", "/v1/health")[0] == 200
+
+
+def test_token_is_required_and_no_work_is_done_without_it() -> None:
+    with serving("--token", "s3cret") as s:
+        # A small body: the server answers without reading a large one, and the client's send
+        # of the rest would fail.
+        body = TRINITY.read_bytes()[:4096]
+        for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": "s3cret"}):
+            start = time.monotonic()
+            status, message = s.error("POST", "/v1/generate", body, headers=headers)
+            assert status == 401 and "token" in message, (headers, message)
+            assert time.monotonic() - start < 5
+        assert s.error("GET", "/v1/health")[0] == 401
+        ok = {"Authorization": "Bearer s3cret"}
+        assert s.request("GET", "/v1/health", headers=ok)[0] == 200
+        status, _, data = s.request("POST", "/v1/generate?format=npy", TRINITY.read_bytes(), headers=ok)
+        assert status == 200 and data.startswith(b"\x93NUMPY")
+        generated = [line for line in s.log if '"/v1/generate"' in line]
+        assert sum('"status":401' in line for line in generated) == 3
+
+
+def test_a_full_server_answers_429_at_once_and_serves_the_rest() -> None:
+    with serving("--workers", "1") as s:
+        body = TRINITY.read_bytes()
+        results: list[tuple[int, bytes]] = []
+        lock = threading.Lock()
+
+        def post() -> None:
+            status, _, data = s.request("POST", "/v1/generate?format=npy", body)
+            with lock:
+                results.append((status, data))
+
+        threads = [threading.Thread(target=post) for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=600)
+        statuses = sorted(st for st, _ in results)
+        assert len(statuses) == 4 and set(statuses) <= {200, 429}, statuses
+        assert statuses[0] == 200 and statuses[-1] == 429, statuses
+        busy = next(d for st, d in results if st == 429)
+        assert "busy" in json.loads(busy)["error"]
+        done = [d for st, d in results if st == 200]
+        assert all(d == done[0] for d in done), "every answer is the same file"
+
+
+def test_cors_origin_is_allowed_only_when_set(server: Server) -> None:
+    origin = {"Origin": "http://example.test"}
+    _, headers, _ = server.request("GET", "/v1/health", headers=origin)
+    assert "access-control-allow-origin" not in headers
+    with serving("--cors", "http://example.test") as s:
+        _, headers, _ = s.request("GET", "/v1/health", headers=origin)
+        assert headers["access-control-allow-origin"] == "http://example.test"
+        preflight = {
+            **origin,
+            "Access-Control-Request-Method": "POST",
+            "Access-Control-Request-Headers": "authorization",
+        }
+        status, headers, _ = s.request("OPTIONS", "/v1/generate", headers=preflight)
+        assert status == 200 and "POST" in headers["access-control-allow-methods"]
+
+
+def test_sigterm_lets_the_request_in_flight_finish(tmp_path: Path) -> None:
+    with serving() as s:
+        answer: list[tuple[int, bytes]] = []
+
+        def post() -> None:
+            status, _, data = s.request("POST", "/v1/generate?format=npy", TRINITY.read_bytes())
+            answer.append((status, data))
+
+        t = threading.Thread(target=post)
+        t.start()
+        # Wait until the generation is under way, then ask the server to stop.
+        time.sleep(0.3)
+        s.proc.send_signal(signal.SIGTERM)
+        t.join(timeout=300)
+        assert s.proc.wait(timeout=60) == 0
+        assert answer and answer[0][0] == 200
+        out = tmp_path / "cli.npy"
+        run_cli("generate", TRINITY, "-o", out)
+        np.testing.assert_array_equal(
+            np.load(__import__("io").BytesIO(answer[0][1])), np.load(out)
+        )
+
+
+def test_a_port_in_use_is_a_usage_error() -> None:
+    with serving() as s:
+        proc = subprocess.run(
+            [str(cli_path()), "serve", "--port", str(s.port)],
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert proc.returncode == 2 and f"cannot listen on 127.0.0.1:{s.port}" in proc.stderr
+
+
+def test_slow_bodies_time_out_and_stuck_clients_do_not_hold_up_a_stop() -> None:
+    with serving("--idle-timeout", "1", "--shutdown-grace", "2") as s:
+        # A body that never arrives: 408 after the idle timeout.
+        slow = http.client.HTTPConnection(s.host, s.port, timeout=30)
+        slow.putrequest("POST", "/v1/generate")
+        slow.putheader("Content-Length", "100000")
+        slow.endheaders()
+        slow.send(b"RIFF")
+        r = slow.getresponse()
+        assert r.status == 408 and "did not arrive" in json.loads(r.read())["error"]
+        slow.close()
+        # A client that holds a request open: SIGTERM still stops the server, within the grace.
+        stuck = http.client.HTTPConnection(s.host, s.port, timeout=30)
+        stuck.putrequest("POST", "/v1/generate")
+        stuck.putheader("Content-Length", "100000")
+        stuck.endheaders()
+        stuck.send(b"RIFF")
+        time.sleep(0.2)
+        start = time.monotonic()
+        s.proc.send_signal(signal.SIGTERM)
+        assert s.proc.wait(timeout=30) == 0
+        assert time.monotonic() - start < 10
+        stuck.close()
+
+
+def test_bad_settings_are_usage_errors() -> None:
+    for args in (["--workers", "0"], ["--idle-timeout", "-1"], ["--cors", "bad\norigin"]):
+        proc = subprocess.run(
+            [str(cli_path()), "serve", "--port", "0", *args],
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert proc.returncode == 2 and proc.stderr.startswith("error:"), (args, proc.stderr)
