@@ -1,6 +1,10 @@
 //! Post-processing of generated positions (SPEC §5): hip-centring and smoothing along time
 //! (centred moving average, One-Euro filter, Savitzky–Golay). Every column is filtered on its own.
 
+mod incremental;
+
+pub use incremental::Incremental;
+
 use crate::motion::{self, MotionError};
 use ndarray::{Array2, ArrayViewMut1};
 use serde::{Deserialize, Serialize};
@@ -222,7 +226,7 @@ fn moving_average(mut x: ArrayViewMut1<f64>, window: usize, scratch: &mut Vec<f6
     }
 }
 
-fn smoothing_factor(cutoff: f64, freq: f64) -> f64 {
+pub(crate) fn smoothing_factor(cutoff: f64, freq: f64) -> f64 {
     let tau = 1.0 / (2.0 * std::f64::consts::PI * cutoff);
     1.0 / (1.0 + tau * freq)
 }
@@ -233,23 +237,39 @@ fn one_euro(mut x: ArrayViewMut1<f64>, p: &OneEuroParams) {
     let mut prev: Option<(f64, f64)> = None; // (x_hat, dx_hat)
     let a_d = smoothing_factor(p.d_cutoff, p.freq);
     for v in x.iter_mut() {
-        let (x_hat, dx_hat) = match prev {
-            None => (*v, 0.0),
-            Some((px, pdx)) => {
-                let dx = (*v - px) * p.freq;
-                let dx_hat = a_d * dx + (1.0 - a_d) * pdx;
-                let a = smoothing_factor(p.min_cutoff + p.beta * dx_hat.abs(), p.freq);
-                (a * *v + (1.0 - a) * px, dx_hat)
-            }
-        };
-        *v = x_hat;
-        prev = Some((x_hat, dx_hat));
+        let state = one_euro_step(prev, *v, p, a_d);
+        *v = state.0;
+        prev = Some(state);
     }
+}
+
+/// One sample `v` through the One-Euro filter after state `prev` (filtered value and
+/// derivative; `None` at the start); `a_d` is the derivative's smoothing factor.
+pub(crate) fn one_euro_step(
+    prev: Option<(f64, f64)>,
+    v: f64,
+    p: &OneEuroParams,
+    a_d: f64,
+) -> (f64, f64) {
+    match prev {
+        None => (v, 0.0),
+        Some((px, pdx)) => {
+            let dx = (v - px) * p.freq;
+            let dx_hat = a_d * dx + (1.0 - a_d) * pdx;
+            let a = smoothing_factor(p.min_cutoff + p.beta * dx_hat.abs(), p.freq);
+            (a * v + (1.0 - a) * px, dx_hat)
+        }
+    }
+}
+
+/// `Σ row[j]·xs[j]`, in order (offline and incremental smoothing give the same bits).
+pub(crate) fn dot(row: &[f64], xs: &[f64]) -> f64 {
+    row.iter().zip(xs).map(|(a, b)| a * b).sum()
 }
 
 /// Hat matrix `H = Q·Qᵀ` of the least-squares polynomial fit of degree `order` to `window`
 /// equally spaced points: row `i` gives the fitted value at point `i` from the window's samples.
-fn savgol_hat(window: usize, order: usize) -> Vec<Vec<f64>> {
+pub(crate) fn savgol_hat(window: usize, order: usize) -> Vec<Vec<f64>> {
     let c = (window / 2) as f64;
     // Columns of the Vandermonde matrix in centred coordinates, orthonormalised by modified
     // Gram-Schmidt (twice, for accuracy).
@@ -285,12 +305,7 @@ fn savgol(mut x: ArrayViewMut1<f64>, window: usize, hat: &[Vec<f64>], scratch: &
     let half = window / 2;
     scratch.clear();
     scratch.extend(x.iter().copied());
-    let dot = |row: &[f64], start: usize| -> f64 {
-        row.iter()
-            .zip(&scratch[start..start + window])
-            .map(|(a, b)| a * b)
-            .sum()
-    };
+    let dot = |row: &[f64], start: usize| dot(row, &scratch[start..start + window]);
     for i in 0..n {
         x[i] = if i < half {
             dot(&hat[i], 0)
