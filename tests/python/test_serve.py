@@ -312,3 +312,101 @@ def test_bad_settings_are_usage_errors() -> None:
             timeout=60,
         )
         assert proc.returncode == 2 and proc.stderr.startswith("error:"), (args, proc.stderr)
+
+
+def pcm_pieces(audio: Path, ms: int) -> tuple[int, int, list[bytes]]:
+    """The file's interleaved s16le samples in pieces of `ms` milliseconds."""
+    import soundfile
+
+    data, rate = soundfile.read(str(audio), dtype="int16", always_2d=True)
+    step = rate * ms // 1000
+    raw = [data[i : i + step].tobytes() for i in range(0, len(data), step)]
+    return rate, data.shape[1], raw
+
+
+def stream_file(server: Server, audio: Path, ms: int) -> tuple[dict, list[dict], dict]:
+    """Streams `audio` as s16le in `ms` pieces; gives the start message, the frames messages
+    and the end message."""
+    from websockets.sync.client import connect
+
+    rate, channels, pieces = pcm_pieces(audio, ms)
+    url = f"ws://{server.host}:{server.port}/v1/stream?sample_rate={rate}&encoding=s16le&channels={channels}"
+    frames: list[dict] = []
+    with connect(url, max_size=None) as ws:
+        start = json.loads(ws.recv(timeout=60))
+        for piece in pieces:
+            ws.send(piece)
+        ws.send(json.dumps({"type": "end"}))
+        while True:
+            message = json.loads(ws.recv(timeout=120))
+            if message["type"] == "frames":
+                frames.append(message)
+            else:
+                assert message["type"] == "end", message
+                return start, frames, message
+
+
+def test_a_websocket_stream_gives_the_frames_of_generate_stream(server: Server, tmp_path: Path) -> None:
+    start, frames, end = stream_file(server, TRINITY, 100)
+    assert start["type"] == "start" and start["fps"] == 20
+    assert start["lookahead_s"] == pytest.approx(1.95)
+    bundle = json.loads((Path(__file__).parents[2] / "models/default/bundle.json").read_text())
+    assert start["joints"] == [j["name"] for j in bundle["motion"]["joints"]]
+    # Every frame, in order, with no gap.
+    k = 0
+    for f in frames:
+        assert f["start"] == k
+        k += len(f["positions"])
+    assert end["frames"] == k
+    got = np.array([p for f in frames for p in f["positions"]])
+    out = tmp_path / "stream.npy"
+    run_cli("generate", TRINITY, "-o", out, "--stream", "100")
+    want = np.load(out)
+    assert got.shape == want.shape, (got.shape, want.shape)
+    worst = np.abs(got - want).max()
+    print(f"{TRINITY.name}: {k} frames streamed in {len(frames)} messages, max |diff| {worst:.2e} cm")
+    assert worst <= 1e-3
+    # Frames come as the speech goes, not all at the end.
+    assert len(frames) > 10
+
+
+def test_bad_stream_input_gets_an_error_and_a_close_code_while_others_stream(server: Server) -> None:
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    base = f"ws://{server.host}:{server.port}/v1/stream"
+
+    def refused(query: str, send: bytes | str | None = None) -> tuple[str, int]:
+        with connect(base + query) as ws:
+            if send is not None:
+                assert json.loads(ws.recv(timeout=30))["type"] == "start"
+                ws.send(send)
+            message = json.loads(ws.recv(timeout=30))
+            with pytest.raises(ConnectionClosed):
+                ws.recv(timeout=30)
+            assert ws.close_code is not None
+            return message["message"], ws.close_code
+
+    good: list[tuple[dict, list[dict], dict]] = []
+    beside = threading.Thread(target=lambda: good.append(stream_file(server, TRINITY, 100)))
+    beside.start()
+    cases = [
+        ("?sample_rate=16000&channels=0", None, "channels"),
+        ("?sample_rate=16000&channels=100", None, "channels"),
+        ("?sample_rate=12", None, "sample_rate"),
+        ("?encoding=s16le", None, "sample_rate is required"),
+        ("?sample_rate=16000&encoding=u8", None, "encoding"),
+        ("?sample_rate=16000", b"\x01\x02\x03", "whole frames"),
+        ("?sample_rate=16000", "hello", "binary"),
+        ("?sample_rate=16000", "{not json", "binary"),
+    ]
+    for query, send, words in cases:
+        message, code = refused(query, send)
+        assert words in message and code == 1008, (query, message, code)
+    # A client that goes away mid-stream.
+    with connect(base + "?sample_rate=16000") as ws:
+        ws.recv(timeout=30)
+        ws.send(b"\0\0" * 1600)
+    beside.join(timeout=300)
+    assert good and good[0][2]["frames"] > 0, "the well-behaved stream got all its frames"
+    assert server.request("GET", "/v1/health")[0] == 200

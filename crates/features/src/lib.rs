@@ -52,6 +52,7 @@ pub(crate) mod mel;
 mod metadata_check;
 pub mod mfcc;
 pub mod passes;
+pub mod pcm;
 pub mod pitch;
 pub mod pool;
 pub mod presets;

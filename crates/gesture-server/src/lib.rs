@@ -5,7 +5,8 @@
 //!   concurrent generations, a bearer token, a CORS origin).
 //! - [`router`] gives the routes as an [`axum::Router`] over one shared
 //!   [`Generator`]: `GET /v1/health`, `GET /v1/model` and `POST /v1/generate` (an audio file in
-//!   any supported format → the motion file `gesture-cli generate` writes for it).
+//!   any supported format → the motion file `gesture-cli generate` writes for it) and the
+//!   WebSocket `GET /v1/stream` (PCM in, frames out as soon as their look-ahead has arrived).
 //! - [`run`] binds, serves until Ctrl-C or SIGTERM, then lets the requests in flight finish.
 //!
 //! Generation never runs on the runtime's threads: each request takes one of
@@ -28,6 +29,7 @@ mod error;
 mod generate;
 mod layers;
 mod model;
+mod stream;
 
 pub use config::ServerConfig;
 pub use error::ServerError;
@@ -79,6 +81,7 @@ pub fn router(generator: Arc<Generator>, config: &ServerConfig) -> Result<Router
         .route("/v1/health", get(model::health))
         .route("/v1/model", get(model::model))
         .route("/v1/generate", post(generate::generate))
+        .route("/v1/stream", get(stream::stream))
         .fallback(layers::not_found)
         .method_not_allowed_fallback(layers::method_not_allowed);
     layers::wrap(routes, state)

@@ -1,0 +1,301 @@
+//! `GET /v1/stream`: live PCM in over a WebSocket, frames out as soon as their look-ahead has
+//! arrived (SPEC §10), post-processed as `gesture-cli generate --stream` does, so the frames of
+//! a stream equal that command's for the same audio fed in the same pieces.
+//!
+//! Each message's work (features, networks, post-processing) runs on a blocking thread holding
+//! one of the server's worker slots; the socket's task only moves bytes.
+
+use crate::error::ApiError;
+use crate::AppState;
+use axum::extract::rejection::QueryRejection;
+use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
+use axum::extract::{Query, State};
+use axum::response::Response;
+use gesture_core::postprocess::Incremental;
+use gesture_core::{GenerateOptions, Stream};
+use gesture_features::pcm::{self, PcmEncoding};
+use ndarray::Array2;
+use serde::Deserialize;
+use serde_json::json;
+use std::sync::Arc;
+use tokio::sync::OwnedSemaphorePermit;
+
+/// Close codes (RFC 6455).
+const POLICY: u16 = 1008;
+const TOO_BIG: u16 = 1009;
+const INTERNAL: u16 = 1011;
+
+/// The query of `GET /v1/stream`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct StreamQuery {
+    sample_rate: Option<String>,
+    encoding: Option<String>,
+    channels: Option<String>,
+}
+
+/// What a stream was opened with.
+#[derive(Debug, Clone, Copy)]
+struct Input {
+    rate: u32,
+    encoding: PcmEncoding,
+    channels: usize,
+}
+
+impl StreamQuery {
+    fn parse(&self) -> Result<Input, String> {
+        let rate = match &self.sample_rate {
+            None => return Err("sample_rate is required (e.g. sample_rate=16000)".into()),
+            Some(r) => r
+                .parse::<u32>()
+                .ok()
+                .filter(|r| (1000..=768_000).contains(r))
+                .ok_or_else(|| format!("sample_rate '{r}' is not a rate in 1000..=768000 Hz"))?,
+        };
+        let encoding = match &self.encoding {
+            None => PcmEncoding::S16le,
+            Some(e) => e.parse()?,
+        };
+        let channels = match &self.channels {
+            None => 1,
+            Some(c) => c
+                .parse::<usize>()
+                .ok()
+                .filter(|c| (1..=32).contains(c))
+                .ok_or_else(|| format!("channels '{c}' is not a count in 1..=32"))?,
+        };
+        Ok(Input {
+            rate,
+            encoding,
+            channels,
+        })
+    }
+}
+
+/// The route: upgrades, then runs the stream. Bad parameters are told on the socket (so that
+/// browsers, which cannot read an HTTP error, see them).
+pub(crate) async fn stream(
+    State(state): State<Arc<AppState>>,
+    query: Result<Query<StreamQuery>, QueryRejection>,
+    upgrade: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
+) -> Result<Response, ApiError> {
+    let upgrade = upgrade.map_err(|e| ApiError::new(e.status(), e.body_text()))?;
+    let input = match query {
+        Ok(Query(q)) => q.parse(),
+        Err(e) => Err(e.body_text()),
+    };
+    // The stream holds a connection slot for its whole life.
+    let slot = Arc::clone(&state.connections).try_acquire_owned();
+    let limit = state.config.max_body_bytes;
+    Ok(upgrade
+        .max_message_size(limit)
+        .max_frame_size(limit)
+        .on_upgrade(move |socket| async move {
+            match (slot, input) {
+                (Err(_), _) => {
+                    let full = format!(
+                        "the server is full: {} connections at once",
+                        state.config.max_connections
+                    );
+                    fail(socket, POLICY, &full).await
+                }
+                (_, Err(message)) => fail(socket, POLICY, &message).await,
+                (Ok(slot), Ok(input)) => run(socket, state, input, slot).await,
+            }
+        }))
+}
+
+/// Sends `{"type": "error", "message"}` and closes with `code`.
+async fn fail(mut socket: WebSocket, code: u16, message: &str) {
+    let error = json!({ "type": "error", "message": message }).to_string();
+    let _ = socket.send(Message::Text(error.into())).await;
+    let reason: String = message.chars().take(100).collect();
+    let _ = socket
+        .send(Message::Close(Some(CloseFrame {
+            code,
+            reason: Utf8Bytes::from(reason),
+        })))
+        .await;
+}
+
+/// A stream's state between messages: moved onto a blocking thread for each piece of work.
+struct Work {
+    stream: Stream<Arc<gesture_core::Generator>>,
+    post: Incremental,
+}
+
+/// Runs one stream until `end`, an error, the client going away or the idle timeout.
+async fn run(
+    mut socket: WebSocket,
+    state: Arc<AppState>,
+    input: Input,
+    _slot: OwnedSemaphorePermit,
+) {
+    let generator = Arc::clone(&state.generator);
+    let manifest = generator.bundle().manifest();
+    let options = GenerateOptions::default();
+    let started = Stream::new(Arc::clone(&generator), input.rate).and_then(|stream| {
+        let width = 3 * manifest.motion.joints.len();
+        let post = Incremental::new(options.postprocess(&manifest.postprocess), width, 0)?;
+        Ok(Work { stream, post })
+    });
+    let mut work = match started {
+        Ok(w) => w,
+        Err(e) => return fail(socket, POLICY, &e.to_string()).await,
+    };
+    let start = json!({
+        "type": "start",
+        "fps": manifest.fps,
+        "joints": manifest.motion.joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
+        "parents": manifest.motion.joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
+        "lookahead_s": work.stream.latency_s(),
+    });
+    if socket
+        .send(Message::Text(start.to_string().into()))
+        .await
+        .is_err()
+    {
+        return;
+    }
+    let max_samples = (state.config.max_stream_seconds * f64::from(input.rate)) as usize;
+    let mut samples_in = 0usize;
+    let mut frames_sent = 0usize;
+    loop {
+        let message = match tokio::time::timeout(state.config.idle_timeout, socket.recv()).await {
+            Err(_) => {
+                let idle = format!(
+                    "nothing received for {} s",
+                    state.config.idle_timeout.as_secs_f64()
+                );
+                return fail(socket, POLICY, &idle).await;
+            }
+            Ok(None) => return,
+            Ok(Some(Err(e))) => {
+                let too_big =
+                    e.to_string().contains("too long") || e.to_string().contains("too big");
+                if too_big {
+                    return fail(socket, TOO_BIG, &format!("message too large: {e}")).await;
+                }
+                return;
+            }
+            Ok(Some(Ok(m))) => m,
+        };
+        let samples = match message {
+            Message::Binary(bytes) => match pcm::mono(&bytes, input.encoding, input.channels) {
+                Ok(s) => s,
+                Err(e) => return fail(socket, POLICY, &e.to_string()).await,
+            },
+            Message::Text(text) => match serde_json::from_str::<serde_json::Value>(&text) {
+                Ok(v) if v.get("type").and_then(|t| t.as_str()) == Some("end") => {
+                    let done = compute(&state, work, Piece::End).await;
+                    let (frames, _) = match done {
+                        Ok(d) => d,
+                        Err(e) => return fail(socket, INTERNAL, &e).await,
+                    };
+                    if send_frames(&mut socket, frames_sent, &frames)
+                        .await
+                        .is_err()
+                    {
+                        return;
+                    }
+                    frames_sent += frames.nrows();
+                    let end = json!({ "type": "end", "frames": frames_sent }).to_string();
+                    let _ = socket.send(Message::Text(end.into())).await;
+                    let _ = socket.send(Message::Close(None)).await;
+                    return;
+                }
+                _ => {
+                    let bad =
+                        "text messages are {\"type\": \"end\"} only; audio goes in binary messages";
+                    return fail(socket, POLICY, bad).await;
+                }
+            },
+            Message::Close(_) => return,
+            _ => continue,
+        };
+        samples_in += samples.len();
+        if samples_in > max_samples {
+            let long = format!(
+                "the stream is longer than the {} s this server takes",
+                state.config.max_stream_seconds
+            );
+            return fail(socket, POLICY, &long).await;
+        }
+        let (frames, back) = match compute(&state, work, Piece::Samples(samples)).await {
+            Ok(d) => d,
+            Err(e) => return fail(socket, INTERNAL, &e).await,
+        };
+        work = match back {
+            Some(w) => w,
+            None => return,
+        };
+        if send_frames(&mut socket, frames_sent, &frames)
+            .await
+            .is_err()
+        {
+            return;
+        }
+        frames_sent += frames.nrows();
+    }
+}
+
+/// What a blocking step takes.
+enum Piece {
+    Samples(Vec<f32>),
+    End,
+}
+
+/// One step on a blocking thread with a worker slot (waited for: a stream is never refused
+/// mid-way): the frames that became final, and the state back unless the stream ended.
+async fn compute(
+    state: &AppState,
+    mut work: Work,
+    piece: Piece,
+) -> Result<(Array2<f64>, Option<Work>), String> {
+    let permit = Arc::clone(&state.workers)
+        .acquire_owned()
+        .await
+        .map_err(|e| e.to_string())?;
+    tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        match piece {
+            Piece::Samples(samples) => {
+                let raw = work.stream.push(&samples).map_err(|e| e.to_string())?;
+                let frames = work
+                    .post
+                    .push(raw.mapv(f64::from).view())
+                    .map_err(|e| e.to_string())?;
+                Ok((frames, Some(work)))
+            }
+            Piece::End => {
+                let Work { stream, mut post } = work;
+                let raw = stream.finish().map_err(|e| e.to_string())?;
+                let mut frames = post
+                    .push(raw.mapv(f64::from).view())
+                    .map_err(|e| e.to_string())?;
+                let rest = post.finish().map_err(|e| e.to_string())?;
+                if rest.nrows() > 0 {
+                    frames = ndarray::concatenate(ndarray::Axis(0), &[frames.view(), rest.view()])
+                        .map_err(|e| e.to_string())?;
+                }
+                Ok((frames, None))
+            }
+        }
+    })
+    .await
+    .map_err(|e| format!("the stream's work stopped: {e}"))?
+}
+
+/// `{"type": "frames", "start": k, "positions": [[…], …]}`, when there are any.
+async fn send_frames(
+    socket: &mut WebSocket,
+    start: usize,
+    frames: &Array2<f64>,
+) -> Result<(), axum::Error> {
+    if frames.nrows() == 0 {
+        return Ok(());
+    }
+    let positions: Vec<Vec<f64>> = frames.rows().into_iter().map(|r| r.to_vec()).collect();
+    let message = json!({ "type": "frames", "start": start, "positions": positions });
+    socket.send(Message::Text(message.to_string().into())).await
+}
