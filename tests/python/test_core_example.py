@@ -92,8 +92,9 @@ def test_example_on_band_limited_speech_and_its_errors(example: Path, tmp_path: 
         text=True,
         timeout=600,
     )
-    assert again.returncode != 0 and "already exists" in again.stderr, again.stderr
+    assert again.returncode == 1, again.stderr
+    assert again.stderr.startswith("error: ") and "arctic.bvh already exists" in again.stderr
     usage = subprocess.run(
         [str(example)], check=False, capture_output=True, text=True, timeout=60
     )
-    assert usage.returncode != 0 and "usage: generate IN.wav OUT.bvh" in usage.stderr
+    assert usage.returncode == 2 and "usage: generate IN.wav OUT.bvh" in usage.stderr
