@@ -410,3 +410,31 @@ def test_bad_stream_input_gets_an_error_and_a_close_code_while_others_stream(ser
     beside.join(timeout=300)
     assert good and good[0][2]["frames"] > 0, "the well-behaved stream got all its frames"
     assert server.request("GET", "/v1/health")[0] == 200
+
+
+def test_sigterm_during_a_stream_sends_its_frames_and_end_then_exits_0() -> None:
+    from websockets.sync.client import connect
+
+    rate, channels, pieces = pcm_pieces(TRINITY, 100)
+    with serving() as s:
+        url = f"ws://{s.host}:{s.port}/v1/stream?sample_rate={rate}&channels={channels}"
+        with connect(url, max_size=None) as ws:
+            assert json.loads(ws.recv(timeout=60))["type"] == "start"
+            half = pieces[: len(pieces) // 2]
+            for piece in half:
+                ws.send(piece)
+            # Frames of the first half arrive; then the server is asked to stop.
+            first = json.loads(ws.recv(timeout=60))
+            assert first["type"] == "frames"
+            s.proc.send_signal(signal.SIGTERM)
+            k = len(first["positions"])
+            while True:
+                message = json.loads(ws.recv(timeout=60))
+                if message["type"] == "end":
+                    break
+                assert message["type"] == "frames" and message["start"] == k
+                k += len(message["positions"])
+            # Ten seconds of speech: about 200 frames, all of them sent before the end.
+            seconds = sum(len(p) for p in half) / (2 * channels) / rate
+            assert message["frames"] == k and abs(k - 20 * seconds) <= 2, (k, seconds)
+        assert s.proc.wait(timeout=60) == 0

@@ -3,7 +3,7 @@
 //!
 //! - [`ServerConfig`] says where to listen and the limits to keep (body size, connections,
 //!   concurrent generations, a bearer token, a CORS origin).
-//! - [`router`] gives the routes as an [`axum::Router`] over one shared
+//! - [`App`] holds the routes (an [`axum::Router`], [`App::router`]) over one shared
 //!   [`Generator`]: `GET /v1/health`, `GET /v1/model` and `POST /v1/generate` (an audio file in
 //!   any supported format → the motion file `gesture-cli generate` writes for it) and the
 //!   WebSocket `GET /v1/stream` (PCM in, frames out as soon as their look-ahead has arrived).
@@ -42,7 +42,7 @@ use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
-use tokio::sync::{Notify, Semaphore};
+use tokio::sync::{watch, Notify, Semaphore};
 
 /// What every route shares.
 pub(crate) struct AppState {
@@ -54,10 +54,44 @@ pub(crate) struct AppState {
     pub(crate) connections: Arc<Semaphore>,
     /// The body of `GET /v1/model`.
     pub(crate) model: serde_json::Value,
+    /// Set when the server stops: open streams end, sending their remaining frames.
+    pub(crate) stopping: watch::Sender<bool>,
 }
 
-/// The server's routes on `generator`, with `config`'s limits, token and CORS origin.
+/// The routes with what they share: give it to [`serve`], or take its [`Router`] to mount the
+/// routes in an application of your own.
+pub struct App {
+    router: Router,
+    state: Arc<AppState>,
+}
+
+impl App {
+    /// The routes on `generator`, with `config`'s limits, token and CORS origin.
+    pub fn new(generator: Arc<Generator>, config: &ServerConfig) -> Result<App, ServerError> {
+        let state = state(generator, config)?;
+        let router = router_on(Arc::clone(&state))?;
+        Ok(App { router, state })
+    }
+
+    /// The routes, to serve or to nest in another router.
+    pub fn router(&self) -> Router {
+        self.router.clone()
+    }
+
+    /// Ends every open stream as if its client had sent `end` (its remaining frames, then
+    /// `{"type": "end"}`), and every stream opened from now on at once.
+    pub fn stop_streams(&self) {
+        self.state.stopping.send_replace(true);
+    }
+}
+
+/// The server's routes on `generator`, with `config`'s limits, token and CORS origin
+/// ([`App::router`]).
 pub fn router(generator: Arc<Generator>, config: &ServerConfig) -> Result<Router, ServerError> {
+    Ok(App::new(generator, config)?.router())
+}
+
+fn state(generator: Arc<Generator>, config: &ServerConfig) -> Result<Arc<AppState>, ServerError> {
     if config.workers == 0 || config.max_connections == 0 {
         return Err(ServerError::Config(
             "workers and max_connections must be at least 1".into(),
@@ -70,13 +104,17 @@ pub fn router(generator: Arc<Generator>, config: &ServerConfig) -> Result<Router
         )));
     }
     let model = model::describe(&generator)?;
-    let state = Arc::new(AppState {
+    Ok(Arc::new(AppState {
         generator,
         config: config.clone(),
         workers: Arc::new(Semaphore::new(config.workers)),
         connections: Arc::new(Semaphore::new(config.max_connections)),
         model,
-    });
+        stopping: watch::channel(false).0,
+    }))
+}
+
+fn router_on(state: Arc<AppState>) -> Result<Router, ServerError> {
     let routes = Router::new()
         .route("/v1/health", get(model::health))
         .route("/v1/model", get(model::model))
@@ -87,17 +125,18 @@ pub fn router(generator: Arc<Generator>, config: &ServerConfig) -> Result<Router
     layers::wrap(routes, state)
 }
 
-/// Serves `app` on `listener` until `shutdown` completes, then gives the requests in flight up
-/// to `grace` to finish (connections still open after that are dropped).
+/// Serves `app` on `listener` until `shutdown` completes; then ends the open streams (each gets
+/// its remaining frames and `end`) and gives everything in flight up to `grace` to finish
+/// (connections still open after that are dropped).
 pub async fn serve(
     listener: tokio::net::TcpListener,
-    app: Router,
+    app: App,
     shutdown: impl Future<Output = ()> + Send + 'static,
     grace: Duration,
 ) -> Result<(), ServerError> {
     let stop = Arc::new(Notify::new());
     let stopped = Arc::clone(&stop);
-    let server = axum::serve(listener, app)
+    let server = axum::serve(listener, app.router())
         .with_graceful_shutdown(async move { stopped.notified().await })
         .into_future();
     tokio::pin!(server);
@@ -105,7 +144,17 @@ pub async fn serve(
         done = &mut server => return Ok(done?),
         () = shutdown => stop.notify_one(),
     }
-    match tokio::time::timeout(grace, server).await {
+    app.stop_streams();
+    // Streams are upgraded connections, which the HTTP server does not wait for: every
+    // request and stream holds a connection slot until it is done.
+    let all = u32::try_from(app.state.config.max_connections).unwrap_or(u32::MAX);
+    let connections = Arc::clone(&app.state.connections);
+    let drained = async move {
+        server.await?;
+        let _all = connections.acquire_many(all).await;
+        Ok::<(), std::io::Error>(())
+    };
+    match tokio::time::timeout(grace, drained).await {
         Ok(done) => Ok(done?),
         Err(_) => Ok(()),
     }
@@ -119,7 +168,7 @@ pub fn run(
     config: ServerConfig,
     on_listen: impl FnOnce(SocketAddr),
 ) -> Result<(), ServerError> {
-    let app = router(generator, &config)?;
+    let app = App::new(generator, &config)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;

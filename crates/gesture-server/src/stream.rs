@@ -25,6 +25,9 @@ const POLICY: u16 = 1008;
 const TOO_BIG: u16 = 1009;
 const INTERNAL: u16 = 1011;
 
+/// When the server stops, how long a stream waits for more of what its client already sent.
+const DRAIN: std::time::Duration = std::time::Duration::from_millis(100);
+
 /// The query of `GET /v1/stream`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -157,11 +160,28 @@ async fn run(
     {
         return;
     }
+    let mut stopping = state.stopping.subscribe();
+    let mut draining = false;
     let max_samples = (state.config.max_stream_seconds * f64::from(input.rate)) as usize;
     let mut samples_in = 0usize;
     let mut frames_sent = 0usize;
     loop {
-        let message = match tokio::time::timeout(state.config.idle_timeout, socket.recv()).await {
+        // Once the server stops, what the client has already sent is still taken (until
+        // nothing more comes for a moment); then the stream ends as if it had sent `end`.
+        let received = match draining {
+            true => tokio::time::timeout(DRAIN, socket.recv()).await,
+            false => {
+                tokio::select! {
+                    r = tokio::time::timeout(state.config.idle_timeout, socket.recv()) => r,
+                    _ = stopping.wait_for(|stop| *stop) => {
+                        draining = true;
+                        continue;
+                    }
+                }
+            }
+        };
+        let message = match received {
+            Err(_) if draining => return end(socket, &state, work, frames_sent).await,
             Err(_) => {
                 let idle = format!(
                     "nothing received for {} s",
@@ -187,22 +207,7 @@ async fn run(
             },
             Message::Text(text) => match serde_json::from_str::<serde_json::Value>(&text) {
                 Ok(v) if v.get("type").and_then(|t| t.as_str()) == Some("end") => {
-                    let done = compute(&state, work, Piece::End).await;
-                    let (frames, _) = match done {
-                        Ok(d) => d,
-                        Err(e) => return fail(socket, INTERNAL, &e).await,
-                    };
-                    if send_frames(&mut socket, frames_sent, &frames)
-                        .await
-                        .is_err()
-                    {
-                        return;
-                    }
-                    frames_sent += frames.nrows();
-                    let end = json!({ "type": "end", "frames": frames_sent }).to_string();
-                    let _ = socket.send(Message::Text(end.into())).await;
-                    let _ = socket.send(Message::Close(None)).await;
-                    return;
+                    return end(socket, &state, work, frames_sent).await;
                 }
                 _ => {
                     let bad =
@@ -237,6 +242,24 @@ async fn run(
         }
         frames_sent += frames.nrows();
     }
+}
+
+/// The end of the input: the remaining frames, `{"type": "end", "frames": N}`, and the close.
+async fn end(mut socket: WebSocket, state: &AppState, work: Work, frames_sent: usize) {
+    let frames = match compute(state, work, Piece::End).await {
+        Ok((frames, _)) => frames,
+        Err(e) => return fail(socket, INTERNAL, &e).await,
+    };
+    if send_frames(&mut socket, frames_sent, &frames)
+        .await
+        .is_err()
+    {
+        return;
+    }
+    let total = frames_sent + frames.nrows();
+    let end = json!({ "type": "end", "frames": total }).to_string();
+    let _ = socket.send(Message::Text(end.into())).await;
+    let _ = socket.send(Message::Close(None)).await;
 }
 
 /// What a blocking step takes.
