@@ -438,3 +438,70 @@ def test_sigterm_during_a_stream_sends_its_frames_and_end_then_exits_0() -> None
             seconds = sum(len(p) for p in half) / (2 * channels) / rate
             assert message["frames"] == k and abs(k - 20 * seconds) <= 2, (k, seconds)
         assert s.proc.wait(timeout=60) == 0
+
+
+def test_metrics_count_what_was_served_and_streams_are_logged() -> None:
+    from websockets.sync.client import connect
+
+    arctic = next(p for p in speech_files() if p.name == "arctic_a0007.wav")
+    with serving() as s:
+        assert s.request("POST", "/v1/generate", arctic.read_bytes())[0] == 200
+        assert s.request("POST", "/v1/generate", b"junk")[0] == 400
+        _, _, end = stream_file(s, arctic, 200)
+        with connect(f"ws://{s.host}:{s.port}/v1/stream?sample_rate=16000&channels=0") as ws:
+            assert json.loads(ws.recv(timeout=30))["type"] == "error"
+        time.sleep(0.5)
+        status, headers, body = s.request("GET", "/metrics")
+        assert status == 200 and headers["content-type"].startswith("text/plain; version=0.0.4")
+        values: dict[str, float] = {}
+        for line in body.decode().splitlines():
+            if line and not line.startswith("#"):
+                name, value = line.rsplit(" ", 1)
+                values[name] = float(value)
+        assert values['gesture_requests_total{route="/v1/generate",status="200"}'] == 1
+        assert values['gesture_requests_total{route="/v1/generate",status="400"}'] == 1
+        # The refused stream never started: it counts as an error, not as a stream.
+        assert values["gesture_streams_total"] == 1 and values["gesture_streams_open"] == 0
+        assert values["gesture_frames_sent_total"] == end["frames"] == 79
+        assert values["gesture_frame_latency_seconds_count"] == 79
+        assert values['gesture_frame_latency_seconds_bucket{le="+Inf"}'] == 79
+        assert values['gesture_stream_errors_total{code="1008"}'] == 1
+        streams = [json.loads(line) for line in s.log if line.startswith('{"')]
+        streams = [line for line in streams if line.get("stream") == "/v1/stream"]
+        assert len(streams) == 1 and streams[0]["frames"] == 79 and streams[0]["error_close"] is None
+        import soundfile
+
+        assert streams[0]["seconds"] == pytest.approx(soundfile.info(str(arctic)).duration)
+
+
+CLIENTS = Path(__file__).parents[2] / "examples" / "clients"
+
+
+@pytest.mark.parametrize("client", ["python", "node"])
+def test_client_examples_stream_a_wav_at_real_time(client: str, tmp_path: Path) -> None:
+    import shutil
+    import sys
+
+    arctic = next(p for p in speech_files() if p.name == "arctic_a0007.wav")
+    out = tmp_path / "frames.json"
+    with serving("--token", "t0ken") as s:
+        url = f"ws://{s.host}:{s.port}"
+        if client == "python":
+            cmd = [sys.executable, str(CLIENTS / "stream.py"), str(arctic), str(out), "--url", url, "--token", "t0ken"]
+        else:
+            node = shutil.which("node")
+            assert node, "Node.js runs the JavaScript client example"
+            cmd = [node, "--experimental-websocket", str(CLIENTS / "stream.mjs"), str(arctic), str(out), url, "t0ken"]
+        start = time.monotonic()
+        proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
+        took = time.monotonic() - start
+        assert proc.returncode == 0, proc.stderr
+    got = json.loads(out.read_text())
+    want = tmp_path / "cli.npy"
+    run_cli("generate", arctic, "-o", want, "--stream", "100")
+    frames = np.array(got["frames"])
+    assert frames.shape == np.load(want).shape
+    assert np.abs(frames - np.load(want)).max() <= 1e-3
+    assert got["fps"] == 20 and len(got["joints"]) == 46
+    # Paced at real time: the 4 s clip takes at least that long to send.
+    assert took >= 3.5, took

@@ -37,7 +37,9 @@ pub(crate) fn wrap(
                 .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE]),
         );
     }
-    Ok(app.layer(middleware::from_fn(log)).with_state(state))
+    Ok(app
+        .layer(middleware::from_fn_with_state(Arc::clone(&state), log))
+        .with_state(state))
 }
 
 /// 404 as JSON.
@@ -99,16 +101,21 @@ async fn limit_connections(
     }
 }
 
-/// One JSON line a request on stderr: method, path, status and milliseconds.
-async fn log(request: Request, next: Next) -> Response {
+/// One JSON line a request on stderr (method, path, status, milliseconds), and its count in
+/// the metrics.
+async fn log(State(state): State<Arc<AppState>>, request: Request, next: Next) -> Response {
     let start = Instant::now();
     let method = request.method().clone();
     let path = request.uri().path().to_string();
     let response = next.run(request).await;
+    let status = response.status().as_u16();
+    state
+        .metrics
+        .request(crate::metrics::route_label(&path), status);
     let line = serde_json::json!({
         "method": method.as_str(),
         "path": path,
-        "status": response.status().as_u16(),
+        "status": status,
         "ms": (start.elapsed().as_secs_f64() * 1e4).round() / 10.0,
     });
     eprintln!("{line}");

@@ -6,7 +6,8 @@
 //! - [`App`] holds the routes (an [`axum::Router`], [`App::router`]) over one shared
 //!   [`Generator`]: `GET /v1/health`, `GET /v1/model` and `POST /v1/generate` (an audio file in
 //!   any supported format → the motion file `gesture-cli generate` writes for it) and the
-//!   WebSocket `GET /v1/stream` (PCM in, frames out as soon as their look-ahead has arrived).
+//!   WebSocket `GET /v1/stream` (PCM in, frames out as soon as their look-ahead has arrived);
+//!   `GET /metrics` in Prometheus' text format.
 //! - [`run`] binds, serves until Ctrl-C or SIGTERM, then lets the requests in flight finish.
 //!
 //! Generation never runs on the runtime's threads: each request takes one of
@@ -28,6 +29,7 @@ mod config;
 mod error;
 mod generate;
 mod layers;
+mod metrics;
 mod model;
 mod stream;
 
@@ -56,6 +58,8 @@ pub(crate) struct AppState {
     pub(crate) model: serde_json::Value,
     /// Set when the server stops: open streams end, sending their remaining frames.
     pub(crate) stopping: watch::Sender<bool>,
+    /// What `GET /metrics` reports.
+    pub(crate) metrics: Arc<metrics::Metrics>,
 }
 
 /// The routes with what they share: give it to [`serve`], or take its [`Router`] to mount the
@@ -111,6 +115,7 @@ fn state(generator: Arc<Generator>, config: &ServerConfig) -> Result<Arc<AppStat
         connections: Arc::new(Semaphore::new(config.max_connections)),
         model,
         stopping: watch::channel(false).0,
+        metrics: Arc::default(),
     }))
 }
 
@@ -120,6 +125,7 @@ fn router_on(state: Arc<AppState>) -> Result<Router, ServerError> {
         .route("/v1/model", get(model::model))
         .route("/v1/generate", post(generate::generate))
         .route("/v1/stream", get(stream::stream))
+        .route("/metrics", get(metrics::metrics))
         .fallback(layers::not_found)
         .method_not_allowed_fallback(layers::method_not_allowed);
     layers::wrap(routes, state)

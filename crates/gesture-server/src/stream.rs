@@ -18,6 +18,7 @@ use ndarray::Array2;
 use serde::Deserialize;
 use serde_json::json;
 use std::sync::Arc;
+use std::time::Instant;
 use tokio::sync::OwnedSemaphorePermit;
 
 /// Close codes (RFC 6455).
@@ -100,16 +101,20 @@ pub(crate) async fn stream(
                         "the server is full: {} connections at once",
                         state.config.max_connections
                     );
-                    fail(socket, POLICY, &full).await
+                    fail(socket, POLICY, &full).await;
+                    state.metrics.stream_error(POLICY);
                 }
-                (_, Err(message)) => fail(socket, POLICY, &message).await,
-                (Ok(slot), Ok(input)) => run(socket, state, input, slot).await,
+                (_, Err(message)) => {
+                    fail(socket, POLICY, &message).await;
+                    state.metrics.stream_error(POLICY);
+                }
+                (Ok(slot), Ok(input)) => logged(socket, state, input, slot).await,
             }
         }))
 }
 
-/// Sends `{"type": "error", "message"}` and closes with `code`.
-async fn fail(mut socket: WebSocket, code: u16, message: &str) {
+/// Sends `{"type": "error", "message"}` and closes with `code`, which it gives back.
+async fn fail(mut socket: WebSocket, code: u16, message: &str) -> Option<u16> {
     let error = json!({ "type": "error", "message": message }).to_string();
     let _ = socket.send(Message::Text(error.into())).await;
     let reason: String = message.chars().take(100).collect();
@@ -119,6 +124,7 @@ async fn fail(mut socket: WebSocket, code: u16, message: &str) {
             reason: Utf8Bytes::from(reason),
         })))
         .await;
+    Some(code)
 }
 
 /// A stream's state between messages: moved onto a blocking thread for each piece of work.
@@ -127,13 +133,45 @@ struct Work {
     post: Incremental,
 }
 
-/// Runs one stream until `end`, an error, the client going away or the idle timeout.
+/// How far a stream got.
+#[derive(Debug, Default)]
+struct Progress {
+    /// Mono samples received.
+    samples: usize,
+    /// Frames sent.
+    frames: usize,
+}
+
+/// Runs one stream, counted in the metrics and logged as one JSON line when it is over.
+async fn logged(socket: WebSocket, state: Arc<AppState>, input: Input, slot: OwnedSemaphorePermit) {
+    let _open = state.metrics.stream_opened();
+    let started = Instant::now();
+    let mut progress = Progress::default();
+    let close = run(socket, &state, input, slot, &mut progress).await;
+    if let Some(code) = close {
+        state.metrics.stream_error(code);
+    }
+    let line = json!({
+        "stream": "/v1/stream",
+        "sample_rate": input.rate,
+        "channels": input.channels,
+        "seconds": progress.samples as f64 / f64::from(input.rate),
+        "frames": progress.frames,
+        "error_close": close,
+        "ms": (started.elapsed().as_secs_f64() * 1e4).round() / 10.0,
+    });
+    eprintln!("{line}");
+}
+
+/// Runs one stream until `end`, an error, the client going away or the idle timeout; gives the
+/// close code of an error.
 async fn run(
     mut socket: WebSocket,
-    state: Arc<AppState>,
+    state: &AppState,
     input: Input,
     _slot: OwnedSemaphorePermit,
-) {
+    p: &mut Progress,
+) -> Option<u16> {
     let generator = Arc::clone(&state.generator);
     let manifest = generator.bundle().manifest();
     let options = GenerateOptions::default();
@@ -158,13 +196,11 @@ async fn run(
         .await
         .is_err()
     {
-        return;
+        return None;
     }
     let mut stopping = state.stopping.subscribe();
     let mut draining = false;
     let max_samples = (state.config.max_stream_seconds * f64::from(input.rate)) as usize;
-    let mut samples_in = 0usize;
-    let mut frames_sent = 0usize;
     loop {
         // Once the server stops, what the client has already sent is still taken (until
         // nothing more comes for a moment); then the stream ends as if it had sent `end`.
@@ -181,7 +217,7 @@ async fn run(
             }
         };
         let message = match received {
-            Err(_) if draining => return end(socket, &state, work, frames_sent).await,
+            Err(_) if draining => return end(socket, state, work, p, Instant::now()).await,
             Err(_) => {
                 let idle = format!(
                     "nothing received for {} s",
@@ -189,17 +225,18 @@ async fn run(
                 );
                 return fail(socket, POLICY, &idle).await;
             }
-            Ok(None) => return,
+            Ok(None) => return None,
             Ok(Some(Err(e))) => {
                 let too_big =
                     e.to_string().contains("too long") || e.to_string().contains("too big");
                 if too_big {
                     return fail(socket, TOO_BIG, &format!("message too large: {e}")).await;
                 }
-                return;
+                return None;
             }
             Ok(Some(Ok(m))) => m,
         };
+        let arrived = Instant::now();
         let samples = match message {
             Message::Binary(bytes) => match pcm::mono(&bytes, input.encoding, input.channels) {
                 Ok(s) => s,
@@ -207,7 +244,7 @@ async fn run(
             },
             Message::Text(text) => match serde_json::from_str::<serde_json::Value>(&text) {
                 Ok(v) if v.get("type").and_then(|t| t.as_str()) == Some("end") => {
-                    return end(socket, &state, work, frames_sent).await;
+                    return end(socket, state, work, p, arrived).await;
                 }
                 _ => {
                     let bad =
@@ -215,51 +252,58 @@ async fn run(
                     return fail(socket, POLICY, bad).await;
                 }
             },
-            Message::Close(_) => return,
+            Message::Close(_) => return None,
             _ => continue,
         };
-        samples_in += samples.len();
-        if samples_in > max_samples {
+        p.samples += samples.len();
+        if p.samples > max_samples {
             let long = format!(
                 "the stream is longer than the {} s this server takes",
                 state.config.max_stream_seconds
             );
             return fail(socket, POLICY, &long).await;
         }
-        let (frames, back) = match compute(&state, work, Piece::Samples(samples)).await {
+        let (frames, back) = match compute(state, work, Piece::Samples(samples)).await {
             Ok(d) => d,
             Err(e) => return fail(socket, INTERNAL, &e).await,
         };
         work = match back {
             Some(w) => w,
-            None => return,
+            None => return None,
         };
-        if send_frames(&mut socket, frames_sent, &frames)
-            .await
-            .is_err()
-        {
-            return;
+        if send_frames(&mut socket, p.frames, &frames).await.is_err() {
+            return None;
         }
-        frames_sent += frames.nrows();
+        p.frames += frames.nrows();
+        state
+            .metrics
+            .frames(frames.nrows(), arrived.elapsed().as_secs_f64());
     }
 }
 
 /// The end of the input: the remaining frames, `{"type": "end", "frames": N}`, and the close.
-async fn end(mut socket: WebSocket, state: &AppState, work: Work, frames_sent: usize) {
+async fn end(
+    mut socket: WebSocket,
+    state: &AppState,
+    work: Work,
+    p: &mut Progress,
+    arrived: Instant,
+) -> Option<u16> {
     let frames = match compute(state, work, Piece::End).await {
         Ok((frames, _)) => frames,
         Err(e) => return fail(socket, INTERNAL, &e).await,
     };
-    if send_frames(&mut socket, frames_sent, &frames)
-        .await
-        .is_err()
-    {
-        return;
+    if send_frames(&mut socket, p.frames, &frames).await.is_err() {
+        return None;
     }
-    let total = frames_sent + frames.nrows();
-    let end = json!({ "type": "end", "frames": total }).to_string();
+    p.frames += frames.nrows();
+    state
+        .metrics
+        .frames(frames.nrows(), arrived.elapsed().as_secs_f64());
+    let end = json!({ "type": "end", "frames": p.frames }).to_string();
     let _ = socket.send(Message::Text(end.into())).await;
     let _ = socket.send(Message::Close(None)).await;
+    None
 }
 
 /// What a blocking step takes.
