@@ -195,6 +195,13 @@ def test_token_is_required_and_no_work_is_done_without_it() -> None:
         assert s.error("GET", "/v1/health")[0] == 401
         ok = {"Authorization": "Bearer s3cret"}
         assert s.request("GET", "/v1/health", headers=ok)[0] == 200
+        # Browsers cannot send the header on a WebSocket: the query may carry the token.
+        assert s.request("GET", "/v1/health?access_token=s3cret")[0] == 200
+        assert s.request("GET", "/v1/health?access_token=wrong")[0] == 401
+        # The client page holds no data and is served without it.
+        status, headers, page = s.request("GET", "/")
+        assert status == 200 and headers["content-type"].startswith("text/html")
+        assert b"<script" in page and b"http://" not in page and b"https://" not in page
         status, _, data = s.request("POST", "/v1/generate?format=npy", TRINITY.read_bytes(), headers=ok)
         assert status == 200 and data.startswith(b"\x93NUMPY")
         generated = [line for line in s.log if '"/v1/generate"' in line]
@@ -505,3 +512,65 @@ def test_client_examples_stream_a_wav_at_real_time(client: str, tmp_path: Path) 
     assert got["fps"] == 20 and len(got["joints"]) == 46
     # Paced at real time: the 4 s clip takes at least that long to send.
     assert took >= 3.5, took
+
+
+def test_the_browser_client_streams_the_microphone_and_moves(tmp_path: Path) -> None:
+    """Headless Chromium with its fake microphone fed from a speech WAV opens `/`, streams,
+    and the skeleton moves: canvas screenshots at two times differ, no console errors."""
+    import io
+
+    from PIL import Image
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common.by import By
+
+    chromium, chromedriver = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
+    assert chromium.exists() and chromedriver.exists(), "scripts/test.sh installs chromium"
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = str(chromium)
+    for arg in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--window-size=900,900",
+        "--autoplay-policy=no-user-gesture-required",
+        "--use-fake-ui-for-media-stream",
+        "--use-fake-device-for-media-stream",
+        f"--use-file-for-fake-audio-capture={TRINITY}",
+    ):
+        opts.add_argument(arg)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(str(chromedriver)), options=opts)
+    try:
+        with serving("--token", "pa55") as s:
+            driver.get(f"http://{s.host}:{s.port}/#token=pa55")
+            assert "gesture" in driver.title
+            driver.find_element(By.ID, "mic").click()
+
+            def frames() -> int:
+                return int(driver.execute_script("return window.gestureLive.frames"))
+
+            deadline = time.monotonic() + 60
+            while frames() < 20:
+                status = driver.find_element(By.ID, "status").text
+                assert time.monotonic() < deadline, f"no frames: {status}"
+                time.sleep(0.2)
+            canvas = driver.find_element(By.ID, "view")
+            first = canvas.screenshot_as_png
+            time.sleep(1.5)
+            second = canvas.screenshot_as_png
+            a = np.asarray(Image.open(io.BytesIO(first)).convert("L"), dtype=np.int16)
+            b = np.asarray(Image.open(io.BytesIO(second)).convert("L"), dtype=np.int16)
+            moved = int((np.abs(a - b) > 40).sum())
+            assert moved > 50, f"the skeleton did not move ({moved} pixels changed)"
+            assert (a < 200).sum() > 200, "a skeleton is drawn"
+            latency = float(driver.find_element(By.ID, "latency").text)
+            # Behind the speech by about the look-ahead (1.95 s) plus the capture's blocks.
+            assert 0.5 < latency < 6.0, latency
+            driver.find_element(By.ID, "stop").click()
+            severe = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+            assert severe == [], severe
+            (tmp_path / "live.png").write_bytes(second)
+    finally:
+        driver.quit()

@@ -29,6 +29,9 @@ pub(crate) struct GenerateQuery {
     smooth: Option<String>,
     /// true or false (default: the model's).
     hip_center: Option<String>,
+    /// The bearer token, for clients that cannot send a header (checked before the route).
+    #[serde(rename = "access_token")]
+    _access_token: Option<serde::de::IgnoredAny>,
 }
 
 impl GenerateQuery {

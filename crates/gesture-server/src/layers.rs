@@ -47,6 +47,11 @@ pub(crate) async fn not_found() -> ApiError {
     ApiError::new(StatusCode::NOT_FOUND, "no such route")
 }
 
+/// The browser client: one page, everything it needs inside.
+pub(crate) async fn client() -> axum::response::Html<&'static str> {
+    axum::response::Html(include_str!("client.html"))
+}
+
 /// 405 as JSON.
 pub(crate) async fn method_not_allowed() -> ApiError {
     ApiError::new(
@@ -58,16 +63,26 @@ pub(crate) async fn method_not_allowed() -> ApiError {
 /// With a token set, every request carries `Authorization: Bearer <token>` or gets 401 before
 /// any work.
 async fn authorise(State(state): State<Arc<AppState>>, request: Request, next: Next) -> Response {
-    if let Some(token) = &state.config.token {
-        let given = request
+    // The page at `/` holds no data; browsers cannot send a header with a WebSocket, so the
+    // token may also come as `access_token=` in the query.
+    if let (Some(token), false) = (&state.config.token, request.uri().path() == "/") {
+        let header = request
             .headers()
             .get(header::AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.strip_prefix("Bearer "));
-        if !given.is_some_and(|g| same(g.as_bytes(), token.as_bytes())) {
+        let query = request
+            .uri()
+            .query()
+            .and_then(|q| q.split('&').find_map(|kv| kv.strip_prefix("access_token=")));
+        let ok = [header, query]
+            .into_iter()
+            .flatten()
+            .any(|given| same(given.as_bytes(), token.as_bytes()));
+        if !ok {
             let mut response = axum::response::IntoResponse::into_response(ApiError::new(
                 StatusCode::UNAUTHORIZED,
-                "missing or wrong bearer token (Authorization: Bearer …)",
+                "missing or wrong bearer token (Authorization: Bearer …, or access_token= in the query)",
             ));
             response
                 .headers_mut()

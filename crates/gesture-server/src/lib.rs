@@ -7,7 +7,8 @@
 //!   [`Generator`]: `GET /v1/health`, `GET /v1/model` and `POST /v1/generate` (an audio file in
 //!   any supported format → the motion file `gesture-cli generate` writes for it) and the
 //!   WebSocket `GET /v1/stream` (PCM in, frames out as soon as their look-ahead has arrived);
-//!   `GET /metrics` in Prometheus' text format.
+//!   `GET /metrics` in Prometheus' text format; `GET /` is a browser client (microphone or an
+//!   audio file, the skeleton moving as the speech plays), served from the binary.
 //! - [`run`] binds, serves until Ctrl-C or SIGTERM, then lets the requests in flight finish.
 //!
 //! Generation never runs on the runtime's threads: each request takes one of
@@ -121,6 +122,7 @@ fn state(generator: Arc<Generator>, config: &ServerConfig) -> Result<Arc<AppStat
 
 fn router_on(state: Arc<AppState>) -> Result<Router, ServerError> {
     let routes = Router::new()
+        .route("/", get(layers::client))
         .route("/v1/health", get(model::health))
         .route("/v1/model", get(model::model))
         .route("/v1/generate", post(generate::generate))

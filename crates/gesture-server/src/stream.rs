@@ -36,6 +36,9 @@ pub(crate) struct StreamQuery {
     sample_rate: Option<String>,
     encoding: Option<String>,
     channels: Option<String>,
+    /// The bearer token, for clients that cannot send a header (checked before the route).
+    #[serde(rename = "access_token")]
+    _access_token: Option<serde::de::IgnoredAny>,
 }
 
 /// What a stream was opened with.
