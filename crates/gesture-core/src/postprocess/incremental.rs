@@ -5,7 +5,9 @@
 //! Hip-centring and the One-Euro filter are causal: a frame is final on arrival. A centred
 //! moving average of width `w` and Savitzky–Golay of window `w` wait for `w / 2` frames after
 //! it; Savitzky–Golay's first `w / 2` frames wait for the first window, its last ones for the
-//! end ([`Incremental::finish`]), where they come from the last window's polynomial.
+//! end ([`Incremental::finish`]), where they come from the last window's polynomial. As in
+//! [`Generator::to_motion`](crate::Generator::to_motion), post-processed values are rounded to
+//! `f32`.
 //!
 //! [`Stream`]: crate::Stream
 
@@ -25,6 +27,8 @@ use std::collections::VecDeque;
 /// let rows = Array2::from_shape_fn((40, 6), |(t, c)| (0.3 * t as f64 + c as f64).sin());
 /// let mut whole = rows.clone();
 /// post.apply(&mut whole, 0)?;
+/// whole.mapv_inplace(|v| v as f32 as f64); // generated motion is f32 again after it
+
 /// let mut inc = Incremental::new(Some(post), 6, 0)?;
 /// let mut got = Vec::new();
 /// for piece in rows.axis_chunks_iter(ndarray::Axis(0), 7) {
