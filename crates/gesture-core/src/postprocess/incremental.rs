@@ -28,7 +28,6 @@ use std::collections::VecDeque;
 /// let mut whole = rows.clone();
 /// post.apply(&mut whole, 0)?;
 /// whole.mapv_inplace(|v| v as f32 as f64); // generated motion is f32 again after it
-
 /// let mut inc = Incremental::new(Some(post), 6, 0)?;
 /// let mut got = Vec::new();
 /// for piece in rows.axis_chunks_iter(ndarray::Axis(0), 7) {
