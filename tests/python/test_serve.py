@@ -551,23 +551,26 @@ def test_the_browser_client_streams_the_microphone_and_moves(tmp_path: Path) -> 
             def frames() -> int:
                 return int(driver.execute_script("return window.gestureLive.frames"))
 
-            deadline = time.monotonic() + 60
-            while frames() < 20:
+            def latest() -> list[float]:
+                return list(driver.execute_script("return window.gestureLive.latest") or [])
+
+            # Three seconds into the speech, then two more (however busy the machine is).
+            deadline = time.monotonic() + 90
+            while frames() < 60:
                 status = driver.find_element(By.ID, "status").text
-                assert time.monotonic() < deadline, f"no frames: {status}"
+                assert time.monotonic() < deadline, f"{frames()} frames: {status}"
                 time.sleep(0.2)
             canvas = driver.find_element(By.ID, "view")
-            first, seen = canvas.screenshot_as_png, frames()
-            # Half a second of motion later (however busy the machine is).
-            deadline = time.monotonic() + 60
-            while frames() < seen + 10:
+            first, seen, pose = canvas.screenshot_as_png, frames(), latest()
+            while frames() < seen + 40:
                 assert time.monotonic() < deadline, f"frames stopped at {frames()}"
                 time.sleep(0.1)
-            second = canvas.screenshot_as_png
+            second, later = canvas.screenshot_as_png, latest()
+            shift = max(abs(a - b) for a, b in zip(pose, later))
             a = np.asarray(Image.open(io.BytesIO(first)).convert("L"), dtype=np.int16)
             b = np.asarray(Image.open(io.BytesIO(second)).convert("L"), dtype=np.int16)
             moved = int((np.abs(a - b) > 40).sum())
-            assert moved > 50, f"the skeleton did not move ({moved} pixels, {seen} -> {frames()})"
+            assert moved > 50, f"no motion drawn: {moved} pixels changed, a joint moved {shift:.1f} cm"
             assert (a < 200).sum() > 200, "a skeleton is drawn"
             latency = float(driver.find_element(By.ID, "latency").text)
             # Behind the speech by about the look-ahead (1.95 s) plus the capture's blocks, and
