@@ -112,6 +112,7 @@ def main() -> None:
     p.add_argument("--http", type=int, default=0, help="clients POSTing back to back")
     p.add_argument("--seconds", type=float, default=30.0, help="how long the load lasts, at most")
     p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--log", type=Path, help="write the server's log lines here")
     args = p.parse_args()
 
     cmd = [str(args.cli), "serve", "--port", "0", "--max-connections", str(args.streams + args.http + 8)]
@@ -122,7 +123,14 @@ def main() -> None:
     m = re.search(r"http://([\d.]+):(\d+)", server.stderr.readline())
     assert m, "the server did not start"
     host, port = m.group(1), int(m.group(2))
-    threading.Thread(target=lambda: [None for _ in server.stderr], daemon=True).start()  # type: ignore[union-attr]
+    log = args.log.open("w") if args.log else None
+
+    def drain() -> None:
+        for line in server.stderr:  # type: ignore[union-attr]
+            if log:
+                log.write(line)
+
+    threading.Thread(target=drain, daemon=True).start()
 
     rate, channels, pcm = read_pcm(args.audio)
     seconds_each = len(pcm) / (2 * channels * rate)
