@@ -198,6 +198,7 @@ def test_token_is_required_and_no_work_is_done_without_it() -> None:
         # Browsers cannot send the header on a WebSocket: the query may carry the token.
         assert s.request("GET", "/v1/health?access_token=s3cret")[0] == 200
         assert s.request("GET", "/v1/health?access_token=wrong")[0] == 401
+        assert s.request("GET", "/v1/health?access_token=s3cre%74")[0] == 200, "percent-decoded"
         # The client page holds no data and is served without it.
         status, headers, page = s.request("GET", "/")
         assert status == 200 and headers["content-type"].startswith("text/html")
@@ -515,8 +516,8 @@ def test_client_examples_stream_a_wav_at_real_time(client: str, tmp_path: Path) 
 
 
 def test_the_browser_client_streams_the_microphone_and_moves(tmp_path: Path) -> None:
-    """Headless Chromium with its fake microphone fed from a speech WAV opens `/`, streams,
-    and the skeleton moves: canvas screenshots at two times differ, no console errors."""
+    """Headless Chromium opens `/`, streams a speech WAV given to the page's file input, and the
+    skeleton moves: canvas screenshots at two times differ, no console errors."""
     import io
 
     from PIL import Image

@@ -8,6 +8,7 @@ use axum::http::{header, HeaderValue, Method, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::Response;
 use axum::Router;
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
 use tower_http::cors::CorsLayer;
@@ -71,11 +72,11 @@ async fn authorise(State(state): State<Arc<AppState>>, request: Request, next: N
             .get(header::AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.strip_prefix("Bearer "));
-        let query = request
-            .uri()
-            .query()
-            .and_then(|q| q.split('&').find_map(|kv| kv.strip_prefix("access_token=")));
-        let ok = [header, query]
+        // Percent-decoded, as the page sends it (encodeURIComponent).
+        let query = axum::extract::Query::<HashMap<String, String>>::try_from_uri(request.uri())
+            .ok()
+            .and_then(|q| q.0.get("access_token").cloned());
+        let ok = [header, query.as_deref()]
             .into_iter()
             .flatten()
             .any(|given| same(given.as_bytes(), token.as_bytes()));

@@ -274,13 +274,12 @@ async fn run(
             Some(w) => w,
             None => return None,
         };
-        if send_frames(&mut socket, p.frames, &frames).await.is_err() {
+        if deliver(&mut socket, state, p, &frames, arrived)
+            .await
+            .is_err()
+        {
             return None;
         }
-        p.frames += frames.nrows();
-        state
-            .metrics
-            .frames(frames.nrows(), arrived.elapsed().as_secs_f64());
     }
 }
 
@@ -296,13 +295,12 @@ async fn end(
         Ok((frames, _)) => frames,
         Err(e) => return fail(socket, INTERNAL, &e).await,
     };
-    if send_frames(&mut socket, p.frames, &frames).await.is_err() {
+    if deliver(&mut socket, state, p, &frames, arrived)
+        .await
+        .is_err()
+    {
         return None;
     }
-    p.frames += frames.nrows();
-    state
-        .metrics
-        .frames(frames.nrows(), arrived.elapsed().as_secs_f64());
     let end = json!({ "type": "end", "frames": p.frames }).to_string();
     let _ = socket.send(Message::Text(end.into())).await;
     let _ = socket.send(Message::Close(None)).await;
@@ -356,16 +354,27 @@ async fn compute(
     .map_err(|e| format!("the stream's work stopped: {e}"))?
 }
 
-/// `{"type": "frames", "start": k, "positions": [[…], …]}`, when there are any.
-async fn send_frames(
+/// Sends `{"type": "frames", "start": k, "positions": [[…], …]}` when there are frames, and
+/// counts them: in the stream's progress, and in the metrics with the time since the audio
+/// that completed them `arrived`.
+async fn deliver(
     socket: &mut WebSocket,
-    start: usize,
+    state: &AppState,
+    p: &mut Progress,
     frames: &Array2<f64>,
+    arrived: Instant,
 ) -> Result<(), axum::Error> {
     if frames.nrows() == 0 {
         return Ok(());
     }
     let positions: Vec<Vec<f64>> = frames.rows().into_iter().map(|r| r.to_vec()).collect();
-    let message = json!({ "type": "frames", "start": start, "positions": positions });
-    socket.send(Message::Text(message.to_string().into())).await
+    let message = json!({ "type": "frames", "start": p.frames, "positions": positions });
+    socket
+        .send(Message::Text(message.to_string().into()))
+        .await?;
+    p.frames += frames.nrows();
+    state
+        .metrics
+        .frames(frames.nrows(), arrived.elapsed().as_secs_f64());
+    Ok(())
 }

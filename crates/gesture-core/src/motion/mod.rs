@@ -327,9 +327,23 @@ impl Motion {
                 frames: self.frames(),
             });
         }
-        let mut out = self.clone();
-        out.data = self.data.slice(ndarray::s![range, ..]).to_owned();
-        Ok(out)
+        Ok(self.on_rows(self.data.slice(ndarray::s![range, ..]).to_owned(), self.fps))
+    }
+
+    /// This motion's skeleton, name and provenance over other rows at `fps` (the rows are not
+    /// copied twice, as a clone and a replacement would).
+    fn on_rows(&self, data: Array2<f64>, fps: f64) -> Motion {
+        Motion {
+            data,
+            fps,
+            names: self.names.clone(),
+            parents: self.parents.clone(),
+            offsets: self.offsets.clone(),
+            end_sites: self.end_sites.clone(),
+            units: self.units.clone(),
+            name: self.name.clone(),
+            provenance: self.provenance.clone(),
+        }
     }
 
     /// Index of the joint named `name`.
@@ -429,10 +443,7 @@ impl Motion {
     /// positions (for captures, [`capture`] resamples the rotations instead).
     pub fn resampled(&self, fps: f64) -> Result<Motion, crate::resample::ResampleError> {
         let data = crate::resample::resample_rows(self.data.view(), self.fps, fps)?;
-        let mut out = self.clone();
-        out.data = data;
-        out.fps = fps;
-        Ok(out)
+        Ok(self.on_rows(data, fps))
     }
 
     /// Rounds every position to the nearest `f32`, as a network's output or a float32 file

@@ -204,7 +204,7 @@ impl Incremental {
                         true => (i, 0),
                         false => (half, i - half),
                     };
-                    let frame = self.savgol_frame(&self.hat[hat_row].clone(), start, window);
+                    let frame = self.savgol_frame(&self.hat[hat_row], start, window);
                     out.extend(frame);
                     self.emitted += 1;
                 }
