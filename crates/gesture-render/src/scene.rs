@@ -75,9 +75,10 @@ impl Timing {
 }
 
 impl Scene {
-    /// Loads `.bvh` / `.npy` (+ sidecar) files with [`Motion::load`]; `labels` name them in order
-    /// (file stems for the rest). BVH takes are resampled in their rotations, `.npy` positions linearly. `warn`
-    /// hears of motions drawn without bones ([`Warning::NoParents`]).
+    /// Loads `.bvh` / `.npy` (+ sidecar) files with [`Motion::load`]; `labels` name them in
+    /// order (file stems for the rest). BVH takes are resampled in their rotations, `.npy`
+    /// positions linearly. `warn` hears of motions drawn without bones
+    /// ([`Warning::NoParents`]).
     pub fn load(
         paths: &[PathBuf],
         labels: &[String],
