@@ -164,6 +164,48 @@ impl BandFill {
     }
 }
 
+/// The noise floor of a live signal, whose whole RMS is not known: each piece gets the floor at
+/// `level_db` re the RMS of everything up to and including it. The noise itself is the one
+/// [`fill_empty_band`] adds, sample after sample.
+#[derive(Clone)]
+pub(crate) struct LiveBandFill {
+    fill: BandFill,
+    energy: Energy,
+    /// Gain per unit of the signal's RMS: the level over the filtered noise's RMS.
+    scale: f64,
+}
+
+impl LiveBandFill {
+    /// Plans the floor for audio at `rate` Hz whose band above `cutoff_hz` is empty; `None`
+    /// when the cutoff is at or above Nyquist.
+    pub fn new(rate: u32, cutoff_hz: f64, level_db: f64) -> Option<Self> {
+        // The filtered noise's RMS, over a second of it, stands in for its RMS over the signal.
+        let probe = Energy {
+            n: rate.max(1) as usize,
+            sum_squares: 1.0,
+        };
+        let fill = BandFill::new(rate, cutoff_hz, level_db, probe)?;
+        // `BandFill::new` scaled the noise to `level` re an RMS of sqrt(1 / n).
+        let scale = fill.gain / (1.0 / probe.n as f64).sqrt();
+        Some(Self {
+            fill,
+            energy: Energy::default(),
+            scale,
+        })
+    }
+
+    /// Adds the floor to the next samples.
+    pub fn apply(&mut self, x: &mut [f32]) {
+        self.energy.add(x);
+        self.fill.gain = if self.energy.n == 0 {
+            0.0
+        } else {
+            self.energy.rms() * self.scale
+        };
+        self.fill.apply(x);
+    }
+}
+
 /// A source with the noise floor in the band above its recording's Nyquist frequency, when
 /// `inner` (e.g. [`crate::resample::Resampled`]) runs at a higher rate than its recording: what
 /// resampling and then [`fill_empty_band`] give, pass after pass. Planning it reads `inner`

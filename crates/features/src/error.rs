@@ -144,6 +144,9 @@ pub enum FeatureError {
         /// What differed.
         reason: String,
     },
+    /// Audio was given to a [`LiveExtractor`](crate::LiveExtractor) after its end.
+    #[error("the live audio has ended: no samples can follow its end")]
+    Ended,
     /// A step of the analysis failed where it cannot fail (an FFT refusing buffers it planned):
     /// a bug, to be reported.
     #[error("internal error in the feature analysis (a bug): {reason}")]

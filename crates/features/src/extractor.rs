@@ -212,9 +212,10 @@ impl BlockPlan {
                 pitch,
                 intensity,
             } => {
+                let (pitch, intensity) = (pitch.track_of(x)?, intensity.track_of(x)?);
                 let tracks = ProsodyTracks {
-                    pitch: pitch.track_of(x)?,
-                    intensity: intensity.track_of(x)?,
+                    pitch: &pitch,
+                    intensity: &intensity,
                 };
                 prosody::prosody_of(&tracks, duration, config)
             }

@@ -13,6 +13,9 @@ use serde::{Deserialize, Serialize};
 /// The dB value Praat gives a frame whose weighted mean square is zero (digital silence).
 pub const SILENCE_DB: f64 = -300.0;
 
+/// The length a live signal counts as until its end is known: past any real one.
+const LIVE_LENGTH: usize = 1 << 50;
+
 /// Squared reference pressure, (2·10⁻⁵ Pa)².
 const REFERENCE_POWER: f64 = 4.0e-10;
 
@@ -214,20 +217,48 @@ impl IntensityPlan {
         })
     }
 
+    /// Plans the analysis of a live signal, whose length is not known: frame 0 is centred half
+    /// a window after the first sample and the frames go on until [`end_live`](Self::end_live)
+    /// says where the signal ends.
+    pub(crate) fn live(sample_rate: f64, time_step: f64, config: &IntensityConfig) -> Result<Self> {
+        let mut plan = Self::for_rate(sample_rate, time_step, config)?;
+        (plan.n, plan.n_frames, plan.t1) = (LIVE_LENGTH, usize::MAX, 0.5 * plan.window);
+        Ok(plan)
+    }
+
+    /// A live signal ends after `n` samples: the frames are those that fit in it whole (as many
+    /// as Praat places on `n` samples), and samples past the end are not read.
+    /// Frames that fit whole in `n` samples.
+    pub(crate) fn frames_fitting(&self, n: usize) -> usize {
+        frame_grid(n, self.dx, self.window, self.time_step).map_or(0, |g| g.0)
+    }
+
+    /// Errors as [`intensity_track`] when not one window fits.
+    pub(crate) fn end_live(&mut self, n: usize) -> Result<()> {
+        let (n_frames, _) =
+            frame_grid(n, self.dx, self.window, self.time_step).ok_or_else(|| self.too_short(n))?;
+        (self.n, self.n_frames) = (n, n_frames);
+        Ok(())
+    }
+
     /// Places the frames on a signal of `n` samples, centred as Praat centres them.
     fn set_length(&mut self, n: usize) -> Result<()> {
         let Some((n_frames, t1)) = frame_grid(n, self.dx, self.window, self.time_step) else {
-            return Err(FeatureError::TooShort {
-                reason: format!(
-                    "intensity analysis needs at least {:.4} s (6.4 periods of {} Hz), got {:.4} s",
-                    self.window,
-                    self.min_pitch,
-                    n as f64 * self.dx
-                ),
-            });
+            return Err(self.too_short(n));
         };
         (self.n, self.n_frames, self.t1) = (n, n_frames, t1);
         Ok(())
+    }
+
+    fn too_short(&self, n: usize) -> FeatureError {
+        FeatureError::TooShort {
+            reason: format!(
+                "intensity analysis needs at least {:.4} s (6.4 periods of {} Hz), got {:.4} s",
+                self.window,
+                self.min_pitch,
+                n as f64 * self.dx
+            ),
+        }
     }
 
     /// The track of `samples`, as [`intensity_track`] gives it at the planned rate, bit for bit.
@@ -250,6 +281,16 @@ impl IntensityPlan {
         let first = (mid - self.half as isize).max(0) as usize;
         let last = ((mid + self.half as isize) as usize).min(self.n - 1);
         (mid, first..last + 1)
+    }
+
+    /// Seconds between frames.
+    pub(crate) fn time_step(&self) -> f64 {
+        self.time_step
+    }
+
+    /// Centre time of frame `i` in seconds.
+    pub(crate) fn frame_time(&self, i: usize) -> f64 {
+        self.t1 + i as f64 * self.time_step
     }
 
     /// The samples frame `i` reads, as absolute sample indices.

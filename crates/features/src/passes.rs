@@ -370,7 +370,11 @@ impl BlockPass {
                 let intensity = intensity.map(|(plan, db)| plan.track(db));
                 match (kind, pitch, intensity) {
                     (PraatKind::Prosody, Some(pitch), Some(intensity)) => {
-                        prosody::prosody_of(&ProsodyTracks { pitch, intensity }, duration, &config)
+                        let tracks = ProsodyTracks {
+                            pitch: &pitch,
+                            intensity: &intensity,
+                        };
+                        prosody::prosody_of(&tracks, duration, &config)
                     }
                     (PraatKind::Pitch, Some(pitch), _) => {
                         prosody::raw_pitch_of(&pitch, duration, &config)

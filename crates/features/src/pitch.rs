@@ -7,6 +7,7 @@
 //! (linear interpolation in Hertz).
 
 mod frames;
+mod live;
 mod path;
 mod sinc;
 
@@ -14,6 +15,7 @@ use crate::error::{FeatureError, Result};
 use serde::{Deserialize, Serialize};
 
 use frames::{global_peak, Candidates, FrameAnalyser};
+pub(crate) use live::{LivePitch, Settling};
 
 /// Parameters of Praat's "To Pitch (ac)" command. Defaults are Praat's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -19,20 +19,28 @@ pub fn sample_times(duration: f64, dt: f64) -> Vec<f64> {
 }
 
 /// The raw Praat tracks of one signal.
-pub struct ProsodyTracks {
+pub struct ProsodyTracks<'a> {
     /// The pitch contour.
-    pub pitch: PitchTrack,
+    pub pitch: &'a PitchTrack,
     /// The intensity contour.
-    pub intensity: IntensityTrack,
+    pub intensity: &'a IntensityTrack,
+}
+
+/// Raw F0 in Hz at time `t` (0 where unvoiced or undefined).
+pub(crate) fn raw_pitch_at(track: &PitchTrack, t: f64) -> f64 {
+    track.value_at(t).unwrap_or(0.0)
+}
+
+/// Raw intensity in dB at time `t` (0 where undefined).
+pub(crate) fn raw_intensity_at(track: &IntensityTrack, t: f64) -> f64 {
+    track.value_at(t).filter(|v| v.is_finite()).unwrap_or(0.0)
 }
 
 /// Raw F0 in Hz (0 where unvoiced or undefined) on the sampling grid of a signal lasting
 /// `duration` seconds, from its track, as a `[n, 1]` matrix.
 pub fn raw_pitch_of(track: &PitchTrack, duration: f64, config: &ProsodyConfig) -> Array2<f64> {
     let times = sample_times(duration, config.time_step);
-    Array2::from_shape_fn((times.len(), 1), |(i, _)| {
-        track.value_at(times[i]).unwrap_or(0.0)
-    })
+    Array2::from_shape_fn((times.len(), 1), |(i, _)| raw_pitch_at(track, times[i]))
 }
 
 /// Raw intensity in dB (0 where undefined) on the sampling grid of a signal lasting `duration`
@@ -43,22 +51,29 @@ pub fn raw_intensity_of(
     config: &ProsodyConfig,
 ) -> Array2<f64> {
     let times = sample_times(duration, config.time_step);
-    Array2::from_shape_fn((times.len(), 1), |(i, _)| {
-        track
-            .value_at(times[i])
-            .filter(|v| v.is_finite())
-            .unwrap_or(0.0)
-    })
+    Array2::from_shape_fn((times.len(), 1), |(i, _)| raw_intensity_at(track, times[i]))
 }
 
-/// The four normalised prosodic features on the sampling grid of a signal lasting `duration`
-/// seconds, from its tracks, `[n, 4]`.
-pub fn prosody_of(t: &ProsodyTracks, duration: f64, config: &ProsodyConfig) -> Array2<f64> {
-    let times = sample_times(duration, config.time_step);
-    let dt_ms = config.time_step * 1000.0;
-    let mut out = Array2::<f64>::zeros((times.len(), 4));
-    let (mut prev_i, mut prev_p) = (0.0, 0.0);
-    for (k, &time) in times.iter().enumerate() {
+/// The four prosodic features sample after sample: each row needs the previous one for its
+/// differences.
+#[derive(Debug, Clone)]
+pub(crate) struct ProsodyRows {
+    dt_ms: f64,
+    /// The previous sample's normalised intensity and pitch, once there is one.
+    prev: Option<(f64, f64)>,
+}
+
+impl ProsodyRows {
+    /// Rows `Δ = time_step` seconds apart, the first one at time 0.
+    pub fn new(time_step: f64) -> Self {
+        Self {
+            dt_ms: time_step * 1000.0,
+            prev: None,
+        }
+    }
+
+    /// The next row, `[intensity, Δintensity, pitch, Δpitch]`, from the tracks at time `t`.
+    pub fn next(&mut self, t: &ProsodyTracks<'_>, time: f64) -> [f64; 4] {
         let db = t
             .intensity
             .value_at(time)
@@ -71,18 +86,31 @@ pub fn prosody_of(t: &ProsodyTracks, duration: f64, config: &ProsodyConfig) -> A
             .unwrap_or(0.0);
         let int_n = (db.max(f64::EPSILON).ln() - 3.0).max(0.0);
         let pitch_n = ((f0 + 1.0).ln() - 4.0).max(0.0);
-        out[[k, 0]] = int_n;
-        out[[k, 2]] = pitch_n;
-        if k > 0 {
-            out[[k, 1]] = (int_n - prev_i) / dt_ms;
-            out[[k, 3]] = (pitch_n - prev_p) / dt_ms;
+        let (d_int, d_pitch) = match self.prev {
+            Some((prev_i, prev_p)) => (
+                (int_n - prev_i) / self.dt_ms,
+                (pitch_n - prev_p) / self.dt_ms,
+            ),
+            None => (0.0, 0.0),
+        };
+        self.prev = Some((int_n, pitch_n));
+        [int_n, d_int, pitch_n, d_pitch]
+    }
+}
+
+/// The four normalised prosodic features on the sampling grid of a signal lasting `duration`
+/// seconds, from its tracks, `[n, 4]`.
+pub fn prosody_of(t: &ProsodyTracks<'_>, duration: f64, config: &ProsodyConfig) -> Array2<f64> {
+    let times = sample_times(duration, config.time_step);
+    let mut rows = ProsodyRows::new(config.time_step);
+    let mut out = Array2::<f64>::zeros((times.len(), 4));
+    for (mut row, &time) in out.rows_mut().into_iter().zip(&times) {
+        for (o, v) in row.iter_mut().zip(rows.next(t, time)) {
+            *o = v;
         }
-        prev_i = int_n;
-        prev_p = pitch_n;
     }
     out
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;

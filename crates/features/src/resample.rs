@@ -47,7 +47,14 @@ pub(crate) struct StreamResampler {
 impl StreamResampler {
     /// Converts from `from` Hz to `to` Hz.
     pub fn new(from: u32, to: u32) -> Result<Self> {
-        let r = FftFixedInOut::<f64>::new(from as usize, to as usize, CHUNK, 1).map_err(|e| {
+        Self::with_chunk(from, to, CHUNK)
+    }
+
+    /// Converts from `from` Hz to `to` Hz in chunks of about `chunk` input samples (rounded up
+    /// to a multiple of the rates' ratio): output comes once a chunk has arrived. The output
+    /// equals [`new`](Self::new)'s to rounding, not bit for bit.
+    pub fn with_chunk(from: u32, to: u32, chunk: usize) -> Result<Self> {
+        let r = FftFixedInOut::<f64>::new(from as usize, to as usize, chunk, 1).map_err(|e| {
             FeatureError::Resample {
                 from,
                 to,

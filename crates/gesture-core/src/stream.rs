@@ -1,41 +1,42 @@
 //! Streaming generation: audio fed chunk by chunk, motion frames given out as soon as their
 //! look-ahead has arrived.
 //!
-//! A [`Stream`] keeps a trailing stretch of the audio received so far. Every
-//! [`StreamConfig::hop_s`] seconds it recomputes the bundle's features on that stretch, which
-//! starts on a frame boundary at least [`StreamConfig::history_s`] before the first frame still
-//! to compute, and takes the frames that lie more than [`StreamConfig::margin_s`] before the end
-//! of what has arrived: there every analysis window sees the same samples as in offline
-//! generation. The speech network then runs on every frame whose context (`C` frames after it
-//! for the window systems, none for Aud2Motion, whose forward GRU carries its state from one
-//! piece to the next) is complete. [`Stream::finish`] pads the end with silence as offline
-//! generation does.
+//! A [`Stream`] computes the bundle's features live ([`gesture_features::LiveExtractor`]): each
+//! feature frame once, as soon as the samples it reads have arrived, with the FFTs, filterbanks
+//! and windows planned once for the stream. The speech network then runs on every frame whose
+//! context (`C` frames after it for the window systems, none for Aud2Motion, whose forward GRU
+//! carries its state from one piece to the next) is complete. [`Stream::finish`] ends the
+//! features and pads the end with silence as offline generation does.
 //!
 //! What equals offline generation: features of bounded support (MFCC, mel spectrogram, their
 //! deltas and pooling) and everything after them, so such a bundle streams the same frames as
-//! [`Generator::positions`]. Praat's prosody is not of bounded support: its frame grid is
-//! centred on the whole recording, a frame's voicing threshold is relative to the recording's
-//! global peak, and its Viterbi path is chosen over all frames. A stream can know none of these
-//! before the end, so prosody features (and the motion from them) differ slightly from offline
-//! generation; `gesture-cli generate --stream` shows by how much on a given file.
+//! [`Generator::positions`] (bit for bit in the features at the model's rate or above it).
+//! Praat's prosody is not of bounded support: its frame grid is centred on the whole recording,
+//! a frame's voicing threshold is relative to the recording's global peak, and its Viterbi path
+//! is chosen over all frames. A stream can know none of these before the end (it fixes the grid
+//! at the start, takes the peak so far, and settles the path [`StreamConfig::margin_s`] behind
+//! the newest audio every [`StreamConfig::hop_s`]), so prosody features (and the motion from
+//! them) differ slightly from offline generation; `gesture-cli generate --stream` shows by how
+//! much on a given file. Below the model's sample rate the noise floor of
+//! [`GenerateOptions::band_fill`] follows the level of the speech so far, not of the whole
+//! recording. The frames never depend on how the audio was cut into pieces.
 
 use crate::bundle::System;
-use crate::generate::{GenerateError, GenerateOptions, Generator};
+use crate::generate::{GenerateError, Generator};
 use crate::network::NetworkError;
-use gesture_features::{Audio, FeatureError};
-use ndarray::{s, Array2};
+use gesture_features::{LiveExtractor, LiveOptions};
+use ndarray::Array2;
 use std::borrow::Borrow;
 
 /// Timing of a [`Stream`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct StreamConfig {
-    /// Seconds of new audio gathered before features are recomputed (default 0.2).
+    /// Seconds of audio between two searches of the prosody's pitch path (default 0.2).
     pub hop_s: f64,
-    /// Seconds of audio kept before the first frame still to compute, so that its analysis
-    /// windows and the resampler see the same past as offline (default 2).
+    /// Seconds of final pitch frames before the open ones that a search of the path starts
+    /// from (default 2).
     pub history_s: f64,
-    /// Seconds at the end of the audio received so far whose features wait for more audio,
-    /// because their analysis windows reach past it (default 0.25).
+    /// Seconds behind the newest audio before which the pitch path is final (default 0.25).
     pub margin_s: f64,
     /// Whether audio below the model's sample rate gets a noise floor in its empty band, as
     /// in [`GenerateOptions::band_fill`] (default true).
@@ -83,17 +84,10 @@ impl Default for StreamConfig {
 pub struct Stream<G: Borrow<Generator>> {
     generator: G,
     config: StreamConfig,
-    rate: u32,
-    /// Input samples per output frame.
-    frame_len: f64,
-    /// Frame indices where a stretch may start: multiples of this, which fall on whole samples.
-    align: usize,
-    /// The audio kept, from frame `audio_start` on.
-    audio: Vec<f32>,
-    audio_start: usize,
-    /// Samples received in all.
-    received: usize,
-    since_update: usize,
+    /// The features, computed as their audio arrives.
+    live: LiveExtractor,
+    /// Rows the live features gave last, before normalisation.
+    fresh: Vec<f32>,
     /// Normalised features of frames `feat_start..feat_end`, row-major, `dims` wide.
     feats: Vec<f32>,
     dims: usize,
@@ -103,8 +97,6 @@ pub struct Stream<G: Borrow<Generator>> {
     emitted: usize,
     /// Aud2Motion's recurrent state.
     state: Vec<f32>,
-    /// The feature analysis, planned once for the stream (FFTs, filterbanks, windows).
-    extractor: gesture_features::Extractor,
 }
 
 impl<G: Borrow<Generator>> Stream<G> {
@@ -131,55 +123,38 @@ impl<G: Borrow<Generator>> Stream<G> {
                 )));
             }
         }
-        let gen: &Generator = generator.borrow();
-        let m = &gen.bundle().manifest();
         if sample_rate == 0 {
             return Err(bad("the sample rate must be positive".into()));
         }
-        let frame_len = sample_rate as f64 / m.fps;
-        let align = (1..=1000)
-            .find(|&a| {
-                let x = a as f64 * frame_len;
-                (x - x.round()).abs() < 1e-6
-            })
-            .ok_or_else(|| {
-                bad(format!(
-                    "{sample_rate} Hz does not divide into frames of 1/{} s",
-                    m.fps
-                ))
-            })?;
+        let gen: &Generator = generator.borrow();
+        let m = &gen.bundle().manifest();
         let state = match m.system {
             System::Aud2motion => vec![0.0; gen.bundle().speech().state_len()],
             _ => Vec::new(),
         };
-        let dims = m.features.dims();
-        let options = GenerateOptions {
+        let options = LiveOptions {
+            hop_s: config.hop_s,
+            margin_s: config.margin_s,
+            history_s: config.history_s,
             band_fill: config.band_fill,
-            ..GenerateOptions::default()
         };
-        let extractor = gen.extractor(sample_rate, &options)?;
+        let live = LiveExtractor::new(&m.features, sample_rate, &options)?;
         Ok(Self {
+            dims: m.features.dims(),
             generator,
             config,
-            rate: sample_rate,
-            frame_len,
-            align,
-            audio: Vec::new(),
-            audio_start: 0,
-            received: 0,
-            since_update: 0,
+            live,
+            fresh: Vec::new(),
             feats: Vec::new(),
-            dims,
             feat_start: 0,
             feat_end: 0,
             emitted: 0,
             state,
-            extractor,
         })
     }
 
-    /// Seconds between a sound arriving and the motion for it being given out, at most: the
-    /// network's look-ahead, the feature margin and one hop.
+    /// Seconds between a sound arriving and the motion for it being given out, about: the
+    /// network's look-ahead, the pitch path's margin and one hop.
     pub fn latency_s(&self) -> f64 {
         let m = &self.gen().bundle().manifest();
         m.context as f64 / m.fps + self.config.margin_s + self.config.hop_s
@@ -204,10 +179,7 @@ impl<G: Borrow<Generator>> Stream<G> {
     /// none.
     pub fn push(&mut self, samples: &[f32]) -> Result<Array2<f32>, GenerateError> {
         self.take(samples)?;
-        if !self.due() {
-            return Ok(self.empty());
-        }
-        self.update(false)
+        self.run_network(false)
     }
 
     /// [`push`](Self::push) that appends the ready frames' positions (`joints·3` values a
@@ -219,106 +191,49 @@ impl<G: Borrow<Generator>> Stream<G> {
         out: &mut Vec<f32>,
     ) -> Result<usize, GenerateError> {
         self.take(samples)?;
-        if !self.due() {
-            return Ok(0);
-        }
-        let frames = self.update(false)?;
+        let frames = self.run_network(false)?;
         out.extend(frames.iter());
         Ok(frames.nrows())
     }
 
-    /// Keeps `samples`, refusing NaN and infinities.
+    /// Computes the features `samples` complete, refusing NaN and infinities.
     fn take(&mut self, samples: &[f32]) -> Result<(), GenerateError> {
         if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
             return Err(GenerateError::Stream(format!(
                 "sample {} is NaN or infinite",
-                self.received + i
+                self.live.samples_in() + i
             )));
         }
-        self.audio.extend_from_slice(samples);
-        self.received += samples.len();
-        self.since_update += samples.len();
+        self.fresh.clear();
+        self.live.push(samples, &mut self.fresh)?;
+        self.keep_fresh();
         Ok(())
     }
 
-    /// Whether a hop of new audio has gathered (and the features are to be recomputed).
-    fn due(&mut self) -> bool {
-        if (self.since_update as f64) < self.config.hop_s * self.rate as f64 {
-            return false;
+    /// Normalises the rows the features gave last and keeps them.
+    fn keep_fresh(&mut self) {
+        let rows = self.fresh.len() / self.dims;
+        if rows == 0 {
+            return;
         }
-        self.since_update = 0;
-        true
+        let fresh = std::mem::take(&mut self.fresh);
+        let mut x = Array2::from_shape_vec((rows, self.dims), fresh).expect("whole rows");
+        self.gen().normalise(&mut x);
+        self.feats.extend(x.iter());
+        self.feat_end += rows;
+        self.fresh = x.into_raw_vec_and_offset().0;
     }
 
     /// Ends the stream: the remaining frames, the last ones padded with silence as offline.
     pub fn finish(mut self) -> Result<Array2<f32>, GenerateError> {
-        self.update(true)
+        self.fresh.clear();
+        self.live.finish(&mut self.fresh)?;
+        self.keep_fresh();
+        self.run_network(true)
     }
 
     fn empty(&self) -> Array2<f32> {
         Array2::zeros((0, self.gen().bundle().manifest().motion.position_dims()))
-    }
-
-    /// First sample of frame `f`.
-    fn sample_of(&self, f: usize) -> usize {
-        (f as f64 * self.frame_len).round() as usize
-    }
-
-    /// Recomputes the features of the kept audio, takes the settled frames and runs the network
-    /// on every frame whose context is complete.
-    fn update(&mut self, last: bool) -> Result<Array2<f32>, GenerateError> {
-        let audio = Audio::new(self.audio.clone(), self.rate);
-        let options = GenerateOptions {
-            band_fill: self.config.band_fill,
-            ..GenerateOptions::default()
-        };
-        let gen: &Generator = self.generator.borrow();
-        let feats = match gen.features_with(&mut self.extractor, &audio, &options) {
-            Ok(f) => f.data,
-            // Not yet enough audio for one frame: wait for more.
-            Err(GenerateError::Features(FeatureError::TooShort { .. })) if !last => {
-                return Ok(self.empty())
-            }
-            Err(GenerateError::Features(FeatureError::TooShort { .. }))
-                if last && self.feat_end > 0 =>
-            {
-                Array2::zeros((0, self.dims))
-            }
-            Err(e) => return Err(e),
-        };
-        let available = self.audio_start + feats.nrows();
-        let settled = if last {
-            available
-        } else {
-            let margin = (self.config.margin_s * self.rate as f64).ceil() as usize;
-            let heard = self.received.saturating_sub(margin) as f64 / self.frame_len;
-            (heard.floor() as usize).min(available)
-        };
-        if settled > self.feat_end {
-            let mut rows = feats
-                .slice(s![
-                    self.feat_end - self.audio_start..settled - self.audio_start,
-                    ..
-                ])
-                .to_owned();
-            self.gen().normalise(&mut rows);
-            self.feats.extend(rows.iter());
-            self.feat_end = settled;
-        }
-        self.forget_audio();
-        let out = self.run_network(last)?;
-        Ok(out)
-    }
-
-    /// Drops the audio that no frame still to compute needs.
-    fn forget_audio(&mut self) {
-        let history = (self.config.history_s * self.gen().bundle().manifest().fps).ceil() as usize;
-        let keep_from = self.feat_end.saturating_sub(history) / self.align * self.align;
-        if keep_from > self.audio_start {
-            let drop = self.sample_of(keep_from) - self.sample_of(self.audio_start);
-            self.audio.drain(..drop.min(self.audio.len()));
-            self.audio_start = keep_from;
-        }
     }
 
     /// Runs the network on the frames whose context has arrived (all of them when `last`).
@@ -388,7 +303,8 @@ impl<G: Borrow<Generator>> Stream<G> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Bundle;
+    use crate::{Bundle, GenerateOptions};
+    use gesture_features::{Audio, FeatureError};
 
     fn shipped() -> Generator {
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default");
@@ -412,12 +328,23 @@ mod tests {
     }
 
     #[test]
-    fn odd_rates_align_and_short_input_fails_like_offline() {
+    fn odd_rates_stream_and_short_input_fails_like_offline() {
         let g = shipped();
-        // 22 050 Hz gives 1102.5 samples per frame: stretches start every second frame.
-        let s = Stream::new(&g, 22_050).expect("stream");
-        assert_eq!(s.align, 2);
+        // 22 050 Hz gives 1102.5 samples per frame.
+        let mut s = Stream::new(&g, 22_050).expect("stream");
         assert!(s.latency_s() > 1.5);
+        let tone: Vec<f32> = (0..22_050 * 3)
+            .map(|i| 0.3 * (2.0 * std::f32::consts::PI * 140.0 * i as f32 / 22_050.0).sin())
+            .collect();
+        let mut frames = 0;
+        for piece in tone.chunks(2_205) {
+            frames += s.push(piece).expect("push").nrows();
+        }
+        frames += s.finish().expect("finish").nrows();
+        let offline = g
+            .generate(&Audio::new(tone, 22_050), &GenerateOptions::default())
+            .expect("offline");
+        assert_eq!(frames, offline.frames());
         // 10 ms is shorter than one prosody window: offline and streaming both refuse it.
         let short = vec![0.1f32; 441];
         let offline = g.generate(

@@ -44,6 +44,8 @@ pub(super) struct Candidates {
     intensities: Vec<f64>,
     /// The frame being analysed, `capacity` slots.
     scratch: Vec<Candidate>,
+    /// Slots the first block is made for (the frames expected times their capacity).
+    first_block: usize,
 }
 
 /// Slots in a block of [`Candidates`] (1 MiB).
@@ -66,6 +68,7 @@ impl Candidates {
             counts: Vec::with_capacity(n_frames),
             intensities: Vec::with_capacity(n_frames),
             scratch: vec![Candidate::default(); capacity.min(BLOCK)],
+            first_block: n_frames.saturating_mul(capacity),
         }
     }
 
@@ -81,6 +84,7 @@ impl Candidates {
         self.counts.reserve(n_frames);
         self.intensities.clear();
         self.intensities.reserve(n_frames);
+        self.first_block = n_frames.saturating_mul(self.capacity);
     }
 
     /// Frames stored.
@@ -127,7 +131,14 @@ impl Candidates {
             intensity: &mut intensity,
         })?;
         if self.blocks.last().is_none_or(|b| b.len() + count > BLOCK) {
-            self.blocks.push(Vec::with_capacity(BLOCK));
+            // The first block is no larger than the frames expected need (a stream's window
+            // holds a few hundred); it grows, never past a block, if more come.
+            let room = if self.blocks.is_empty() {
+                self.first_block.clamp(count, BLOCK)
+            } else {
+                BLOCK
+            };
+            self.blocks.push(Vec::with_capacity(room));
         }
         let block = self.blocks.len() - 1;
         let last = &mut self.blocks[block];
@@ -137,6 +148,41 @@ impl Candidates {
         last.extend_from_slice(&self.scratch[..count]);
         self.intensities.push(intensity);
         Ok(())
+    }
+
+    /// Appends a frame with the candidates `list` (the unvoiced one first) and `intensity`.
+    pub fn push_copy(&mut self, list: &[Candidate], intensity: f64) {
+        let n = list.len().min(self.capacity);
+        let copied = self.push_frame(|slot| {
+            slot.list[..n].copy_from_slice(&list[..n]);
+            *slot.count = n;
+            *slot.intensity = intensity;
+            Ok(())
+        });
+        debug_assert!(copied.is_ok(), "copying cannot fail");
+    }
+}
+
+impl<'a> FrameSlot<'a> {
+    /// A slot writing into `list` (room for the candidates), `count` and `intensity`.
+    pub fn new(list: &'a mut [Candidate], count: &'a mut usize, intensity: &'a mut f64) -> Self {
+        Self {
+            list,
+            count,
+            intensity,
+        }
+    }
+}
+
+/// A frame's local peak relative to the signal's global peak, at most 1 (0 for a silent
+/// signal): the "intensity" the unvoiced candidate's strength is made of.
+pub(super) fn relative_peak(local_peak: f64, global_peak: f64) -> f64 {
+    if global_peak > 0.0 && local_peak < global_peak {
+        local_peak / global_peak
+    } else if global_peak > 0.0 {
+        1.0
+    } else {
+        0.0
     }
 }
 
@@ -163,6 +209,8 @@ pub(super) struct FrameAnalyser {
     /// `0..=r_max_lag`.
     inv_window_r: Vec<f64>,
     global_peak: f64,
+    /// The local peak of the frame analysed last.
+    local_peak: f64,
     forward: Arc<dyn RealToComplex<f64>>,
     inverse: Arc<dyn ComplexToReal<f64>>,
     buffer: Vec<f64>,
@@ -233,6 +281,7 @@ impl FrameAnalyser {
             r_max_lag,
             inv_window_r: vec![0.0; r_max_lag + 1],
             global_peak: 0.0,
+            local_peak: 0.0,
             buffer: forward.make_input_vec(),
             spectrum: forward.make_output_vec(),
             scratch_forward: forward.make_scratch_vec(),
@@ -254,6 +303,12 @@ impl FrameAnalyser {
     /// The sample rate planned for.
     pub fn sample_rate(&self) -> f64 {
         self.sample_rate
+    }
+
+    /// The local peak (largest absolute windowed value near the centre) of the frame
+    /// [`analyse`](Self::analyse) saw last.
+    pub fn local_peak(&self) -> f64 {
+        self.local_peak
     }
 
     /// Frames to come are from a signal of `n` samples whose [`global_peak`] is `global_peak`.
@@ -347,13 +402,8 @@ impl FrameAnalyser {
 
         slot.list[0] = Candidate::default();
         *slot.count = 1;
-        *slot.intensity = if self.global_peak > 0.0 && local_peak < self.global_peak {
-            local_peak / self.global_peak
-        } else if self.global_peak > 0.0 {
-            1.0
-        } else {
-            0.0
-        };
+        *slot.intensity = relative_peak(local_peak, self.global_peak);
+        self.local_peak = local_peak;
         if local_peak == 0.0 {
             return Ok(());
         }
