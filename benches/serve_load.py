@@ -69,7 +69,7 @@ async def one_stream(url: str, rate: int, channels: int, pcm: bytes, until: floa
                     now = time.monotonic()
                     for i in range(m["start"], m["start"] + len(m["positions"])):
                         # The audio that completes frame i: up to (i + 1) / fps + look-ahead.
-                        need = (i + 1) / fps + lookahead - 0.2  # the hop is in the look-ahead
+                        need = (i + 1) / fps + lookahead
                         piece = min(len(sent_at) - 1, max(0, int(need * 1000 / piece_ms)))
                         if not sender.done() and piece < len(sent_at):
                             out["latency"].append(now - sent_at[piece])

@@ -75,6 +75,13 @@ impl StreamResampler {
         })
     }
 
+    /// Seconds a sample can wait in the resampler before its output is handed on, at most: a
+    /// chunk of input, then the filter's delay.
+    pub fn latency_s(&self) -> f64 {
+        self.r.input_frames_max() as f64 / f64::from(self.from)
+            + self.r.output_delay() as f64 / f64::from(self.to)
+    }
+
     /// Takes the next input samples, handing on to `out` whatever output is complete.
     pub fn push(&mut self, mut x: &[f32], out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
         self.taken += x.len();

@@ -153,11 +153,23 @@ impl<G: Borrow<Generator>> Stream<G> {
         })
     }
 
-    /// Seconds between a sound arriving and the motion for it being given out, about: the
-    /// network's look-ahead, the pitch path's margin and one hop.
-    pub fn latency_s(&self) -> f64 {
+    /// Seconds of audio after a motion frame's end that the frame waits for: the network's
+    /// context after it (none for Aud2Motion) and what its features read or wait for past it
+    /// ([`LiveExtractor::reach_s`]: analysis windows, the pitch path's margin, the resampler).
+    pub fn lookahead_s(&self) -> f64 {
         let m = &self.gen().bundle().manifest();
-        m.context as f64 / m.fps + self.config.margin_s + self.config.hop_s
+        let context = match m.system {
+            System::Aud2motion => 0,
+            _ => m.context,
+        };
+        context as f64 / m.fps + self.live.reach_s()
+    }
+
+    /// Seconds between the end of a motion frame's audio arriving and the frame being given
+    /// out, at most, computation aside: the [look-ahead](Self::lookahead_s) and one hop (the
+    /// prosody's path is settled once a hop).
+    pub fn latency_s(&self) -> f64 {
+        self.lookahead_s() + self.config.hop_s
     }
 
     /// Frames given out so far.

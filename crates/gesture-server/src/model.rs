@@ -18,14 +18,14 @@ pub(crate) async fn model(State(state): State<Arc<AppState>>) -> Json<Value> {
 }
 
 /// `{"name", "system", "fps", "sample_rate", "lookahead_s", "joints": [{"name", "parent"}]}`:
-/// the sample rate the model was trained at (null when it takes any), and how far behind the
-/// speech a stream's frames come at most.
+/// the sample rate the model was trained at (null when it takes any), and how much speech after a
+/// frame a stream waits for before giving it out.
 pub(crate) fn describe(generator: &Generator) -> Result<Value, ServerError> {
     let manifest = generator.bundle().manifest();
     let rate = manifest.features.sample_rate;
     let lookahead = Stream::new(generator, rate.unwrap_or(16_000))
         .map_err(|e| ServerError::Config(format!("the model cannot stream: {e}")))?
-        .latency_s();
+        .lookahead_s();
     let joints: Vec<Value> = manifest
         .motion
         .joints

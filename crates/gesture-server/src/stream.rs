@@ -192,7 +192,7 @@ async fn run(
         "fps": manifest.fps,
         "joints": manifest.motion.joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
         "parents": manifest.motion.joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
-        "lookahead_s": work.stream.latency_s(),
+        "lookahead_s": work.stream.lookahead_s(),
     });
     if socket
         .send(Message::Text(start.to_string().into()))

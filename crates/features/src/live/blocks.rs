@@ -51,6 +51,16 @@ impl Block {
                 }),
             };
             let cols = if matches!(kind, Kind::Prosody) { 4 } else { 1 };
+            // A pitch frame is final `margin` frames behind the newest, which is half a window
+            // behind the audio; the interpolation reads the frame after the sample (pitch) or
+            // two (intensity's cubic).
+            let pitch_reach = settling.margin as f64 * dt + 1.5 / config.pitch.floor + dt;
+            let intensity_reach = 3.2 / config.intensity.min_pitch + 2.0 * dt;
+            let reach_s = match kind {
+                Kind::Prosody => pitch_reach.max(intensity_reach),
+                Kind::Pitch => pitch_reach,
+                Kind::Intensity => intensity_reach,
+            };
             Ok(Self::Praat(Box::new(Praat {
                 config: config.clone(),
                 kind,
@@ -61,25 +71,43 @@ impl Block {
                 pool: Pooler::new(config.pool, cols),
                 out: Output::new(cols),
                 rate: fs,
+                reach_s,
             })))
         };
         Ok(match block {
+            // A frame reads a window from its start (MFCC) or around its centre (mel); deltas
+            // wait for `width` more frames.
             FeatureBlock::Mfcc(c) => Self::Bounded(Bounded::new(
                 Analysis::Mfcc(MfccPlan::new(c, rate)?),
                 c.numcep,
                 c.deltas,
                 c.pool,
+                c.winlen
+                    + c.deltas
+                        .map_or(0.0, |d| (d.order * d.width) as f64 * c.winstep),
             )),
             FeatureBlock::MelSpectrogram(c) => Self::Bounded(Bounded::new(
                 Analysis::Mel(MelPlan::new(c, rate)?),
                 c.n_mels,
                 c.deltas,
                 c.pool,
+                0.5 * c.n_fft_s
+                    + c.deltas
+                        .map_or(0.0, |d| (d.order * d.width) as f64 * c.hop_s),
             )),
             FeatureBlock::Prosody(c) => praat(c, Kind::Prosody)?,
             FeatureBlock::Pitch(c) => praat(c, Kind::Pitch)?,
             FeatureBlock::Intensity(c) => praat(c, Kind::Intensity)?,
         })
+    }
+
+    /// Seconds of audio after the end of an output frame that the block's row for it reads or
+    /// waits for, at most.
+    pub fn reach_s(&self) -> f64 {
+        match self {
+            Self::Bounded(b) => b.reach_s,
+            Self::Praat(p) => p.reach_s,
+        }
     }
 
     pub fn out(&mut self) -> &mut Output {
@@ -130,6 +158,7 @@ pub(super) struct Bounded {
     deltas: Option<Deltas>,
     pool: Pooler,
     out: Output,
+    reach_s: f64,
 }
 
 enum Analysis {
@@ -174,6 +203,7 @@ impl Bounded {
         cols: usize,
         deltas: Option<crate::config::DeltaConfig>,
         pooling: crate::config::Pooling,
+        reach_s: f64,
     ) -> Self {
         let deltas = deltas.map(|d| Deltas::new(d, cols));
         let out_cols = deltas.as_ref().map_or(cols, Deltas::cols);
@@ -183,6 +213,7 @@ impl Bounded {
             deltas,
             pool: Pooler::new(pooling, out_cols),
             out: Output::new(out_cols),
+            reach_s,
         }
     }
 
@@ -256,6 +287,7 @@ pub(super) struct Praat {
     out: Output,
     /// Samples per second analysed.
     rate: f64,
+    reach_s: f64,
 }
 
 /// Intensity frames `from..from + db.len()`.

@@ -181,6 +181,18 @@ impl LiveExtractor {
         self.given
     }
 
+    /// Seconds of audio after the end of a row's frame that the row waits for, at most: the
+    /// analysis windows that reach past it, the pitch path's margin, and the resampler's chunk
+    /// and delay.
+    pub fn reach_s(&self) -> f64 {
+        let resampling = self
+            .resampler
+            .as_ref()
+            .map_or(0.0, StreamResampler::latency_s);
+        let blocks = self.blocks.iter().map(Block::reach_s).fold(0.0, f64::max);
+        resampling + blocks
+    }
+
     /// Input samples taken so far.
     pub fn samples_in(&self) -> usize {
         self.received
