@@ -97,8 +97,9 @@ def test_health_and_model(server: Server) -> None:
     assert model["fps"] == 20 and model["sample_rate"] == bundle["features"]["sample_rate"]
     assert [j["name"] for j in model["joints"]] == [j["name"] for j in bundle["motion"]["joints"]]
     assert [j["parent"] for j in model["joints"]] == [j["parent"] for j in bundle["motion"]["joints"]]
-    # Context C = 30 frames at 20 fps, plus the stream's 0.25 s margin and 0.2 s hop.
-    assert model["lookahead_s"] == pytest.approx(1.5 + 0.25 + 0.2)
+    # Context C = 30 frames at 20 fps, plus what a frame's prosody waits for past it: the pitch
+    # path's 0.25 s margin (45 steps of 1/180 s), half a 40 ms pitch window and one step.
+    assert model["lookahead_s"] == pytest.approx(1.5 + 45 / 180 + 0.02 + 1 / 180, abs=1e-5)
 
 
 @pytest.mark.parametrize("audio", speech_files(), ids=lambda p: p.name)
@@ -357,7 +358,7 @@ def stream_file(server: Server, audio: Path, ms: int) -> tuple[dict, list[dict],
 def test_a_websocket_stream_gives_the_frames_of_generate_stream(server: Server, tmp_path: Path) -> None:
     start, frames, end = stream_file(server, TRINITY, 100)
     assert start["type"] == "start" and start["fps"] == 20
-    assert start["lookahead_s"] == pytest.approx(1.95)
+    assert start["lookahead_s"] == pytest.approx(1.5 + 46 / 180 + 0.02, abs=1e-5)
     bundle = json.loads((Path(__file__).parents[2] / "models/default/bundle.json").read_text())
     assert start["joints"] == [j["name"] for j in bundle["motion"]["joints"]]
     # Every frame, in order, with no gap.
@@ -515,9 +516,12 @@ def test_client_examples_stream_a_wav_at_real_time(client: str, tmp_path: Path) 
     assert took >= 3.5, took
 
 
-def test_the_browser_client_streams_the_microphone_and_moves(tmp_path: Path) -> None:
-    """Headless Chromium opens `/`, streams a speech WAV given to the page's file input, and the
-    skeleton moves: canvas screenshots at two times differ, no console errors."""
+@pytest.mark.parametrize("source", ["microphone", "file"])
+def test_the_browser_client_streams_speech_and_moves(source: str, tmp_path: Path) -> None:
+    """Headless Chromium opens `/` and streams speech, from its fake microphone fed with the
+    Trinity clip or from the same WAV given to the page's file input, and the skeleton moves:
+    canvas screenshots at two times differ, no console errors. (Chromium opens no file whose
+    path goes through `..`, as `../shared` does: the capture file is given resolved.)"""
     import io
 
     from PIL import Image
@@ -547,9 +551,12 @@ def test_the_browser_client_streams_the_microphone_and_moves(tmp_path: Path) -> 
         with serving("--token", "pa55") as s:
             driver.get(f"http://{s.host}:{s.port}/#token=pa55")
             assert "gesture" in driver.title
-            # A recording given to the page, as a user drops one: decoded, played and
-            # streamed at its own pace (the fake microphone read silence on some machines).
-            driver.find_element(By.ID, "file").send_keys(str(TRINITY.resolve()))
+            if source == "microphone":
+                driver.find_element(By.ID, "mic").click()
+            else:
+                # A recording given to the page, as a user drops one: decoded, played and
+                # streamed at its own pace.
+                driver.find_element(By.ID, "file").send_keys(str(TRINITY.resolve()))
 
             def frames() -> int:
                 return int(driver.execute_script("return window.gestureLive.frames"))
@@ -576,12 +583,12 @@ def test_the_browser_client_streams_the_microphone_and_moves(tmp_path: Path) -> 
             assert moved > 50, f"no motion drawn: {moved} pixels changed, a joint moved {shift:.1f} cm"
             assert (a < 200).sum() > 200, "a skeleton is drawn"
             latency = float(driver.find_element(By.ID, "latency").text)
-            # Behind the speech by about the look-ahead (1.95 s) plus the capture's blocks, and
+            # Behind the speech by about the look-ahead (1.8 s) plus the capture's blocks, and
             # more on a loaded machine; never ahead of it.
             assert 0.5 < latency < 30.0, latency
             driver.find_element(By.ID, "stop").click()
             severe = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
             assert severe == [], severe
-            (tmp_path / "live.png").write_bytes(second)
+            (tmp_path / f"live-{source}.png").write_bytes(second)
     finally:
         driver.quit()

@@ -325,7 +325,7 @@ impl Gru {
         sc: &mut Scratch,
     ) {
         let hid = d.hidden();
-        general_mat_mul(1.0, &sc.h, &d.rzr_t, 0.0, &mut sc.zr);
+        mat_mul(&sc.h, &d.rzr_t, &mut sc.zr);
         for (bi, &s0) in starts.iter().enumerate() {
             let x = gx.row(s0 + k);
             let mut zr = sc.zr.row_mut(bi);
@@ -335,7 +335,7 @@ impl Gru {
             d.f.apply_slice(zr.as_slice_mut().expect("rows are contiguous"));
         }
         if self.linear_before_reset {
-            general_mat_mul(1.0, &sc.h, &d.rh_t, 0.0, &mut sc.hh);
+            mat_mul(&sc.h, &d.rh_t, &mut sc.hh);
         } else {
             // (r ⊙ h) · R_hᵀ
             for ((mut rh, h), zr) in sc
@@ -348,7 +348,7 @@ impl Gru {
                     rh[j] = zr[hid + j] * h[j];
                 }
             }
-            general_mat_mul(1.0, &sc.rh, &d.rh_t, 0.0, &mut sc.hh);
+            mat_mul(&sc.rh, &d.rh_t, &mut sc.hh);
         }
         for (bi, &s0) in starts.iter().enumerate() {
             let x = gx.row(s0 + k);
@@ -368,6 +368,61 @@ impl Gru {
             for j in 0..hid {
                 let z = zr[j];
                 h[j] = (1.0 - z) * hh[j] + z * h[j];
+            }
+        }
+    }
+}
+
+/// Batches up to this many rows go through [`small_mat_mul`]: the GEMM packs the weights anew
+/// on every call, which costs as much as the product itself when a stream runs one or two
+/// windows at a time.
+const SMALL_BATCH: usize = 4;
+
+/// `out = a · b` (`[m, k] · [k, n]`, all standard layout).
+fn mat_mul(a: &Array2<f32>, b: &Array2<f32>, out: &mut Array2<f32>) {
+    if a.nrows() <= SMALL_BATCH {
+        small_mat_mul(a, b, out);
+    } else {
+        general_mat_mul(1.0, a, b, 0.0, out);
+    }
+}
+
+/// `out = a · b` for a few rows of `a`, reading `b` row by row where it lies (no packing).
+fn small_mat_mul(a: &Array2<f32>, b: &Array2<f32>, out: &mut Array2<f32>) {
+    let (m, k, n) = (a.nrows(), a.ncols(), b.ncols());
+    let (Some(a), Some(b), Some(o)) = (a.as_slice(), b.as_slice(), out.as_slice_mut()) else {
+        unreachable!("the GRU's buffers and weights are in standard layout");
+    };
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features the function is compiled for.
+        unsafe { small_mat_mul_fma(a, b, o, m, k, n) };
+        return;
+    }
+    small_mat_mul_plain(a, b, o, m, k, n);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn small_mat_mul_fma(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize) {
+    out.fill(0.0);
+    for (kk, row) in b.chunks_exact(n).take(k).enumerate() {
+        for (i, o) in out.chunks_exact_mut(n).take(m).enumerate() {
+            let s = a[i * k + kk];
+            for (o, &w) in o.iter_mut().zip(row) {
+                *o = s.mul_add(w, *o);
+            }
+        }
+    }
+}
+
+fn small_mat_mul_plain(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize) {
+    out.fill(0.0);
+    for (kk, row) in b.chunks_exact(n).take(k).enumerate() {
+        for (i, o) in out.chunks_exact_mut(n).take(m).enumerate() {
+            let s = a[i * k + kk];
+            for (o, &w) in o.iter_mut().zip(row) {
+                *o += s * w;
             }
         }
     }
@@ -480,6 +535,13 @@ mod tests {
                         "lbr {lbr} window {b}: {g} vs {}",
                         want[j]
                     );
+                }
+            }
+            // A stream's few windows at a time take the unpacked product: the same states.
+            for few in [1, 2, 4] {
+                let small = gru.final_states(&gx, &starts[..few], len);
+                for (a, b) in small.iter().zip(&got) {
+                    assert!((a - b).abs() < 1e-5, "{few} windows: {a} vs {b}");
                 }
             }
             // The whole-sequence mode ends in the same state as one window over all frames.

@@ -31,10 +31,11 @@ use std::borrow::Borrow;
 /// Timing of a [`Stream`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct StreamConfig {
-    /// Seconds of audio between two searches of the prosody's pitch path (default 0.2).
+    /// Seconds of audio between two searches of the prosody's pitch path (default 0.05): prosody
+    /// rows, and the frames that wait for them, come out once a hop.
     pub hop_s: f64,
     /// Seconds of final pitch frames before the open ones that a search of the path starts
-    /// from (default 2).
+    /// from (default 1).
     pub history_s: f64,
     /// Seconds behind the newest audio before which the pitch path is final (default 0.25).
     pub margin_s: f64,
@@ -46,8 +47,8 @@ pub struct StreamConfig {
 impl Default for StreamConfig {
     fn default() -> Self {
         Self {
-            hop_s: 0.2,
-            history_s: 2.0,
+            hop_s: 0.05,
+            history_s: 1.0,
             margin_s: 0.25,
             band_fill: true,
         }

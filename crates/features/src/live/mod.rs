@@ -34,13 +34,13 @@ const LIVE_UPSAMPLING_CHUNK: usize = 1024;
 /// How a [`LiveExtractor`] settles Praat's prosody, and whether it fills an empty band.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LiveOptions {
-    /// Seconds of pitch frames between two searches of the Viterbi path (default 0.2).
+    /// Seconds of pitch frames between two searches of the Viterbi path (default 0.05).
     pub hop_s: f64,
     /// Seconds at the end of a search whose pitch stays open for the next search (default
     /// 0.25).
     pub margin_s: f64,
     /// Seconds of final pitch frames before the open ones that a search starts from (default
-    /// 2).
+    /// 1).
     pub history_s: f64,
     /// Whether audio below the configuration's sample rate gets a noise floor in its empty
     /// band once upsampled, at [`DEFAULT_LEVEL_DB`] re the RMS of what has arrived so far
@@ -51,9 +51,9 @@ pub struct LiveOptions {
 impl Default for LiveOptions {
     fn default() -> Self {
         Self {
-            hop_s: 0.2,
+            hop_s: 0.05,
             margin_s: 0.25,
-            history_s: 2.0,
+            history_s: 1.0,
             band_fill: false,
         }
     }
