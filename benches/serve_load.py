@@ -16,6 +16,7 @@ import argparse
 import asyncio
 import http.client
 import json
+import os
 import re
 import subprocess
 import threading
@@ -42,9 +43,17 @@ def peak_rss_mib(pid: int) -> float:
     return float("nan")
 
 
-async def one_stream(url: str, rate: int, channels: int, pcm: bytes, until: float, out: dict) -> None:
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def one_stream(
+    url: str, rate: int, channels: int, pcm: bytes, until: float, delay: float, out: dict
+) -> None:
     piece_ms = 100
     step = rate * piece_ms // 1000 * 2 * channels
+    await asyncio.sleep(delay)
     try:
         async with connect(url, max_size=None) as ws:
             start = json.loads(await ws.recv())
@@ -75,6 +84,9 @@ async def one_stream(url: str, rate: int, channels: int, pcm: bytes, until: floa
                             out["latency"].append(now - sent_at[piece])
                     frames += len(m["positions"])
                 elif m["type"] == "end":
+                    out["ended"] += 1
+                    if m["frames"] == frames:
+                        out["complete"] += 1
                     break
                 else:
                     out["errors"].append(m.get("message", str(m)))
@@ -134,7 +146,8 @@ def main() -> None:
 
     rate, channels, pcm = read_pcm(args.audio)
     seconds_each = len(pcm) / (2 * channels * rate)
-    out: dict = {"frames": 0, "latency": [], "errors": [], "http_seconds": 0.0, "busy": 0}
+    out: dict = {"frames": 0, "latency": [], "errors": [], "http_seconds": 0.0, "busy": 0,
+                 "ended": 0, "complete": 0}
     start = time.monotonic()
     until = start + args.seconds
     posters = [
@@ -146,13 +159,18 @@ def main() -> None:
     url = f"ws://{host}:{port}/v1/stream?sample_rate={rate}&encoding=s16le&channels={channels}"
 
     async def streams() -> None:
-        await asyncio.gather(*(one_stream(url, rate, channels, pcm, until, out) for _ in range(args.streams)))
+        # Clients start spread over one piece (100 ms), as independent speakers would.
+        await asyncio.gather(*(
+            one_stream(url, rate, channels, pcm, until, 0.1 * k / args.streams, out)
+            for k in range(args.streams)
+        ))
 
     asyncio.run(streams())
     for t in posters:
         t.join()
     elapsed = time.monotonic() - start
     rss = peak_rss_mib(server.pid)
+    server_cpu = cpu_seconds(server.pid)
     server.terminate()
     server.wait(timeout=60)
 
@@ -162,12 +180,15 @@ def main() -> None:
         return lat[min(len(lat) - 1, int(q * len(lat)))] if lat else float("nan")
 
     print(f"{args.streams} streams of {args.audio.name} at real time, {args.http} HTTP clients, {elapsed:.1f} s")
+    print(f"streams ended with every frame: {out['complete']} of {args.streams} "
+          f"({out['ended']} sent end)")
     print(f"frames delivered: {out['frames']}; latency beyond the look-ahead p50 {pct(0.5) * 1000:.0f} ms, "
           f"p99 {pct(0.99) * 1000:.0f} ms, max {(lat[-1] if lat else float('nan')) * 1000:.0f} ms")
     if args.http:
         print(f"HTTP: {out['http_seconds'] / elapsed:.1f} s of speech per second; {out['busy']} answered 429")
     print(f"errors: {len(out['errors'])} {out['errors'][:3]}")
-    print(f"server peak RSS: {rss:.0f} MiB")
+    print(f"server peak RSS: {rss:.0f} MiB; server CPU {server_cpu:.1f} s, this client's CPU "
+          f"{time.process_time():.1f} s")
 
 
 if __name__ == "__main__":

@@ -428,6 +428,20 @@ impl Generator {
         }
     }
 
+    /// The speech network's frame-wise part and GRU input projections of normalised feature
+    /// rows (window systems), per direction: what a stream keeps per frame.
+    pub(crate) fn project(&self, x: ArrayView2<f32>) -> Result<Vec<Array2<f32>>, GenerateError> {
+        Ok(self.bundle.speech().project(x)?)
+    }
+
+    /// [`run_networks`](Self::run_networks) of a window system on frames already
+    /// [projected](Self::project), the `C` frames of context on each side included.
+    pub(crate) fn run_projected(&self, gx: &[Array2<f32>]) -> Result<Array2<f32>, GenerateError> {
+        let len = 2 * self.bundle.manifest().context + 1;
+        let code = self.bundle.speech().windows_of_projected(gx, len)?;
+        self.decode(code)
+    }
+
     /// The motion decoder on speech-encoder codes (Aud2Repr2Pose), or the codes themselves.
     fn decode(&self, code: Array2<f32>) -> Result<Array2<f32>, GenerateError> {
         match self.bundle.decoder() {

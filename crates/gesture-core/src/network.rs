@@ -229,6 +229,29 @@ impl SpeechNet {
         Ok(out)
     }
 
+    /// The frame-wise part and the GRU's input projections of frames `x` (`[T, input]`): per
+    /// direction `[T, 3H]`, each row from its own frame alone. A stream computes them once
+    /// per frame and keeps them for the windows that cover the frame
+    /// ([`windows_of_projected`](Self::windows_of_projected)).
+    pub(crate) fn project(&self, x: ArrayView2<f32>) -> Result<Vec<Array2<f32>>, NetworkError> {
+        let frames = self.frames(x)?;
+        Ok(self.gru.project(frames.view()))
+    }
+
+    /// [`windows`](Self::windows) on frames already [projected](Self::project): window `i`
+    /// covers rows `i .. i + len` of every direction's `gx`.
+    pub(crate) fn windows_of_projected(
+        &self,
+        gx: &[Array2<f32>],
+        len: usize,
+    ) -> Result<Array2<f32>, NetworkError> {
+        let n = gx.first().map_or(0, |g| g.nrows().saturating_sub(len - 1));
+        let starts: Vec<usize> = (0..n).collect();
+        let states = self.gru.final_states(gx, &starts, len);
+        let dirs = self.gru.directions().len();
+        self.head(states, &[dirs, n, self.gru.hidden()])
+    }
+
     /// The same outputs computed window by window, each from scratch: the reference that the
     /// shared computation must equal.
     #[cfg(feature = "naive-reference")]

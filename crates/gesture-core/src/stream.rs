@@ -89,8 +89,14 @@ pub struct Stream<G: Borrow<Generator>> {
     live: LiveExtractor,
     /// Rows the live features gave last, before normalisation.
     fresh: Vec<f32>,
-    /// Normalised features of frames `feat_start..feat_end`, row-major, `dims` wide.
+    /// Normalised features of frames `feat_start..feat_end`, row-major, `dims` wide
+    /// (Aud2Motion), or their projections for the speech network's GRU, per direction,
+    /// `proj_width` wide (the window systems).
     feats: Vec<f32>,
+    proj: Vec<Vec<f32>>,
+    /// The projections of the padding (silence) row, per direction.
+    pad_proj: Vec<Vec<f32>>,
+    proj_width: usize,
     dims: usize,
     feat_start: usize,
     feat_end: usize,
@@ -140,8 +146,22 @@ impl<G: Borrow<Generator>> Stream<G> {
             band_fill: config.band_fill,
         };
         let live = LiveExtractor::new(&m.features, sample_rate, &options)?;
+        let pad_proj: Vec<Vec<f32>> = match m.system {
+            System::Aud2motion => Vec::new(),
+            _ => {
+                let pad = gen.padding_row();
+                let row = Array2::from_shape_vec((1, pad.len()), pad).expect("one row");
+                gen.project(row.view())?
+                    .into_iter()
+                    .map(|g| g.into_raw_vec_and_offset().0)
+                    .collect()
+            }
+        };
         Ok(Self {
             dims: m.features.dims(),
+            proj: vec![Vec::new(); pad_proj.len()],
+            proj_width: pad_proj.first().map_or(0, Vec::len),
+            pad_proj,
             generator,
             config,
             live,
@@ -219,29 +239,37 @@ impl<G: Borrow<Generator>> Stream<G> {
         }
         self.fresh.clear();
         self.live.push(samples, &mut self.fresh)?;
-        self.keep_fresh();
-        Ok(())
+        self.keep_fresh()
     }
 
-    /// Normalises the rows the features gave last and keeps them.
-    fn keep_fresh(&mut self) {
+    /// Normalises the rows the features gave last and keeps them, projected for the GRU when
+    /// the windows read them.
+    fn keep_fresh(&mut self) -> Result<(), GenerateError> {
         let rows = self.fresh.len() / self.dims;
         if rows == 0 {
-            return;
+            return Ok(());
         }
         let fresh = std::mem::take(&mut self.fresh);
         let mut x = Array2::from_shape_vec((rows, self.dims), fresh).expect("whole rows");
         self.gen().normalise(&mut x);
-        self.feats.extend(x.iter());
+        if self.pad_proj.is_empty() {
+            self.feats.extend(x.iter());
+        } else {
+            let gx = self.gen().project(x.view())?;
+            for (kept, g) in self.proj.iter_mut().zip(gx) {
+                kept.extend(g.iter());
+            }
+        }
         self.feat_end += rows;
         self.fresh = x.into_raw_vec_and_offset().0;
+        Ok(())
     }
 
     /// Ends the stream: the remaining frames, the last ones padded with silence as offline.
     pub fn finish(mut self) -> Result<Array2<f32>, GenerateError> {
         self.fresh.clear();
         self.live.finish(&mut self.fresh)?;
-        self.keep_fresh();
+        self.keep_fresh()?;
         self.run_network(true)
     }
 
@@ -268,11 +296,9 @@ impl<G: Borrow<Generator>> Stream<G> {
                 gen.run_networks(x.view(), Some(&mut self.state))?
             }
             System::Aud2pose | System::Aud2repr2pose => {
-                let pad = gen.padding_row();
                 let from = self.emitted as isize - c as isize;
                 let to = (ready + c) as isize;
-                let padded = self.rows_padded(from, to, &pad);
-                gen.run_networks(padded.view(), None)?
+                gen.run_projected(&self.projected(from, to))?
             }
         };
         if raw.nrows() != ready - self.emitted {
@@ -285,8 +311,12 @@ impl<G: Borrow<Generator>> Stream<G> {
         self.emitted = ready;
         // Keep the features the next windows still read.
         let keep_from = self.emitted.saturating_sub(c).max(self.feat_start);
-        let drop = (keep_from - self.feat_start) * self.dims;
-        self.feats.drain(..drop);
+        let dropped = keep_from - self.feat_start;
+        self.feats
+            .drain(..(dropped * self.dims).min(self.feats.len()));
+        for kept in &mut self.proj {
+            kept.drain(..dropped * self.proj_width);
+        }
         self.feat_start = keep_from;
         Ok(self.gen().denormalise(raw))
     }
@@ -298,18 +328,26 @@ impl<G: Borrow<Generator>> Stream<G> {
         Array2::from_shape_vec((to - from, self.dims), self.feats[a..b].to_vec()).expect("rows")
     }
 
-    /// Feature rows `from..to`, where frames before the start or past the end are `pad`.
-    fn rows_padded(&self, from: isize, to: isize, pad: &[f32]) -> Array2<f32> {
-        let mut out = Array2::<f32>::zeros(((to - from) as usize, self.dims));
-        for (mut row, g) in out.rows_mut().into_iter().zip(from..to) {
-            if g < self.feat_start as isize || g >= self.feat_end as isize {
-                row.assign(&ndarray::ArrayView1::from(pad));
-            } else {
-                let a = (g as usize - self.feat_start) * self.dims;
-                row.assign(&ndarray::ArrayView1::from(&self.feats[a..a + self.dims]));
-            }
-        }
-        out
+    /// The projections of frames `from..to` per direction, the padding's where frames lie
+    /// before the start or past the end.
+    fn projected(&self, from: isize, to: isize) -> Vec<Array2<f32>> {
+        let w = self.proj_width;
+        self.proj
+            .iter()
+            .zip(&self.pad_proj)
+            .map(|(kept, pad)| {
+                let mut out = Vec::with_capacity((to - from) as usize * w);
+                for g in from..to {
+                    if g < self.feat_start as isize || g >= self.feat_end as isize {
+                        out.extend_from_slice(pad);
+                    } else {
+                        let a = (g as usize - self.feat_start) * w;
+                        out.extend_from_slice(&kept[a..a + w]);
+                    }
+                }
+                Array2::from_shape_vec(((to - from) as usize, w), out).expect("whole rows")
+            })
+            .collect()
     }
 }
 

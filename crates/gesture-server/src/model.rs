@@ -3,7 +3,8 @@
 use crate::{AppState, ServerError};
 use axum::extract::State;
 use axum::Json;
-use gesture_core::{Generator, Stream};
+use gesture_core::postprocess::Incremental;
+use gesture_core::{GenerateOptions, Generator, Stream};
 use serde_json::{json, Value};
 use std::sync::Arc;
 
@@ -23,9 +24,16 @@ pub(crate) async fn model(State(state): State<Arc<AppState>>) -> Json<Value> {
 pub(crate) fn describe(generator: &Generator) -> Result<Value, ServerError> {
     let manifest = generator.bundle().manifest();
     let rate = manifest.features.sample_rate;
-    let lookahead = Stream::new(generator, rate.unwrap_or(16_000))
-        .map_err(|e| ServerError::Config(format!("the model cannot stream: {e}")))?
-        .lookahead_s();
+    let cannot = |e: String| ServerError::Config(format!("the model cannot stream: {e}"));
+    let stream =
+        Stream::new(generator, rate.unwrap_or(16_000)).map_err(|e| cannot(e.to_string()))?;
+    // Frames go out post-processed: a centred smoothing waits for half its window more.
+    let width = 3 * manifest.motion.joints.len();
+    let post = GenerateOptions::default().postprocess(&manifest.postprocess);
+    let delay = Incremental::new(post, width, 0)
+        .map_err(|e| cannot(e.to_string()))?
+        .delay_frames();
+    let lookahead = stream.lookahead_s() + delay as f64 / manifest.fps;
     let joints: Vec<Value> = manifest
         .motion
         .joints

@@ -29,6 +29,9 @@ const INTERNAL: u16 = 1011;
 /// When the server stops, how long a stream waits for more of what its client already sent.
 const DRAIN: std::time::Duration = std::time::Duration::from_millis(100);
 
+/// How long a closing stream waits for its client's close frame.
+const CLOSING: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// The query of `GET /v1/stream`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -121,13 +124,30 @@ async fn fail(mut socket: WebSocket, code: u16, message: &str) -> Option<u16> {
     let error = json!({ "type": "error", "message": message }).to_string();
     let _ = socket.send(Message::Text(error.into())).await;
     let reason: String = message.chars().take(100).collect();
-    let _ = socket
-        .send(Message::Close(Some(CloseFrame {
-            code,
-            reason: Utf8Bytes::from(reason),
-        })))
-        .await;
+    let frame = CloseFrame {
+        code,
+        reason: Utf8Bytes::from(reason),
+    };
+    close(socket, Some(frame)).await;
     Some(code)
+}
+
+/// Closes the WebSocket as RFC 6455 asks: the close frame, then what the client still sends
+/// up to its own close frame (a few seconds at most). Dropping the connection at once would
+/// make the kernel reset it when a message of the client's (a ping, say) is still unread, and
+/// a reset throws away the frames and the `end` the client has not read yet.
+async fn close(mut socket: WebSocket, frame: Option<CloseFrame>) {
+    if socket.send(Message::Close(frame)).await.is_err() {
+        return;
+    }
+    let _ = tokio::time::timeout(CLOSING, async {
+        while let Some(Ok(m)) = socket.recv().await {
+            if matches!(m, Message::Close(_)) {
+                break;
+            }
+        }
+    })
+    .await;
 }
 
 /// A stream's state between messages: moved onto a blocking thread for each piece of work.
@@ -192,7 +212,7 @@ async fn run(
         "fps": manifest.fps,
         "joints": manifest.motion.joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
         "parents": manifest.motion.joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
-        "lookahead_s": work.stream.lookahead_s(),
+        "lookahead_s": work.stream.lookahead_s() + work.post.delay_frames() as f64 / manifest.fps,
     });
     if socket
         .send(Message::Text(start.to_string().into()))
@@ -302,8 +322,9 @@ async fn end(
         return None;
     }
     let end = json!({ "type": "end", "frames": p.frames }).to_string();
-    let _ = socket.send(Message::Text(end.into())).await;
-    let _ = socket.send(Message::Close(None)).await;
+    if socket.send(Message::Text(end.into())).await.is_ok() {
+        close(socket, None).await;
+    }
     None
 }
 

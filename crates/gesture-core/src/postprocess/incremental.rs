@@ -95,6 +95,17 @@ impl Incremental {
         })
     }
 
+    /// Frames after a frame that it waits for before giving it out (half a centred window;
+    /// none for the causal filters).
+    pub fn delay_frames(&self) -> usize {
+        match self.post.map(|p| p.smooth) {
+            Some(Smoothing::MovingAverage { window } | Smoothing::Savgol { window, .. }) => {
+                window / 2
+            }
+            _ => 0,
+        }
+    }
+
     /// Frames given out so far.
     pub fn frames_out(&self) -> usize {
         self.emitted
