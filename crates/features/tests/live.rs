@@ -124,12 +124,8 @@ fn prosody_has_the_offline_frame_count_and_stays_close_to_it() {
         // The MFCC part is exact.
         if first > 0 {
             for (k, row) in got.chunks(dims).enumerate() {
-                for c in 0..first {
-                    assert_eq!(
-                        row[c],
-                        offline.data[[k, c]],
-                        "{file}: MFCC {c} of frame {k}"
-                    );
+                for (c, v) in row[..first].iter().enumerate() {
+                    assert_eq!(*v, offline.data[[k, c]], "{file}: MFCC {c} of frame {k}");
                 }
             }
         }

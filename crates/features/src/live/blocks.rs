@@ -23,7 +23,7 @@ pub(super) struct Timing {
 }
 
 pub(super) enum Block {
-    Bounded(Bounded),
+    Bounded(Box<Bounded>),
     Praat(Box<Praat>),
 }
 
@@ -77,7 +77,7 @@ impl Block {
         Ok(match block {
             // A frame reads a window from its start (MFCC) or around its centre (mel); deltas
             // wait for `width` more frames.
-            FeatureBlock::Mfcc(c) => Self::Bounded(Bounded::new(
+            FeatureBlock::Mfcc(c) => Self::Bounded(Box::new(Bounded::new(
                 Analysis::Mfcc(MfccPlan::new(c, rate)?),
                 c.numcep,
                 c.deltas,
@@ -85,8 +85,8 @@ impl Block {
                 c.winlen
                     + c.deltas
                         .map_or(0.0, |d| (d.order * d.width) as f64 * c.winstep),
-            )),
-            FeatureBlock::MelSpectrogram(c) => Self::Bounded(Bounded::new(
+            ))),
+            FeatureBlock::MelSpectrogram(c) => Self::Bounded(Box::new(Bounded::new(
                 Analysis::Mel(MelPlan::new(c, rate)?),
                 c.n_mels,
                 c.deltas,
@@ -94,7 +94,7 @@ impl Block {
                 0.5 * c.n_fft_s
                     + c.deltas
                         .map_or(0.0, |d| (d.order * d.width) as f64 * c.hop_s),
-            )),
+            ))),
             FeatureBlock::Prosody(c) => praat(c, Kind::Prosody)?,
             FeatureBlock::Pitch(c) => praat(c, Kind::Pitch)?,
             FeatureBlock::Intensity(c) => praat(c, Kind::Intensity)?,
