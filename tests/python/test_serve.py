@@ -3,11 +3,14 @@ real sockets (http.client from the standard library), against `gesture-cli gener
 
 from __future__ import annotations
 
+import base64
 import http.client
 import json
+import os
 import re
 import signal
 import socket
+import struct
 import subprocess
 import threading
 import time
@@ -97,9 +100,10 @@ def test_health_and_model(server: Server) -> None:
     assert model["fps"] == 20 and model["sample_rate"] == bundle["features"]["sample_rate"]
     assert [j["name"] for j in model["joints"]] == [j["name"] for j in bundle["motion"]["joints"]]
     assert [j["parent"] for j in model["joints"]] == [j["parent"] for j in bundle["motion"]["joints"]]
-    # Context C = 30 frames at 20 fps, plus what a frame's prosody waits for past it: the pitch
-    # path's 0.25 s margin (45 steps of 1/180 s), half a 40 ms pitch window and one step.
-    assert model["lookahead_s"] == pytest.approx(1.5 + 45 / 180 + 0.02 + 1 / 180, abs=1e-5)
+    # Context C = 30 frames at 20 fps, plus what a frame's prosody waits for past it (the pitch
+    # path's 0.25 s margin, 45 steps of 1/180 s, half a 40 ms pitch window and one step), plus
+    # half the Savitzky-Golay window of 9 frames.
+    assert model["lookahead_s"] == pytest.approx(1.5 + 46 / 180 + 0.02 + 4 / 20, abs=1e-5)
 
 
 @pytest.mark.parametrize("audio", speech_files(), ids=lambda p: p.name)
@@ -358,7 +362,7 @@ def stream_file(server: Server, audio: Path, ms: int) -> tuple[dict, list[dict],
 def test_a_websocket_stream_gives_the_frames_of_generate_stream(server: Server, tmp_path: Path) -> None:
     start, frames, end = stream_file(server, TRINITY, 100)
     assert start["type"] == "start" and start["fps"] == 20
-    assert start["lookahead_s"] == pytest.approx(1.5 + 46 / 180 + 0.02, abs=1e-5)
+    assert start["lookahead_s"] == pytest.approx(1.5 + 46 / 180 + 0.02 + 4 / 20, abs=1e-5)
     bundle = json.loads((Path(__file__).parents[2] / "models/default/bundle.json").read_text())
     assert start["joints"] == [j["name"] for j in bundle["motion"]["joints"]]
     # Every frame, in order, with no gap.
@@ -592,3 +596,102 @@ def test_the_browser_client_streams_speech_and_moves(source: str, tmp_path: Path
             (tmp_path / f"live-{source}.png").write_bytes(second)
     finally:
         driver.quit()
+
+
+def rss_mib(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise AssertionError("no VmRSS")
+
+
+def raw_stream_that_never_reads(host: str, port: int, query: str, payload: bytes) -> socket.socket:
+    """A WebSocket client written by hand that sends `payload` in 100 kB binary messages and
+    then never reads again (a library client would read in the background)."""
+    sock = socket.create_connection((host, port))
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(
+        f"GET /v1/stream?{query} HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\n"
+        f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n".encode()
+    )
+    head = b""
+    while b"\r\n\r\n" not in head:
+        head += sock.recv(1)
+    assert head.startswith(b"HTTP/1.1 101"), head
+    for at in range(0, len(payload), 100_000):
+        piece = payload[at : at + 100_000]
+        mask = os.urandom(4)
+        masked = bytes(b ^ mask[i % 4] for i, b in enumerate(piece))
+        frame = bytes([0x82, 0x80 | 127]) + struct.pack(">Q", len(piece)) + mask + masked
+        try:
+            sock.sendall(frame)
+        except OSError:
+            break  # dropped by the server
+    return sock
+
+
+def test_nan_samples_big_messages_and_a_client_that_never_reads(tmp_path: Path) -> None:
+    """A NaN f32 sample gets 1008, a message over --max-body-mb 1009; a client that never reads
+    is dropped after --idle-timeout; a well-behaved stream beside them gets all its frames, and
+    the server's memory comes back to where it was."""
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    with serving("--max-body-mb", "1", "--idle-timeout", "3") as s:
+        # Warm: two streams at once, as the test runs them (plans made, each worker thread's
+        # heap primed).
+        warm: list[dict] = []
+        pair = [threading.Thread(target=lambda: warm.append(stream_file(s, TRINITY, 100)[2]))
+                for _ in range(2)]
+        for t in pair:
+            t.start()
+        for t in pair:
+            t.join(timeout=300)
+        end = warm[0]
+        baseline = rss_mib(s.proc.pid)
+        base = f"ws://{s.host}:{s.port}/v1/stream"
+
+        def refused(query: str, send: bytes) -> tuple[str, int]:
+            with connect(base + query, max_size=None) as ws:
+                assert json.loads(ws.recv(timeout=30))["type"] == "start"
+                ws.send(send)
+                message = json.loads(ws.recv(timeout=30))
+                with pytest.raises(ConnectionClosed):
+                    ws.recv(timeout=30)
+                assert ws.close_code is not None
+                return message["message"], ws.close_code
+
+        good: list[tuple[dict, list[dict], dict]] = []
+        beside = threading.Thread(target=lambda: good.append(stream_file(s, TRINITY, 100)))
+        beside.start()
+        nan = np.full(1600, np.nan, dtype="<f4").tobytes()
+        message, code = refused("?sample_rate=16000&encoding=f32le", nan)
+        assert "NaN" in message and code == 1008, (message, code)
+        message, code = refused("?sample_rate=16000", b"\0" * (2 << 20))
+        assert code == 1009, (message, code)
+        # Three minutes of speech sent at once to a client that reads none of its frames.
+        rate, channels, pieces = pcm_pieces(TRINITY, 100)
+        speech = b"".join(pieces) * 9
+        started = time.monotonic()
+        sock = raw_stream_that_never_reads(
+            s.host, s.port, f"sample_rate={rate}&channels={channels}", speech
+        )
+        beside.join(timeout=300)
+        assert good and good[0][2]["frames"] == end["frames"], "the stream beside got every frame"
+        # Dropped, still unread: no stream is open any more once its sends have waited 3 s.
+        def open_streams() -> float:
+            body = s.request("GET", "/metrics")[2].decode()
+            line = next(x for x in body.splitlines() if x.startswith("gesture_streams_open "))
+            return float(line.split()[1])
+
+        while open_streams() > 0:
+            assert time.monotonic() - started < 120, "the client that never reads is still served"
+            time.sleep(0.5)
+        sock.close()
+        _, _, again = stream_file(s, TRINITY, 100)
+        assert again["frames"] == end["frames"]
+        after = rss_mib(s.proc.pid)
+        print(f"server RSS: {baseline:.0f} MiB after two streams, {after:.0f} MiB after the bad clients")
+        assert after < baseline + 24, (baseline, after)
+        assert s.request("GET", "/v1/health")[0] == 200

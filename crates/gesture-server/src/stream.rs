@@ -11,8 +11,8 @@ use axum::extract::rejection::QueryRejection;
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
 use axum::response::Response;
-use gesture_core::postprocess::Incremental;
-use gesture_core::{GenerateOptions, Stream};
+use gesture_core::postprocess::{Incremental, PostProcessError};
+use gesture_core::{GenerateError, GenerateOptions, Stream};
 use gesture_features::pcm::{self, PcmEncoding};
 use ndarray::Array2;
 use serde::Deserialize;
@@ -96,10 +96,12 @@ pub(crate) async fn stream(
     };
     // The stream holds a connection slot for its whole life.
     let slot = Arc::clone(&state.connections).try_acquire_owned();
-    let limit = state.config.max_body_bytes;
+    // Messages up to four times the limit are read whole and refused with 1009 and a proper
+    // close; beyond that the connection is cut while the message still arrives.
+    let hard_limit = state.config.max_body_bytes.saturating_mul(4);
     Ok(upgrade
-        .max_message_size(limit)
-        .max_frame_size(limit)
+        .max_message_size(hard_limit)
+        .max_frame_size(hard_limit)
         .on_upgrade(move |socket| async move {
             match (slot, input) {
                 (Err(_), _) => {
@@ -137,10 +139,10 @@ async fn fail(mut socket: WebSocket, code: u16, message: &str) -> Option<u16> {
 /// make the kernel reset it when a message of the client's (a ping, say) is still unread, and
 /// a reset throws away the frames and the `end` the client has not read yet.
 async fn close(mut socket: WebSocket, frame: Option<CloseFrame>) {
-    if socket.send(Message::Close(frame)).await.is_err() {
-        return;
-    }
     let _ = tokio::time::timeout(CLOSING, async {
+        if socket.send(Message::Close(frame)).await.is_err() {
+            return;
+        }
         while let Some(Ok(m)) = socket.recv().await {
             if matches!(m, Message::Close(_)) {
                 break;
@@ -261,6 +263,14 @@ async fn run(
         };
         let arrived = Instant::now();
         let samples = match message {
+            Message::Binary(bytes) if bytes.len() > state.config.max_body_bytes => {
+                let big = format!(
+                    "a message of {} bytes is over the {} bytes this server takes",
+                    bytes.len(),
+                    state.config.max_body_bytes
+                );
+                return fail(socket, TOO_BIG, &big).await;
+            }
             Message::Binary(bytes) => match pcm::mono(&bytes, input.encoding, input.channels) {
                 Ok(s) => s,
                 Err(e) => return fail(socket, POLICY, &e.to_string()).await,
@@ -288,7 +298,7 @@ async fn run(
         }
         let (frames, back) = match compute(state, work, Piece::Samples(samples)).await {
             Ok(d) => d,
-            Err(e) => return fail(socket, INTERNAL, &e).await,
+            Err((code, e)) => return fail(socket, code, &e).await,
         };
         work = match back {
             Some(w) => w,
@@ -313,7 +323,7 @@ async fn end(
 ) -> Option<u16> {
     let frames = match compute(state, work, Piece::End).await {
         Ok((frames, _)) => frames,
-        Err(e) => return fail(socket, INTERNAL, &e).await,
+        Err((code, e)) => return fail(socket, code, &e).await,
     };
     if deliver(&mut socket, state, p, &frames, arrived)
         .await
@@ -340,39 +350,49 @@ async fn compute(
     state: &AppState,
     mut work: Work,
     piece: Piece,
-) -> Result<(Array2<f64>, Option<Work>), String> {
+) -> Result<(Array2<f64>, Option<Work>), (u16, String)> {
+    let internal = |e: String| (INTERNAL, e);
     let permit = Arc::clone(&state.workers)
         .acquire_owned()
         .await
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| internal(e.to_string()))?;
     tokio::task::spawn_blocking(move || {
         let _permit = permit;
+        let post_err = |e: PostProcessError| internal(e.to_string());
         match piece {
             Piece::Samples(samples) => {
-                let raw = work.stream.push(&samples).map_err(|e| e.to_string())?;
+                let raw = work.stream.push(&samples).map_err(|e| refusal(&e))?;
                 let frames = work
                     .post
                     .push(raw.mapv(f64::from).view())
-                    .map_err(|e| e.to_string())?;
+                    .map_err(post_err)?;
                 Ok((frames, Some(work)))
             }
             Piece::End => {
                 let Work { stream, mut post } = work;
-                let raw = stream.finish().map_err(|e| e.to_string())?;
-                let mut frames = post
-                    .push(raw.mapv(f64::from).view())
-                    .map_err(|e| e.to_string())?;
-                let rest = post.finish().map_err(|e| e.to_string())?;
+                let raw = stream.finish().map_err(|e| refusal(&e))?;
+                let mut frames = post.push(raw.mapv(f64::from).view()).map_err(post_err)?;
+                let rest = post.finish().map_err(post_err)?;
                 if rest.nrows() > 0 {
                     frames = ndarray::concatenate(ndarray::Axis(0), &[frames.view(), rest.view()])
-                        .map_err(|e| e.to_string())?;
+                        .map_err(|e| internal(e.to_string()))?;
                 }
                 Ok((frames, None))
             }
         }
     })
     .await
-    .map_err(|e| format!("the stream's work stopped: {e}"))?
+    .map_err(|e| internal(format!("the stream's work stopped: {e}")))?
+}
+
+/// The close code and message of a stream's failure: the client's audio (a NaN or infinite
+/// sample, too little audio for one frame) is a policy matter, anything else the server's.
+fn refusal(e: &GenerateError) -> (u16, String) {
+    let code = match e {
+        GenerateError::Stream(_) | GenerateError::Features(_) => POLICY,
+        _ => INTERNAL,
+    };
+    (code, e.to_string())
 }
 
 /// Sends `{"type": "frames", "start": k, "positions": [[…], …]}` when there are frames, and
@@ -390,9 +410,13 @@ async fn deliver(
     }
     let positions: Vec<Vec<f64>> = frames.rows().into_iter().map(|r| r.to_vec()).collect();
     let message = json!({ "type": "frames", "start": p.frames, "positions": positions });
-    socket
-        .send(Message::Text(message.to_string().into()))
-        .await?;
+    // A client that reads nothing fills the connection's buffers: it is dropped once a send
+    // has waited as long as the server waits for a silent client.
+    let send = socket.send(Message::Text(message.to_string().into()));
+    match tokio::time::timeout(state.config.idle_timeout, send).await {
+        Ok(sent) => sent?,
+        Err(_) => return Err(axum::Error::new("the client has read nothing for a while")),
+    }
     p.frames += frames.nrows();
     state
         .metrics
