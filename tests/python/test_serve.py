@@ -383,22 +383,30 @@ def test_a_websocket_stream_gives_the_frames_of_generate_stream(server: Server, 
     assert len(frames) > 10
 
 
-def test_bad_stream_input_gets_an_error_and_a_close_code_while_others_stream(server: Server) -> None:
+def refused_stream(url: str, send: bytes | str | None) -> tuple[str, int]:
+    """Opens a stream at `url`, sends `send` after the start message (if any), and gives the
+    error message that comes back and the close code that follows it."""
     from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    with connect(url, max_size=None) as ws:
+        if send is not None:
+            assert json.loads(ws.recv(timeout=30))["type"] == "start"
+            ws.send(send)
+        message = json.loads(ws.recv(timeout=30))
+        with pytest.raises(ConnectionClosed):
+            ws.recv(timeout=30)
+        assert ws.close_code is not None
+        return message["message"], ws.close_code
+
+
+def test_bad_stream_input_gets_an_error_and_a_close_code_while_others_stream(server: Server) -> None:
     from websockets.sync.client import connect
 
     base = f"ws://{server.host}:{server.port}/v1/stream"
 
     def refused(query: str, send: bytes | str | None = None) -> tuple[str, int]:
-        with connect(base + query) as ws:
-            if send is not None:
-                assert json.loads(ws.recv(timeout=30))["type"] == "start"
-                ws.send(send)
-            message = json.loads(ws.recv(timeout=30))
-            with pytest.raises(ConnectionClosed):
-                ws.recv(timeout=30)
-            assert ws.close_code is not None
-            return message["message"], ws.close_code
+        return refused_stream(base + query, send)
 
     good: list[tuple[dict, list[dict], dict]] = []
     beside = threading.Thread(target=lambda: good.append(stream_file(server, TRINITY, 100)))
@@ -635,8 +643,6 @@ def test_nan_samples_big_messages_and_a_client_that_never_reads(tmp_path: Path) 
     """A NaN f32 sample gets 1008, a message over --max-body-mb 1009; a client that never reads
     is dropped after --idle-timeout; a well-behaved stream beside them gets all its frames, and
     the server's memory comes back to where it was."""
-    from websockets.exceptions import ConnectionClosed
-    from websockets.sync.client import connect
 
     with serving("--max-body-mb", "1", "--idle-timeout", "3") as s:
         # Warm: two streams at once, as the test runs them (plans made, each worker thread's
@@ -653,14 +659,7 @@ def test_nan_samples_big_messages_and_a_client_that_never_reads(tmp_path: Path) 
         base = f"ws://{s.host}:{s.port}/v1/stream"
 
         def refused(query: str, send: bytes) -> tuple[str, int]:
-            with connect(base + query, max_size=None) as ws:
-                assert json.loads(ws.recv(timeout=30))["type"] == "start"
-                ws.send(send)
-                message = json.loads(ws.recv(timeout=30))
-                with pytest.raises(ConnectionClosed):
-                    ws.recv(timeout=30)
-                assert ws.close_code is not None
-                return message["message"], ws.close_code
+            return refused_stream(base + query, send)
 
         good: list[tuple[dict, list[dict], dict]] = []
         beside = threading.Thread(target=lambda: good.append(stream_file(s, TRINITY, 100)))
