@@ -1,6 +1,6 @@
 //! [`Extractor`]: the feature pipeline planned once for a configuration and an input rate, then
-//! run on as many signals as needed (a streaming generator recomputes the features of the last
-//! seconds several times a second).
+//! run on as many signals as needed (many recordings at one rate; live audio goes to a
+//! [`LiveExtractor`](crate::LiveExtractor) instead, which computes each frame once).
 
 use crate::audio::Audio;
 use crate::config::{FeatureBlock, FeatureConfig, ProsodyConfig};
@@ -23,7 +23,7 @@ use ndarray::Array2;
 /// bit for bit, reusing the plans and the pitch tracker's scratch memory; only what depends on
 /// the length is placed per call (Praat's frame grids are centred on the recording).
 ///
-/// An extractor is [`Send`]: a server holds one per stream.
+/// An extractor is [`Send`]: a server can hold one per worker.
 ///
 /// ```
 /// use gesture_features::{extract, preset, Audio, Extractor};
@@ -71,7 +71,7 @@ enum BlockPlan {
     },
 }
 
-// A server moves an extractor into the task that serves its stream.
+// A server moves an extractor into the task that uses it.
 const _: () = {
     const fn send<T: Send>() {}
     send::<Extractor>()

@@ -8,8 +8,10 @@
 //!   bundles carry it; [`preset`] names the paper's settings.
 //! - [`Features`]: a `[frames, dims]` matrix at the motion frame rate, one label per column.
 //! - [`Extractor`]: a configuration planned once for audio at one rate (resampler, FFTs,
-//!   filterbanks, windows), for computing features again and again as streaming does;
-//!   [`extract()`] is the one-call form.
+//!   filterbanks, windows), for computing features of many signals; [`extract()`] is the
+//!   one-call form.
+//! - [`LiveExtractor`]: the features of audio that arrives in pieces, each frame computed once
+//!   as soon as its samples are there ([`live`]: what equals offline extraction).
 //! - [`FeatureError`]: what went wrong, one variant per thing the caller can do about it.
 //!
 //! A long recording is analysed without being held whole by [`extract_from`], in passes over a
@@ -31,7 +33,7 @@
 //! assert_eq!((features.frames(), features.data.ncols()), (20, 30));
 //! assert_eq!(features.columns[26], "intensity");
 //!
-//! // Planned once, the same analysis for every stretch of a stream.
+//! // Planned once, the same analysis for every recording at this rate.
 //! let mut extractor = Extractor::new(&config, rate)?;
 //! assert_eq!(extractor.extract(&audio)?, features);
 //! # Ok::<(), gesture_features::FeatureError>(())

@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         audio_path.display(),
         audio.duration(),
         audio.sample_rate,
-        stream.latency_s()
+        stream.lookahead_s()
     );
 
     let piece = audio.sample_rate as usize / 10;
