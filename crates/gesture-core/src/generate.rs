@@ -28,9 +28,6 @@ pub enum GenerateError {
         /// Columns given.
         got: usize,
     },
-    /// A stream setting or sample that cannot be used.
-    #[error("stream: {0}")]
-    Stream(String),
     /// A network failed to run.
     #[error("model: {0}")]
     Network(#[from] NetworkError),

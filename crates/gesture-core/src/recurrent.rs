@@ -405,24 +405,31 @@ fn small_mat_mul(a: &Array2<f32>, b: &Array2<f32>, out: &mut Array2<f32>) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn small_mat_mul_fma(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize) {
-    out.fill(0.0);
-    for (kk, row) in b.chunks_exact(n).take(k).enumerate() {
-        for (i, o) in out.chunks_exact_mut(n).take(m).enumerate() {
-            let s = a[i * k + kk];
-            for (o, &w) in o.iter_mut().zip(row) {
-                *o = s.mul_add(w, *o);
-            }
-        }
-    }
+    small_mat_mul_rows(a, b, out, m, k, n, f32::mul_add);
 }
 
 fn small_mat_mul_plain(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize) {
+    small_mat_mul_rows(a, b, out, m, k, n, |s, w, o| o + s * w);
+}
+
+/// The product row by row of `b`, each `o ← madd(a_ik, b_kj, o)`; inlined into its callers so
+/// that each is compiled for its own instruction set.
+#[inline(always)]
+fn small_mat_mul_rows(
+    a: &[f32],
+    b: &[f32],
+    out: &mut [f32],
+    m: usize,
+    k: usize,
+    n: usize,
+    madd: impl Fn(f32, f32, f32) -> f32,
+) {
     out.fill(0.0);
     for (kk, row) in b.chunks_exact(n).take(k).enumerate() {
         for (i, o) in out.chunks_exact_mut(n).take(m).enumerate() {
             let s = a[i * k + kk];
             for (o, &w) in o.iter_mut().zip(row) {
-                *o += s * w;
+                *o = madd(s, w, *o);
             }
         }
     }

@@ -118,21 +118,7 @@ impl<G: Borrow<Generator>> Stream<G> {
         sample_rate: u32,
         config: StreamConfig,
     ) -> Result<Self, GenerateError> {
-        let bad = GenerateError::Stream;
-        for (name, v) in [
-            ("hop_s", config.hop_s),
-            ("history_s", config.history_s),
-            ("margin_s", config.margin_s),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(format!(
-                    "{name} must be a non-negative number of seconds, got {v}"
-                )));
-            }
-        }
-        if sample_rate == 0 {
-            return Err(bad("the sample rate must be positive".into()));
-        }
+        // The live features check the timings and the rate.
         let gen: &Generator = generator.borrow();
         let m = &gen.bundle().manifest();
         let state = match m.system {
@@ -229,14 +215,8 @@ impl<G: Borrow<Generator>> Stream<G> {
         Ok(frames.nrows())
     }
 
-    /// Computes the features `samples` complete, refusing NaN and infinities.
+    /// Computes the features `samples` complete; the live features refuse NaN and infinities.
     fn take(&mut self, samples: &[f32]) -> Result<(), GenerateError> {
-        if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
-            return Err(GenerateError::Stream(format!(
-                "sample {} is NaN or infinite",
-                self.live.samples_in() + i
-            )));
-        }
         self.fresh.clear();
         self.live.push(samples, &mut self.fresh)?;
         self.keep_fresh()

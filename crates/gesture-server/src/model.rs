@@ -30,10 +30,8 @@ pub(crate) fn describe(generator: &Generator) -> Result<Value, ServerError> {
     // Frames go out post-processed: a centred smoothing waits for half its window more.
     let width = 3 * manifest.motion.joints.len();
     let post = GenerateOptions::default().postprocess(&manifest.postprocess);
-    let delay = Incremental::new(post, width, 0)
-        .map_err(|e| cannot(e.to_string()))?
-        .delay_frames();
-    let lookahead = stream.lookahead_s() + delay as f64 / manifest.fps;
+    let post = Incremental::new(post, width, 0).map_err(|e| cannot(e.to_string()))?;
+    let lookahead = crate::stream::lookahead_s(&stream, &post, manifest.fps);
     let joints: Vec<Value> = manifest
         .motion
         .joints

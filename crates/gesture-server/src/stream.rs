@@ -214,7 +214,7 @@ async fn run(
         "fps": manifest.fps,
         "joints": manifest.motion.joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
         "parents": manifest.motion.joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
-        "lookahead_s": work.stream.lookahead_s() + work.post.delay_frames() as f64 / manifest.fps,
+        "lookahead_s": lookahead_s(&work.stream, &work.post, manifest.fps),
     });
     if socket
         .send(Message::Text(start.to_string().into()))
@@ -338,6 +338,16 @@ async fn end(
     None
 }
 
+/// How much speech after a frame a stream waits for before it sends the frame: the stream's
+/// look-ahead, and half a centred smoothing window (frames go out post-processed).
+pub(crate) fn lookahead_s<G: std::borrow::Borrow<gesture_core::Generator>>(
+    stream: &Stream<G>,
+    post: &Incremental,
+    fps: f64,
+) -> f64 {
+    stream.lookahead_s() + post.delay_frames() as f64 / fps
+}
+
 /// What a blocking step takes.
 enum Piece {
     Samples(Vec<f32>),
@@ -389,7 +399,7 @@ async fn compute(
 /// sample, too little audio for one frame) is a policy matter, anything else the server's.
 fn refusal(e: &GenerateError) -> (u16, String) {
     let code = match e {
-        GenerateError::Stream(_) | GenerateError::Features(_) => POLICY,
+        GenerateError::Features(_) => POLICY,
         _ => INTERNAL,
     };
     (code, e.to_string())
