@@ -32,6 +32,14 @@ fi
 
 # Rust: build the CLI the Python tests drive, then the Rust tests.
 cargo build -p gesture-cli
+# The Python package `gesture` (python/gesture): its abi3 wheel built by maturin in this workspace's
+# target/ with the profile the CLI was just built with (no second build of the dependencies), and
+# installed into the venv, so that the package's tests run the code of this checkout.
+rm -rf target/wheels
+(cd python/gesture && ../../.venv/bin/maturin build --quiet --profile dev \
+  -i ../../.venv/bin/python -o ../../target/wheels)
+.venv/bin/python -m pip install -q --disable-pip-version-check --force-reinstall --no-deps \
+  target/wheels/gesture-*.whl
 export GESTURE_CLI="$root/target/debug/gesture-cli"
 export GESTURE_SHARED="$root/../shared"
 cargo test --workspace

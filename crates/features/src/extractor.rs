@@ -122,8 +122,8 @@ impl Extractor {
     /// Errors with [`FeatureError::WrongSampleRate`] when `audio` is not at
     /// [`sample_rate`](Self::sample_rate), and otherwise as `extract()`:
     /// [`FeatureError::TooShort`] when the audio yields no frame,
-    /// [`FeatureError::NonFiniteSamples`] for a NaN or infinite sample where Praat's analyses
-    /// read it.
+    /// [`FeatureError::NonFiniteSamples`] for a NaN or infinite sample (checked before any
+    /// analysis or resampling reads them, whatever the features).
     pub fn extract(&mut self, audio: &Audio) -> Result<Features> {
         if audio.sample_rate != self.input_rate {
             return Err(FeatureError::WrongSampleRate {
@@ -137,6 +137,7 @@ impl Extractor {
     /// The features of `samples` (mono, in [-1, 1]) at [`sample_rate`](Self::sample_rate):
     /// [`extract`](Self::extract) without wrapping them in an [`Audio`].
     pub fn extract_samples(&mut self, samples: &[f32]) -> Result<Features> {
+        crate::pitch::check_finite(samples)?;
         let resampled;
         let x = match &mut self.resampler {
             Some(r) => {

@@ -9,8 +9,11 @@ use rubato::{FftFixedInOut, Resampler};
 /// Input chunk size asked of the resampler (it rounds to a multiple of the rates' ratio).
 const CHUNK: usize = 4096;
 
-/// Returns `audio` at `to` Hz (a clone when the rate already matches).
+/// Returns `audio` at `to` Hz (a clone when the rate already matches); refuses NaN and infinite
+/// samples with [`FeatureError::NonFiniteSamples`].
 pub fn resample(audio: &Audio, to: u32) -> Result<Audio> {
+    // The FFT resampler cannot take NaN or infinities (they would fail deep inside it).
+    crate::pitch::check_finite(&audio.samples)?;
     let from = audio.sample_rate;
     if from == to {
         return Ok(audio.clone());
@@ -230,6 +233,24 @@ impl<S: Source> Source for Resampled<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nan_and_infinite_samples_are_refused_not_resampled() {
+        let mut x = sine(200.0, 16_000, 0.5);
+        x[1234] = f32::NAN;
+        let err = resample(&Audio::new(x.clone(), 16_000), 44_100).unwrap_err();
+        assert!(
+            matches!(err, FeatureError::NonFiniteSamples { index: 1234 }),
+            "{err}"
+        );
+        x[1234] = 0.0;
+        x[77] = f32::NEG_INFINITY;
+        let err = resample(&Audio::new(x, 16_000), 44_100).unwrap_err();
+        assert!(
+            matches!(err, FeatureError::NonFiniteSamples { index: 77 }),
+            "{err}"
+        );
+    }
 
     fn sine(freq: f64, rate: u32, secs: f64) -> Vec<f32> {
         let n = (secs * rate as f64) as usize;

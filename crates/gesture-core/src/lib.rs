@@ -10,7 +10,8 @@
 //!   (names, parents, rest offsets). [`Motion::save`] writes it as BVH, `.npy` + JSON sidecar,
 //!   CSV or JSON ([`motion::Format`]); [`motion::capture`] reads a BVH capture into one.
 //! - [`Stream`] takes audio in pieces as it arrives and gives out each frame as soon as its
-//!   look-ahead is there; it borrows its generator or owns an `Arc` of it.
+//!   look-ahead is there; it borrows its generator or owns an `Arc` of it. [`MotionStream`]
+//!   gives the same frames post-processed, as [`Generator::generate`] would.
 //! - [`eval`] measures motion against a reference (the paper's Tables 1–3), [`postprocess`]
 //!   hip-centres and smooths, [`bvh`], [`fk`] and [`retarget`] read, move and write skeletons.
 //!
@@ -39,6 +40,7 @@ pub mod fk;
 pub mod generate;
 pub mod metrics;
 pub mod motion;
+pub mod motion_stream;
 pub mod network;
 pub mod onnx_split;
 pub mod output;
@@ -53,4 +55,5 @@ pub mod stream;
 pub use bundle::{Bundle, BundleLimits};
 pub use generate::{GenerateError, GenerateOptions, Generator, Speech};
 pub use motion::{Format, Motion};
+pub use motion_stream::MotionStream;
 pub use stream::{Stream, StreamConfig};

@@ -3,8 +3,7 @@
 use crate::{AppState, ServerError};
 use axum::extract::State;
 use axum::Json;
-use gesture_core::postprocess::Incremental;
-use gesture_core::{GenerateOptions, Generator, Stream};
+use gesture_core::{GenerateOptions, Generator, MotionStream, StreamConfig};
 use serde_json::{json, Value};
 use std::sync::Arc;
 
@@ -25,13 +24,15 @@ pub(crate) fn describe(generator: &Generator) -> Result<Value, ServerError> {
     let manifest = generator.bundle().manifest();
     let rate = manifest.features.sample_rate;
     let cannot = |e: String| ServerError::Config(format!("the model cannot stream: {e}"));
-    let stream =
-        Stream::new(generator, rate.unwrap_or(16_000)).map_err(|e| cannot(e.to_string()))?;
     // Frames go out post-processed: a centred smoothing waits for half its window more.
-    let width = 3 * manifest.motion.joints.len();
-    let post = GenerateOptions::default().postprocess(&manifest.postprocess);
-    let post = Incremental::new(post, width, 0).map_err(|e| cannot(e.to_string()))?;
-    let lookahead = crate::stream::lookahead_s(&stream, &post, manifest.fps);
+    let stream = MotionStream::new(
+        generator,
+        rate.unwrap_or(16_000),
+        StreamConfig::default(),
+        &GenerateOptions::default(),
+    )
+    .map_err(|e| cannot(e.to_string()))?;
+    let lookahead = stream.lookahead_s();
     let joints: Vec<Value> = manifest
         .motion
         .joints

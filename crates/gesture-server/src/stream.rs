@@ -11,8 +11,7 @@ use axum::extract::rejection::QueryRejection;
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
 use axum::response::Response;
-use gesture_core::postprocess::{Incremental, PostProcessError};
-use gesture_core::{GenerateError, GenerateOptions, Stream};
+use gesture_core::{GenerateError, GenerateOptions, MotionStream, StreamConfig};
 use gesture_features::pcm::{self, PcmEncoding};
 use ndarray::Array2;
 use serde::Deserialize;
@@ -153,10 +152,7 @@ async fn close(mut socket: WebSocket, frame: Option<CloseFrame>) {
 }
 
 /// A stream's state between messages: moved onto a blocking thread for each piece of work.
-struct Work {
-    stream: Stream<Arc<gesture_core::Generator>>,
-    post: Incremental,
-}
+type Work = MotionStream<Arc<gesture_core::Generator>>;
 
 /// How far a stream got.
 #[derive(Debug, Default)]
@@ -200,11 +196,12 @@ async fn run(
     let generator = Arc::clone(&state.generator);
     let manifest = generator.bundle().manifest();
     let options = GenerateOptions::default();
-    let started = Stream::new(Arc::clone(&generator), input.rate).and_then(|stream| {
-        let width = 3 * manifest.motion.joints.len();
-        let post = Incremental::new(options.postprocess(&manifest.postprocess), width, 0)?;
-        Ok(Work { stream, post })
-    });
+    let started = MotionStream::new(
+        Arc::clone(&generator),
+        input.rate,
+        StreamConfig::default(),
+        &options,
+    );
     let mut work = match started {
         Ok(w) => w,
         Err(e) => return fail(socket, POLICY, &e.to_string()).await,
@@ -214,7 +211,7 @@ async fn run(
         "fps": manifest.fps,
         "joints": manifest.motion.joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
         "parents": manifest.motion.joints.iter().map(|j| j.parent).collect::<Vec<_>>(),
-        "lookahead_s": lookahead_s(&work.stream, &work.post, manifest.fps),
+        "lookahead_s": work.lookahead_s(),
     });
     if socket
         .send(Message::Text(start.to_string().into()))
@@ -338,16 +335,6 @@ async fn end(
     None
 }
 
-/// How much speech after a frame a stream waits for before it sends the frame: the stream's
-/// look-ahead, and half a centred smoothing window (frames go out post-processed).
-pub(crate) fn lookahead_s<G: std::borrow::Borrow<gesture_core::Generator>>(
-    stream: &Stream<G>,
-    post: &Incremental,
-    fps: f64,
-) -> f64 {
-    stream.lookahead_s() + post.delay_frames() as f64 / fps
-}
-
 /// What a blocking step takes.
 enum Piece {
     Samples(Vec<f32>),
@@ -368,27 +355,12 @@ async fn compute(
         .map_err(|e| internal(e.to_string()))?;
     tokio::task::spawn_blocking(move || {
         let _permit = permit;
-        let post_err = |e: PostProcessError| internal(e.to_string());
         match piece {
             Piece::Samples(samples) => {
-                let raw = work.stream.push(&samples).map_err(|e| refusal(&e))?;
-                let frames = work
-                    .post
-                    .push(raw.mapv(f64::from).view())
-                    .map_err(post_err)?;
+                let frames = work.push(&samples).map_err(|e| refusal(&e))?;
                 Ok((frames, Some(work)))
             }
-            Piece::End => {
-                let Work { stream, mut post } = work;
-                let raw = stream.finish().map_err(|e| refusal(&e))?;
-                let mut frames = post.push(raw.mapv(f64::from).view()).map_err(post_err)?;
-                let rest = post.finish().map_err(post_err)?;
-                if rest.nrows() > 0 {
-                    frames = ndarray::concatenate(ndarray::Axis(0), &[frames.view(), rest.view()])
-                        .map_err(|e| internal(e.to_string()))?;
-                }
-                Ok((frames, None))
-            }
+            Piece::End => Ok((work.finish().map_err(|e| refusal(&e))?, None)),
         }
     })
     .await

@@ -4,8 +4,8 @@ bundle that `gesture-cli generate --model` runs.
     python -m gesture_train fit --data ../shared/data/paired/zeggs --system aud2repr2pose \\
         --out bundles/zeggs-a2r2p --epochs 120 --seed 1
 
-Features and positions come from `gesture-cli features` / `gesture-cli motion` (GESTURE_CLI, or
-target/release/gesture-cli). One recording is split in time (the last `--test-seconds` held
+Features and positions come from the `gesture` package (the code of `gesture-cli features` /
+`gesture-cli motion`). One recording is split in time (the last `--test-seconds` held
 out, `--dev-seconds` before them for early stopping, a window's gap between); several are split
 by file. `--config FILE.json` sets any of the sizes and optimiser settings; flags override it.
 Interrupted runs resume from `--checkpoint-dir` when rerun with the same settings (more epochs,
@@ -25,7 +25,6 @@ import torch
 from gesture_train.dataset import (
     DatasetError,
     check_skeletons,
-    default_cli,
     feature_setup,
     find_pairs,
     load_take,
@@ -52,19 +51,18 @@ def _config(args: argparse.Namespace) -> SystemConfig:
 
 
 def fit_command(args: argparse.Namespace) -> int:
-    cli = default_cli()
     config = _config(args)
     if init_distributed(config.fit.device):
         try:
-            return _fit(args, cli, config)
+            return _fit(args, config)
         finally:
             torch.distributed.destroy_process_group()
-    return _fit(args, cli, config)
+    return _fit(args, config)
 
 
-def _fit(args: argparse.Namespace, cli: Path, config: SystemConfig) -> int:
+def _fit(args: argparse.Namespace, config: SystemConfig) -> int:
     main = is_main_process()
-    features, padding = feature_setup(cli, args.preset, args.features_config)
+    features, padding = feature_setup(args.preset, args.features_config)
     if main and torch.distributed.is_initialized():
         print(f"torchrun: {torch.distributed.get_world_size()} processes "
               f"({torch.distributed.get_backend()})", file=sys.stderr)
@@ -73,7 +71,7 @@ def _fit(args: argparse.Namespace, cli: Path, config: SystemConfig) -> int:
     if distributed() and not main:
         torch.distributed.barrier()  # the first process fills the cache, then the others read it
     takes = [load_take(p, features, cache, velocities=not args.no_velocities,
-                       hip_center=args.hip_center, cli=cli) for p in pairs]
+                       hip_center=args.hip_center) for p in pairs]
     if distributed() and main:
         torch.distributed.barrier()
     check_skeletons(takes, pairs)

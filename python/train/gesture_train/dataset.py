@@ -1,7 +1,8 @@
 """Paired speech + motion recordings → aligned features, joint positions and context windows.
 
-Features and positions are computed by `gesture-cli features` and `gesture-cli motion`, the same
-code the runtime uses, so training and inference cannot disagree; results are cached as `.npy`
+Features and positions are computed by the `gesture` package (`gesture.features`,
+`gesture.load_motion`): the code `gesture-cli features` / `gesture-cli motion` and the runtime
+run, in this process, so training and inference cannot disagree; results are cached as `.npy`
 beside a JSON record of how they were made. Alignment follows SPEC.md §3.4: both cut to the
 common length from the start, windows of `2C + 1` frames padded with the features of silence.
 """
@@ -11,12 +12,11 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import os
-import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import gesture
 import numpy as np
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".mp3", ".ogg")
@@ -94,19 +94,6 @@ class Take:
     fps: float
 
 
-def default_cli() -> Path:
-    """GESTURE_CLI, or the release build in this checkout."""
-    repo = Path(__file__).resolve().parents[3]
-    return Path(os.environ.get("GESTURE_CLI", repo / "target" / "release" / "gesture-cli"))
-
-
-def _run(cli: Path, *args: str | Path) -> None:
-    proc = subprocess.run([str(cli), *map(str, args)], capture_output=True, text=True,
-                          check=False)
-    if proc.returncode != 0:
-        raise DatasetError(proc.stderr.strip() or f"gesture-cli {args[0]} failed")
-
-
 def load_take(
     pair: Pair,
     feature_config: dict,
@@ -115,14 +102,12 @@ def load_take(
     velocities: bool = False,
     hip_center: bool = False,
     joints: Sequence[str] | None = None,
-    cli: Path | None = None,
 ) -> Take:
     """Features and positions of `pair` at the configuration's frame rate, cut to their common
-    length, computed by gesture-cli once and then read from `cache`."""
-    cli = cli or default_cli()
+    length, computed by the `gesture` package once and then read from `cache`."""
     fps = float(feature_config["fps"])
-    # Every choice spelt out (not left to gesture-cli's defaults), so the cache key below
-    # changes when one does.
+    # Every choice spelt out (not left to the package's defaults), so the cache key below
+    # changes when one does. The key keeps the names of gesture-cli's flags.
     motion_args = ["--fps", repr(fps), "--resample", "rotations"]
     if velocities:
         motion_args.append("--velocities")
@@ -140,10 +125,16 @@ def load_take(
     feats_path = cache / f"{pair.name}.{key}.features.npy"
     motion_path = cache / f"{pair.name}.{key}.motion.npy"
     if not (feats_path.exists() and motion_path.exists()):
-        config_path = cache / f"{pair.name}.{key}.config.json"
-        config_path.write_text(json.dumps(feature_config))
-        _run(cli, "features", pair.audio, "--config", config_path, "-o", feats_path, "--force")
-        _run(cli, "motion", pair.motion, "-o", motion_path, *motion_args, "--force")
+        try:
+            feats = gesture.features(pair.audio, config=feature_config)
+            capture = gesture.load_motion(pair.motion, fps=fps, resample="rotations",
+                                          velocities=velocities, hip_center=hip_center,
+                                          joints=list(joints) if joints else None)
+        except gesture.GestureError as e:
+            raise DatasetError(str(e)) from e
+        np.save(feats_path, feats)
+        np.save(motion_path, capture.table())
+        motion_path.with_suffix(".json").write_text(json.dumps(capture.sidecar(), indent=1))
         (cache / f"{pair.name}.{key}.recipe.json").write_text(json.dumps(recipe, indent=1))
     features = np.load(feats_path)
     motion = np.load(motion_path)
@@ -164,17 +155,19 @@ def load_take(
 
 
 def feature_setup(
-    cli: Path, preset: str | None = None, config: Path | None = None
+    preset: str | None = None, config: Path | None = None
 ) -> tuple[dict, list[float]]:
     """The feature configuration of `preset` (or of the FeatureConfig JSON `config`) and the
-    features of silence that pad windows at the edges, as gesture-cli states them."""
-    src = ["--config", str(config)] if config is not None else ["--preset", preset or "mfcc"]
-
-    def out(flag: str) -> str:
-        return subprocess.run([str(cli), "features", *src, flag], check=True,
-                              capture_output=True, text=True).stdout
-
-    return json.loads(out("--print-config")), json.loads(out("--print-padding"))
+    features of silence that pad windows at the edges, as the `gesture` package states them
+    (what `gesture-cli features --print-config` / `--print-padding` print)."""
+    try:
+        if config is not None:
+            cfg = gesture.feature_config(config=json.loads(config.read_text()))
+        else:
+            cfg = gesture.feature_config(preset or "mfcc")
+        return cfg, gesture.silence_features(config=cfg)
+    except (OSError, ValueError, gesture.GestureError) as e:
+        raise DatasetError(f"{config or preset}: {e}") from e
 
 
 def check_skeletons(takes: Sequence[Take], pairs: Sequence[Pair]) -> None:

@@ -14,6 +14,7 @@ next to the paper's numbers) and `speed-histograms.png` (the paper's Figs. 5/6).
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import statistics
 import subprocess
@@ -28,13 +29,19 @@ import numpy as np
 from gesture_train.dataset import (
     DatasetError,
     Pair,
-    default_cli,
     feature_setup,
     find_pairs,
     load_take,
     split_take,
 )
 from gesture_train.systems import SYSTEMS, Frames, SystemConfig, train_system
+
+
+def default_cli() -> Path:
+    """GESTURE_CLI, or the release build in this checkout (the experiment runs `gesture-cli
+    generate` and `eval` as a user would)."""
+    repo = Path(__file__).resolve().parents[3]
+    return Path(os.environ.get("GESTURE_CLI", repo / "target" / "release" / "gesture-cli"))
 
 #: Paper Table 1 (Japanese data, MFCC; mean, std over five trainings) as printed; SPEC.md §6:
 #: the original scripts computed per-frame differences, so these are most likely cm/frame.
@@ -122,10 +129,10 @@ def run_experiment(cfg: ExperimentConfig, log: Callable[[str], None] | None = No
         raise DatasetError(f"{cfg.data}: the experiment splits one take in time; found "
                            f"{len(pairs)} recordings")
     pair: Pair = pairs[0]
-    features, padding = feature_setup(cli, cfg.preset)
+    features, padding = feature_setup(cfg.preset)
     fps = float(features["fps"])
     context = _system_config(SYSTEMS[0], 0, cfg.settings).context
-    take = load_take(pair, features, work / "cache", velocities=True, cli=cli)
+    take = load_take(pair, features, work / "cache", velocities=True)
     spans = split_take(len(take.features), test=round(cfg.test_seconds * fps),
                        dev=round(cfg.dev_seconds * fps), context=context)
     a, b = spans.test

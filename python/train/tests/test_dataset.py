@@ -1,5 +1,6 @@
-"""The dataset builder on the real ZEGGS take: features and positions from gesture-cli, aligned
-frame for frame; context windows at the edges; normalisation round trip; split gaps."""
+"""The dataset builder on the real ZEGGS take: features and positions from the `gesture` package
+(bit for bit what gesture-cli writes), aligned frame for frame; context windows at the edges;
+normalisation round trip; split gaps."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import os
 import subprocess
 from pathlib import Path
 
+import gesture
 import numpy as np
 import pytest
 
@@ -17,6 +19,7 @@ from gesture_train.dataset import (
     Pair,
     check_skeletons,
     context_windows,
+    feature_setup,
     find_pairs,
     load_take,
     split_files,
@@ -43,7 +46,7 @@ def zeggs(tmp_path_factory: pytest.TempPathFactory, data_dir: Path):  # type: ig
     pairs = find_pairs(data_dir / "paired" / "zeggs")
     config, padding = preset("mfcc")
     cache = tmp_path_factory.mktemp("cache")
-    take = load_take(pairs[0], config, cache, velocities=True, cli=cli_path())
+    take = load_take(pairs[0], config, cache, velocities=True)
     return pairs, take, padding, cache, config
 
 
@@ -62,10 +65,39 @@ def test_pairs_and_alignment(zeggs, data_dir: Path) -> None:  # type: ignore[no-
     print(f"ZEGGS take: {len(take.features)} aligned frames, {joints} joints")
 
 
-def test_cache_is_reused(zeggs) -> None:  # type: ignore[no-untyped-def]
+def test_the_package_gives_the_cli_arrays(zeggs, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """What the builder computes in-process equals `gesture-cli features` / `motion` bit for bit
+    (the builder ran them as subprocesses before)."""
+    pairs, take, _, _, config = zeggs
+    (tmp_path / "config.json").write_text(json.dumps(config))
+    for args in (["features", pairs[0].audio, "--config", tmp_path / "config.json", "-o",
+                  tmp_path / "f.npy"],
+                 ["motion", pairs[0].motion, "-o", tmp_path / "m.npy", "--fps", "20.0",
+                  "--resample", "rotations", "--velocities"]):
+        subprocess.run([str(cli_path()), *map(str, args)], check=True, capture_output=True)
+    feats, motion = np.load(tmp_path / "f.npy"), np.load(tmp_path / "m.npy")
+    t = len(take.features)
+    np.testing.assert_array_equal(take.features, feats[:t])
+    np.testing.assert_array_equal(take.motion, motion[:t])
+    sidecar = json.loads((tmp_path / "m.json").read_text())
+    assert [j["name"] for j in take.joints] == sidecar["joints"]
+    assert [j["parent"] for j in take.joints] == sidecar["parents"]
+    # And the set-up: configuration and padding as --print-config / --print-padding state them.
+    (cfg, pad), (cli_cfg, cli_pad) = feature_setup("mfcc"), preset("mfcc")
+    assert cfg == cli_cfg
+    np.testing.assert_array_equal(np.float32(pad), np.float32(cli_pad))
+
+
+def test_cache_is_reused(zeggs, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
     pairs, take, _, cache, config = zeggs
     before = sorted(p.name for p in cache.iterdir())
-    again = load_take(pairs[0], config, cache, velocities=True, cli=Path("/nonexistent"))
+
+    def fail(*_args: object, **_kwargs: object) -> None:
+        raise AssertionError("computed again instead of read from the cache")
+
+    monkeypatch.setattr(gesture, "features", fail)
+    monkeypatch.setattr(gesture, "load_motion", fail)
+    again = load_take(pairs[0], config, cache, velocities=True)
     assert sorted(p.name for p in cache.iterdir()) == before
     np.testing.assert_array_equal(again.features, take.features)
 
@@ -152,7 +184,7 @@ def test_bvh_much_shorter_than_its_audio_is_refused(data_dir: Path, tmp_path: Pa
     config, _ = preset("mfcc")
     with pytest.raises(DatasetError, match=r"take\.bvh is 50\.00 s long but .*take\.wav is "
                                            r"68\.85 s.*more than 1 s shorter"):
-        load_take(find_pairs(tmp_path)[0], config, tmp_path / "cache", cli=cli_path())
+        load_take(find_pairs(tmp_path)[0], config, tmp_path / "cache")
 
 
 def test_two_skeletons_in_one_dataset_are_refused(zeggs, data_dir: Path,  # type: ignore[no-untyped-def]
@@ -162,7 +194,7 @@ def test_two_skeletons_in_one_dataset_are_refused(zeggs, data_dir: Path,  # type
     _link(data_dir / "speech" / "arctic" / "arctic_a0007.wav", tmp_path / "wave.wav")  # 4.0 s
     _link(bandai, tmp_path / "wave.bvh")
     other = find_pairs(tmp_path)[0]
-    second = load_take(other, config, cache, velocities=True, cli=cli_path())
+    second = load_take(other, config, cache, velocities=True)
     check_skeletons([take, take], [pairs[0], pairs[0]])  # one skeleton: fine
     with pytest.raises(DatasetError, match=r"wave\.bvh has another skeleton than .*"
                                            r"067_Speech_2_x_1_0\.bvh"):

@@ -40,8 +40,7 @@ def zeggs(tmp_path_factory: pytest.TempPathFactory, data_dir: Path):  # type: ig
     config = json.loads(cli("features", "--preset", "mfcc", "--print-config"))
     padding = json.loads(cli("features", "--preset", "mfcc", "--print-padding"))
     pair = find_pairs(data_dir / "paired" / "zeggs")[0]
-    take = load_take(pair, config, tmp_path_factory.mktemp("cache"), velocities=True,
-                     cli=cli_path())
+    take = load_take(pair, config, tmp_path_factory.mktemp("cache"), velocities=True)
     spans = split_take(len(take.features), test=280, dev=120, context=C)
     return pair, take, spans, config, padding
 
