@@ -1,10 +1,10 @@
-//! `gesture-cli eval`: turns arguments into evaluation options, runs `gesture_core::eval`, prints
-//! the paper-style table and writes `--json` / `--plot`.
+//! `gesture-cli eval`: turns arguments into evaluation options, runs `gesture_core::eval` under
+//! the chosen `--preset`, prints its table and writes `--json` / `--plot`.
 
 use crate::usage::usage;
 use anyhow::{Context, Result};
 use clap::{ArgAction, Args};
-use gesture_core::eval::{self, BinSpec, EvalOptions, SystemInput};
+use gesture_core::eval::{self, BinSpec, EvalOptions, Preset, SystemInput};
 use gesture_core::metrics::{CcaOptions, JointSet, TimeBase};
 use gesture_core::motion::read::LoadOptions;
 use std::io::Write;
@@ -56,15 +56,60 @@ pub struct EvalArgs {
     /// Principal components kept per sequence before CCA (0 keeps all).
     #[arg(long, default_value_t = 10)]
     cca_components: usize,
+    /// Which conventions to follow: paper (the paper's measures, the default) or genea2022 (the
+    /// GENEA 2022 challenge's numerical evaluation scripts: AA, AJ, velocity-histogram
+    /// Hellinger distance, CCA; see docs/genea2022.md). genea2022 takes none of --joints,
+    /// --units, --bins, --cca-components, --plot, and reads BVH at 30 fps unless --fps is given.
+    #[arg(long, default_value = "paper")]
+    preset: String,
+    /// The flags given on the command line (not left at their defaults); filled by
+    /// [`EvalArgs::group_predicted`].
+    #[arg(skip)]
+    given: Vec<&'static str>,
     #[command(flatten)]
     limits: crate::limits::BvhLimitArgs,
 }
 
+/// Flags whose values only the paper preset uses, by clap id and flag.
+const PAPER_ONLY: [(&str, &str); 5] = [
+    ("joints", "--joints"),
+    ("units", "--units"),
+    ("bins", "--bins"),
+    ("cca_components", "--cca-components"),
+    ("plot", "--plot"),
+];
+
 impl EvalArgs {
-    /// Groups the `--predicted` values by occurrence, from the `eval` subcommand's matches.
+    /// Groups the `--predicted` values by occurrence, and notes which flags were given on the
+    /// command line, from the `eval` subcommand's matches.
     pub fn group_predicted(&mut self, matches: &clap::ArgMatches) {
         if let Ok(Some(groups)) = matches.try_get_occurrences::<PathBuf>("predicted") {
             self.predicted_sets = groups.map(|g| g.cloned().collect()).collect();
+        }
+        let given =
+            |id: &str| matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine);
+        self.given = PAPER_ONLY
+            .iter()
+            .chain(&[("fps", "--fps")])
+            .filter(|(id, _)| given(id))
+            .map(|&(_, flag)| flag)
+            .collect();
+    }
+
+    /// Whether `flag` was given on the command line. Without matches (`given` never filled),
+    /// a flag counts as given when its value differs from the default.
+    fn was_given(&self, flag: &str) -> bool {
+        if !self.given.is_empty() {
+            return self.given.contains(&flag);
+        }
+        match flag {
+            "--joints" => self.joints != "all",
+            "--units" => self.units != "cm/s",
+            "--bins" => self.bins != "auto",
+            "--cca-components" => self.cca_components != 10,
+            "--plot" => self.plot.is_some(),
+            "--fps" => self.fps != 20.0,
+            _ => false,
         }
     }
 
@@ -84,7 +129,25 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
 }
 
 /// Runs the evaluation; returns the exit code (0) or an error for [`exit_code`].
-pub fn run(args: EvalArgs) -> Result<u8> {
+pub fn run(mut args: EvalArgs) -> Result<u8> {
+    let preset = Preset::parse(&args.preset)?;
+    if preset == Preset::Genea2022 {
+        let refused: Vec<&str> = PAPER_ONLY
+            .iter()
+            .map(|&(_, flag)| flag)
+            .filter(|flag| args.was_given(flag))
+            .collect();
+        if !refused.is_empty() {
+            return Err(usage(format!(
+                "--preset genea2022 does not take {}: the GENEA scripts have no such settings",
+                refused.join(", ")
+            )));
+        }
+        if !args.was_given("--fps") {
+            // bvh2npy.py's DownSampler: the scripts' positions are at 30 fps.
+            args.fps = eval::genea::ASSUMED_FPS;
+        }
+    }
     if !(args.fps.is_finite() && args.fps > 0.0) {
         return Err(usage(format!(
             "--fps {} must be a positive number",
@@ -142,7 +205,7 @@ pub fn run(args: EvalArgs) -> Result<u8> {
             .with_context(|| format!("reading --predicted set '{name}'"))?;
         systems.push(SystemInput { name, sequences });
     }
-    let report = eval::evaluate(&reference, &systems, &options)?;
+    let report = eval::evaluate_preset(&reference, &systems, preset, &options)?;
     crate::output::print_stdout(&report.table())?;
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
@@ -150,7 +213,10 @@ pub fn run(args: EvalArgs) -> Result<u8> {
     }
     if let Some(path) = &args.plot {
         crate::output::write_atomic_path(path, args.force, |tmp| {
-            Ok(gesture_render::plot::draw(&report, tmp)?)
+            let paper = report
+                .as_paper()
+                .ok_or_else(|| usage("--plot draws the paper preset's histograms only"))?;
+            Ok(gesture_render::plot::draw(paper, tmp)?)
         })?;
     }
     Ok(0)

@@ -106,6 +106,14 @@ pub enum EvalError {
         /// What is expected.
         reason: String,
     },
+    /// Options given that a preset has no use for (e.g. histogram bins with `genea2022`).
+    #[error("the {preset} preset does not take {}: leave them at their defaults", options.join(", "))]
+    PresetOptions {
+        /// The preset.
+        preset: &'static str,
+        /// The options (fields of `EvalOptions`, or the CLI's flags) that were changed.
+        options: Vec<&'static str>,
+    },
     /// A metric failed on a sequence.
     #[error("sequence '{sequence}': {source}")]
     Metrics {
@@ -130,6 +138,7 @@ impl EvalError {
                 | EvalError::Load(LoadError::UnsupportedFormat { .. })
                 | EvalError::JointSet { .. }
                 | EvalError::InvalidOption { .. }
+                | EvalError::PresetOptions { .. }
         )
     }
 }

@@ -8,6 +8,10 @@
 //! correlation, and Hellinger distances between speed histograms (per sequence and pooled) for
 //! all joints, elbows and wrists, using the same bins for every set.
 //!
+//! That is the paper preset. [`evaluate_preset`] runs either [`Preset`]: [`Preset::Paper`]
+//! (what [`evaluate`] computes) or [`Preset::Genea2022`], the GENEA 2022 challenge's numerical
+//! evaluation scripts reproduced convention for convention ([`genea`]); both give a [`Report`].
+//!
 //! ```
 //! use gesture_core::eval::{evaluate, EvalOptions, SystemInput};
 //! use gesture_core::Motion;
@@ -24,19 +28,23 @@
 //! ```
 
 mod error;
+pub mod genea;
 mod histograms;
 mod input;
 mod kinematics;
 mod options;
 mod pairing;
 mod pool;
+mod preset;
 mod report;
 mod scoring;
 mod table;
 
 pub use error::EvalError;
+pub use genea::{Genea2022Report, Genea2022Sequence, Genea2022Set, HistogramSpec};
 pub use input::load_set;
 pub use options::{BinSpec, EvalOptions};
+pub use preset::{evaluate_preset, Preset, Report};
 pub use report::{
     EvalReport, HellingerReport, HistogramSet, SequenceFigures, SequenceInfo, SystemReport,
 };
@@ -46,7 +54,7 @@ use crate::Motion;
 use histograms::{plan_set, SetPlan};
 use kinematics::{kinematics, Kinematics};
 use ndarray::{s, Array2};
-use pairing::{check_names, common_lengths, key, pair_by_name, source};
+use pairing::{check_names, common_fps, common_lengths, key, pair_by_name, source};
 use pool::par_map;
 use scoring::Context;
 use std::collections::BTreeMap;
@@ -72,21 +80,8 @@ pub fn evaluate(
         path: PathBuf::from("<reference>"),
     })?;
     check_names(reference, systems)?;
-    let fps = first.fps();
+    let fps = common_fps(first.fps(), reference, systems)?;
     let tb = options.time_base;
-    let all_seqs = reference
-        .iter()
-        .chain(systems.iter().flat_map(|s| s.sequences.iter()));
-    for seq in all_seqs {
-        if (seq.fps() - fps).abs() > 1e-9 * fps {
-            return Err(EvalError::FpsMismatch {
-                path: source(seq),
-                fps: seq.fps(),
-                expected: fps,
-            });
-        }
-    }
-
     let (refs, paired) = pair_by_name(reference, systems)?;
     let frames = common_lengths(&refs, &paired)?;
     let cut = |seq: &Motion, f: usize| seq.rows().slice(s![..f, ..]).to_owned();

@@ -35,6 +35,27 @@ pub(super) fn check_names(reference: &[Motion], systems: &[SystemInput]) -> Resu
     Ok(())
 }
 
+/// The frame rate every motion shares (`fps`, the reference's first); refuses one at another.
+pub(super) fn common_fps(
+    fps: f64,
+    reference: &[Motion],
+    systems: &[SystemInput],
+) -> Result<f64, EvalError> {
+    let all = reference
+        .iter()
+        .chain(systems.iter().flat_map(|s| s.sequences.iter()));
+    for seq in all {
+        if (seq.fps() - fps).abs() > 1e-9 * fps {
+            return Err(EvalError::FpsMismatch {
+                path: source(seq),
+                fps: seq.fps(),
+                expected: fps,
+            });
+        }
+    }
+    Ok(fps)
+}
+
 /// The reference in name order, and per system its sequences in the same order. Refuses two
 /// sequences of one set with the same name and names that are not in every set.
 pub(super) fn pair_by_name<'a>(
