@@ -182,6 +182,16 @@ def test_evaluate_equals_eval_json(tmp_path: Path) -> None:
     assert gesture.evaluate(reference=[ref], predicted=[sys_a]) == one
     mem = gesture.load_motion(sys_a / "take.npy")
     assert gesture.evaluate(reference=ref, predicted={"a": [mem]}) == one
+    # The GENEA 2022 scripts' conventions, as `eval --preset genea2022`.
+    run_cli("eval", "--preset", "genea2022", "--reference", ref, "--predicted", sys_a,
+            "--predicted", sys_b, "--json", tmp_path / "genea.json")
+    genea = json.loads((tmp_path / "genea.json").read_text())
+    assert genea["preset"] == "genea2022"
+    assert gesture.evaluate(ref, {"a": sys_a, "b": sys_b}, preset="genea2022") == genea
+    with pytest.raises(gesture.ArgumentError, match="genea2022 preset does not take bins"):
+        gesture.evaluate(ref, sys_a, preset="genea2022", bins="paper")
+    with pytest.raises(gesture.ArgumentError, match="preset"):
+        gesture.evaluate(ref, sys_a, preset="genea2099")
 
 
 def test_threads_give_the_single_thread_results(generator: gesture.Generator) -> None:

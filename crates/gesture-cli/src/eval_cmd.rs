@@ -8,7 +8,7 @@ use gesture_core::eval::{self, BinSpec, EvalOptions, Preset, SystemInput};
 use gesture_core::metrics::{CcaOptions, JointSet, TimeBase};
 use gesture_core::motion::read::LoadOptions;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Arguments of `gesture-cli eval`.
 #[derive(Args, Debug)]
@@ -195,7 +195,7 @@ pub fn run(mut args: EvalArgs) -> Result<u8> {
             .name
             .get(i)
             .cloned()
-            .unwrap_or_else(|| default_name(paths, i));
+            .unwrap_or_else(|| eval::set_name(paths, i));
         if systems.iter().any(|s: &SystemInput| s.name == name) {
             return Err(usage(format!(
                 "two --predicted sets are named '{name}': give each a --name"
@@ -220,15 +220,4 @@ pub fn run(mut args: EvalArgs) -> Result<u8> {
         })?;
     }
     Ok(0)
-}
-
-/// A set's name: its directory's name (or the parent directory of its first file).
-fn default_name(paths: &[PathBuf], index: usize) -> String {
-    let dir = match paths {
-        [one] if one.is_dir() => Some(one.as_path()),
-        _ => paths.first().and_then(|p| p.parent()),
-    };
-    dir.and_then(Path::file_name)
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| format!("system {}", index + 1))
 }

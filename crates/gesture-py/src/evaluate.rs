@@ -2,7 +2,7 @@
 
 use crate::errors::{self, Kind};
 use crate::motion::{check_fps, PyMotion};
-use gesture_core::eval::{self, BinSpec, EvalOptions, SystemInput};
+use gesture_core::eval::{self, BinSpec, EvalError, EvalOptions, Preset, SystemInput};
 use gesture_core::metrics::{CcaOptions, JointSet, TimeBase};
 use gesture_core::motion::read::LoadOptions;
 use gesture_core::Motion;
@@ -58,52 +58,59 @@ fn load(set: SetInput, options: &LoadOptions, context: &str) -> PyResult<Vec<Mot
     Ok(motions)
 }
 
-/// A set's name: its directory's name (or the parent directory of its first file), as the CLI
-/// names an unnamed `--predicted` set.
-fn default_name(paths: &[PathBuf], index: usize) -> String {
-    let dir = match paths {
-        [one] if one.is_dir() => Some(one.as_path()),
-        _ => paths.first().and_then(|p| p.parent()),
-    };
-    dir.and_then(std::path::Path::file_name)
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| format!("system {}", index + 1))
-}
-
 /// Evaluates `predicted` against `reference` and returns the report as a dict: exactly what
 /// `gesture-cli eval --json` writes for the same sets and options.
 ///
 /// `reference` is a directory, files, or `Motion` objects (a list of any of them); `predicted`
 /// one such set (named after its directory) or a dict `{name: set}` of several systems.
-/// Sequences pair by name (a file's base name, `Motion.name`). `joints`, `units`
-/// (`"cm/s"` or `"per-frame"`), `bins` (`"auto"`, `"paper"` or `"MIN:MAX:N"`), `fps` and
-/// `cca_components` are the CLI's options of the same names; `preset` is `None` or `"paper"`.
+/// Sequences pair by name (a file's base name, `Motion.name`). `preset` is `"paper"` (the
+/// default: the paper's measures) or `"genea2022"` (the GENEA 2022 challenge's numerical
+/// evaluation scripts). `joints` (default `"all"`), `units` (`"cm/s"` or `"per-frame"`), `bins`
+/// (`"auto"`, `"paper"` or `"MIN:MAX:N"`) and `cca_components` (default 10) are the paper
+/// preset's, as the CLI's options of the same names; `fps` is the rate BVH files are read at
+/// (default 20, or 30 under genea2022, as the CLI).
 #[pyfunction]
-#[pyo3(signature = (reference, predicted, preset=None, *, joints="all", units="cm/s",
-    bins="auto", fps=20.0, cca_components=10))]
+#[pyo3(signature = (reference, predicted, preset=None, *, joints=None, units=None, bins=None,
+    fps=None, cca_components=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn evaluate<'py>(
     py: Python<'py>,
     reference: &Bound<'py, PyAny>,
     predicted: &Bound<'py, PyAny>,
     preset: Option<&str>,
-    joints: &str,
-    units: &str,
-    bins: &str,
-    fps: f64,
-    cca_components: usize,
+    joints: Option<&str>,
+    units: Option<&str>,
+    bins: Option<&str>,
+    fps: Option<f64>,
+    cca_components: Option<usize>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    match preset {
-        None | Some("paper") => {}
-        Some(other) => {
-            return Err(errors::raise(
-                Kind::Argument,
-                format!("preset={other:?}: expected paper"),
-            ))
+    let preset =
+        Preset::parse(preset.unwrap_or("paper")).map_err(|e| errors::from(Kind::Argument, e))?;
+    if preset == Preset::Genea2022 {
+        let given = [
+            (joints.is_some(), "joints"),
+            (units.is_some(), "units"),
+            (bins.is_some(), "bins"),
+            (cca_components.is_some(), "cca_components"),
+        ];
+        let options: Vec<&'static str> = given
+            .iter()
+            .filter(|(on, _)| *on)
+            .map(|(_, n)| *n)
+            .collect();
+        if !options.is_empty() {
+            let e = EvalError::PresetOptions {
+                preset: preset.name(),
+                options,
+            };
+            return Err(errors::from(Kind::Argument, e));
         }
     }
-    let fps = check_fps(fps)?;
-    let time_base = match units {
+    let fps = check_fps(fps.unwrap_or(match preset {
+        Preset::Genea2022 => eval::genea::ASSUMED_FPS,
+        _ => 20.0,
+    }))?;
+    let time_base = match units.unwrap_or("cm/s") {
         "cm/s" => TimeBase::PerSecond,
         "per-frame" => TimeBase::PerFrame,
         other => {
@@ -114,11 +121,12 @@ pub(crate) fn evaluate<'py>(
         }
     };
     let options = EvalOptions {
-        joints: JointSet::parse(joints),
+        joints: JointSet::parse(joints.unwrap_or("all")),
         time_base,
-        bins: BinSpec::parse(bins).map_err(|e| errors::from(Kind::Argument, e))?,
+        bins: BinSpec::parse(bins.unwrap_or("auto"))
+            .map_err(|e| errors::from(Kind::Argument, e))?,
         cca: CcaOptions {
-            components: cca_components,
+            components: cca_components.unwrap_or(CcaOptions::default().components),
             ..CcaOptions::default()
         },
         ..EvalOptions::default()
@@ -143,12 +151,12 @@ pub(crate) fn evaluate<'py>(
         let reference = load(reference, &load_options, "reading --reference")?;
         let mut systems: Vec<SystemInput> = Vec::with_capacity(sets.len());
         for (i, (name, set)) in sets.into_iter().enumerate() {
-            let name = name.unwrap_or_else(|| default_name(&set.paths, i));
+            let name = name.unwrap_or_else(|| eval::set_name(&set.paths, i));
             let context = format!("reading --predicted set '{name}'");
             let sequences = load(set, &load_options, &context)?;
             systems.push(SystemInput { name, sequences });
         }
-        let report = eval::evaluate(&reference, &systems, &options)
+        let report = eval::evaluate_preset(&reference, &systems, preset, &options)
             .map_err(|e| errors::from(Kind::Evaluation, e))?;
         serde_json::to_string(&report).map_err(|e| errors::from(Kind::Evaluation, e))
     })?;

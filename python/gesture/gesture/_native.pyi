@@ -160,9 +160,10 @@ def evaluate(
     predicted: MotionSet | Mapping[str, MotionSet],
     preset: str | None = None,
     *,
-    joints: str = "all",
-    units: str = "cm/s",
-    bins: str = "auto",
-    fps: float = 20.0,
-    cca_components: int = 10,
-) -> dict[str, Any]: ...
+    joints: str | None = None,
+    units: str | None = None,
+    bins: str | None = None,
+    fps: float | None = None,
+    cca_components: int | None = None,
+) -> dict[str, Any]:
+    """The report of `gesture-cli eval --json`; preset "paper" (default) or "genea2022"."""

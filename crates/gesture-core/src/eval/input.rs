@@ -64,6 +64,18 @@ pub fn load_set(paths: &[PathBuf], options: &LoadOptions) -> Result<Vec<Motion>,
     Ok(set)
 }
 
+/// The name of a set given as `paths` (the `index`-th set) when none is given: its directory's
+/// name (or the parent directory of its first file), else `system N`.
+pub fn set_name(paths: &[PathBuf], index: usize) -> String {
+    let dir = match paths {
+        [one] if one.is_dir() => Some(one.as_path()),
+        _ => paths.first().and_then(|p| p.parent()),
+    };
+    dir.and_then(std::path::Path::file_name)
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| format!("system {}", index + 1))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

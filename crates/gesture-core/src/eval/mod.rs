@@ -42,7 +42,7 @@ mod table;
 
 pub use error::EvalError;
 pub use genea::{Genea2022Report, Genea2022Sequence, Genea2022Set, HistogramSpec};
-pub use input::load_set;
+pub use input::{load_set, set_name};
 pub use options::{BinSpec, EvalOptions};
 pub use preset::{evaluate_preset, Preset, Report};
 pub use report::{
