@@ -163,7 +163,14 @@ impl PyMotion {
     }
 
     fn __repr__(&self) -> String {
-        format!("<gesture.Motion {}>", self.motion.describe())
+        let m = &self.motion;
+        format!(
+            "<gesture.Motion {}: {} frames of {} joints at {} fps>",
+            m.describe(),
+            m.frames(),
+            m.joint_count(),
+            m.fps()
+        )
     }
 
     /// The float32 table `[frames, columns]` a `.npy` of this motion holds: positions
