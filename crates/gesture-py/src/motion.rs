@@ -163,14 +163,7 @@ impl PyMotion {
     }
 
     fn __repr__(&self) -> String {
-        let m = &self.motion;
-        format!(
-            "<gesture.Motion {}: {} frames of {} joints at {} fps>",
-            m.describe(),
-            m.frames(),
-            m.joint_count(),
-            m.fps()
-        )
+        format!("<gesture.Motion {}>", self.motion.describe())
     }
 
     /// The float32 table `[frames, columns]` a `.npy` of this motion holds: positions
