@@ -36,6 +36,7 @@ mod builtin;
 pub mod bundle;
 pub mod bvh;
 pub mod eval;
+pub mod fit;
 pub mod fk;
 pub mod generate;
 pub mod metrics;

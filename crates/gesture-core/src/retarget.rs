@@ -5,7 +5,11 @@
 //! Per frame and joint, the global orientation is updated by the minimal rotation (swing) that
 //! turns the bone towards its *first* child with a non-zero rest offset (file order) onto the
 //! observed direction, starting from the joint's orientation in the previous frame (the rest
-//! pose before the first frame), so the twist about the bone stays continuous. A joint with
+//! pose before the first frame), so the twist about the bone stays continuous. On a chain of
+//! one-child joints (arm, spine, finger) the bone is aimed not at its child's position but at
+//! the point nearest to it from which the grandchild can be reached with the next bone's length
+//! (two-bone IK), so that positions whose bone lengths vary (a network's) still put wrists and
+//! finger tips where they were: exact wherever the grandchild is in reach. A joint with
 //! several non-parallel children (hips, chest, hands) takes instead the rotation that fits all
 //! its children best in the least-squares sense (Horn's quaternion method), which is exact for
 //! rigid input and spreads the error when generated positions do not keep bone lengths; with
@@ -290,7 +294,19 @@ impl<'a> Retargeter<'a> {
             let mut gj = match drivers[j].first() {
                 None => joint.parent.map_or(rotation::IDENTITY, |p| g[p]),
                 Some(&c) => {
-                    let d = sub(&pos(c), &pj);
+                    // Where the child goes: its own position, or on a chain of one-child joints
+                    // the point nearest to it from which its child can be reached exactly.
+                    let target = match ik_grandchild(joints, drivers, translated, j, c) {
+                        Some(gc) => reach(
+                            &pj,
+                            rotation::norm(&joints[c].offset),
+                            &pos(gc),
+                            rotation::norm(&joints[gc].offset),
+                            &pos(c),
+                        ),
+                        None => pos(c),
+                    };
+                    let d = sub(&target, &pj);
                     match (
                         rotation::normalized(&d),
                         rotation::normalized(&joints[c].offset),
@@ -346,6 +362,56 @@ impl<'a> Retargeter<'a> {
     }
 }
 
+/// The grandchild that joint `j`'s bone towards its child `c` is aimed to reach (two-bone IK),
+/// when `j` and `c` each drive one child, `c`'s position follows from `j`'s rotation, and the
+/// grandchild is a real joint (not an End Site placed along the last bone).
+fn ik_grandchild(
+    joints: &[Joint],
+    drivers: &[Vec<usize>],
+    translated: &[bool],
+    j: usize,
+    c: usize,
+) -> Option<usize> {
+    match (drivers[j].as_slice(), drivers[c].as_slice()) {
+        (&[_], &[gc]) if !translated[c] && !joints[gc].end_site => Some(gc),
+        _ => None,
+    }
+}
+
+/// The point `b` at distance `l1` from `a` from which `target` is at distance `l2` (the circle of
+/// a two-bone chain's middle joint), nearest to `hint`. Out of reach (too far or too near), the
+/// chain points straight at or away from the target, whichever comes nearer to it.
+fn reach(a: &Vec3, l1: f64, target: &Vec3, l2: f64, hint: &Vec3) -> Vec3 {
+    let d = sub(target, a);
+    let dist = rotation::norm(&d);
+    let (Some(u), true) = (rotation::normalized(&d), l1 > 0.0 && dist > 1e-9) else {
+        return *hint;
+    };
+    let cos = ((l1 * l1 + dist * dist - l2 * l2) / (2.0 * l1 * dist)).clamp(-1.0, 1.0);
+    let sin = (1.0 - cos * cos).max(0.0).sqrt();
+    let h = sub(hint, a);
+    let along = rotation::dot(&h, &u);
+    let perp = [
+        h[0] - along * u[0],
+        h[1] - along * u[1],
+        h[2] - along * u[2],
+    ];
+    // A hint on the line picks no side: any side keeps the target in reach.
+    let w = rotation::normalized(&perp).unwrap_or_else(|| {
+        let helper = if u[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        rotation::normalized(&rotation::cross(&u, &helper)).unwrap_or([0.0; 3])
+    });
+    [
+        a[0] + l1 * (cos * u[0] + sin * w[0]),
+        a[1] + l1 * (cos * u[1] + sin * w[1]),
+        a[2] + l1 * (cos * u[2] + sin * w[2]),
+    ]
+}
+
 fn transpose(m: &Mat3) -> Mat3 {
     [
         [m[0][0], m[1][0], m[2][0]],
@@ -383,6 +449,28 @@ mod tests {
                 frame: 1
             }
         );
+    }
+
+    #[test]
+    fn two_bone_reach_lands_on_the_target_nearest_the_hint() {
+        let dist = |a: &Vec3, b: &Vec3| rotation::norm(&sub(a, b));
+        let a = [1.0, 2.0, 3.0];
+        let target = [1.0, 2.0, 11.0];
+        // 5 and 5 reach 8: the middle joint is 3 off the line, on the hint's side.
+        let b = reach(&a, 5.0, &target, 5.0, &[1.0, 9.0, 7.0]);
+        assert!((dist(&b, &a) - 5.0).abs() < 1e-12 && (dist(&b, &target) - 5.0).abs() < 1e-12);
+        assert!(
+            (b[1] - 5.0).abs() < 1e-12 && (b[2] - 7.0).abs() < 1e-12,
+            "{b:?}"
+        );
+        // Out of reach the chain points at the target; too near, the longer first bone passes it.
+        let far = reach(&a, 2.0, &target, 3.0, &[5.0, 2.0, 3.0]);
+        assert!(dist(&far, &[1.0, 2.0, 5.0]) < 1e-12, "{far:?}");
+        let near = reach(&a, 10.0, &target, 1.0, &[5.0, 2.0, 3.0]);
+        assert!(dist(&near, &[1.0, 2.0, 13.0]) < 1e-12, "{near:?}");
+        // A hint exactly on the line still gives a point of the circle.
+        let on = reach(&a, 5.0, &target, 5.0, &[1.0, 2.0, 7.0]);
+        assert!((dist(&on, &target) - 5.0).abs() < 1e-12 && (dist(&on, &a) - 5.0).abs() < 1e-12);
     }
 
     #[test]

@@ -502,3 +502,57 @@ fn damaged_real_file_reports_file_and_line() {
         "{msg}"
     );
 }
+
+#[test]
+fn captured_motion_is_not_refitted_and_varying_bones_are() {
+    use gesture_core::fit::fit_offsets;
+    use gesture_core::motion::Joint;
+    for path in [
+        zeggs_path(),
+        shared().join("bvh/bandai/dataset-2_wave-both-hands_normal_001.bvh"),
+    ] {
+        let b = load(&path);
+        let mut p = forward_kinematics(&b).unwrap();
+        let names = p.names().unwrap().to_vec();
+        assert_eq!(names, b.skeleton.names());
+        let joints: Vec<Joint> = b
+            .skeleton
+            .joints()
+            .iter()
+            .map(|j| Joint {
+                name: j.name.clone(),
+                parent: j.parent,
+                offset: j.offset,
+            })
+            .collect();
+        // A capture (its positions rounded to f32, as a .npy holds them) keeps its skeleton;
+        // only Bandai's hips, which translate below a fixed root, change length.
+        p.round_to_f32();
+        match fit_offsets(&joints, p.rows()) {
+            None => assert!(path == zeggs_path()),
+            Some(fitted) => {
+                for (k, joint) in joints.iter().enumerate() {
+                    if joint.name != "Hips" {
+                        assert_eq!(fitted[k], joint.offset, "{}", joint.name);
+                    }
+                }
+            }
+        }
+        // Stretch one bone on one frame: the skeleton is refitted, that bone to its median.
+        let j = joints.iter().rposition(|j| j.parent.is_some()).unwrap();
+        for a in 0..3 {
+            p.rows_mut()[[0, 3 * j + a]] += 5.0;
+        }
+        let fitted = fit_offsets(&joints, p.rows()).expect("a bone changed length");
+        let rest = |o: &[f64; 3]| (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]).sqrt();
+        for (k, joint) in joints.iter().enumerate().filter(|(_, j)| j.name != "Hips") {
+            assert!(
+                (rest(&fitted[k]) - rest(&joint.offset)).abs() < 1e-3,
+                "{}: {} → {}",
+                joint.name,
+                rest(&joint.offset),
+                rest(&fitted[k])
+            );
+        }
+    }
+}

@@ -1,5 +1,6 @@
 //! Motion as an animated BVH: joint rotations fitted to the positions (see
-//! [`crate::retarget`]) on a skeleton built from the motion's joints and rest offsets.
+//! [`crate::retarget`]) on a skeleton built from the motion's joints, with rest offsets fitted
+//! to the positions where their bone lengths vary ([`crate::fit`]).
 
 use super::{Joint, Motion, MotionError};
 use crate::bvh::Bvh;
@@ -91,9 +92,17 @@ fn order_depth_first(joints: Vec<BvhJoint>) -> Vec<BvhJoint> {
 }
 
 /// `motion` as an animated BVH on the skeleton of its joints ([`skeleton`]). Rotations are
-/// computed a frame at a time, so only the BVH's channels are held.
+/// computed a frame at a time, so only the BVH's channels are held. Motion that does not keep
+/// its bone lengths (a network's output) gets the rest offsets of [`crate::fit::fit_offsets`],
+/// so that the skeleton's joints land near the positions; motion that keeps them keeps its
+/// skeleton.
 pub fn to_bvh(motion: &Motion) -> Result<Bvh, ToBvhError> {
-    let joints = motion.joints()?;
+    let mut joints = motion.joints()?;
+    if let Some(offsets) = crate::fit::fit_offsets(&joints, motion.rows()) {
+        for (j, o) in joints.iter_mut().zip(offsets) {
+            j.offset = o;
+        }
+    }
     let skel = skeleton(&joints)?;
     // Order the position columns as the BVH skeleton orders its joints.
     let names = skel.names();
