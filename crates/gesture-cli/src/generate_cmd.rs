@@ -64,6 +64,8 @@ pub struct GenerateArgs {
     #[arg(long, value_enum, num_args = 0..=1, require_equals = true, default_missing_value = "mp4")]
     pub preview: Option<crate::preview::Preview>,
     #[command(flatten)]
+    pub rig: crate::rig_arg::RigArgs,
+    #[command(flatten)]
     pub audio_limits: crate::limits::AudioLimitArgs,
     #[command(flatten)]
     pub bundle_limits: crate::limits::BundleLimitArgs,
@@ -174,10 +176,23 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
             );
         }
     }
+    let target = args.rig.load()?;
+    if target.is_some() {
+        for o in &outputs {
+            crate::rig_arg::Target::check_output(o, args.force)?;
+        }
+    }
     let generator = Generator::new(bundle);
     let jobs = crate::batch::jobs(args.jobs);
     Ok(crate::batch::run(&files, jobs, |i| {
-        one(&generator, &files[i], &outputs[i], format, &args)
+        one(
+            &generator,
+            &files[i],
+            &outputs[i],
+            format,
+            target.as_ref(),
+            &args,
+        )
     }))
 }
 
@@ -271,17 +286,25 @@ fn one(
     input: &Path,
     output: &Path,
     format: Format,
+    target: Option<&crate::rig_arg::Target>,
     args: &GenerateArgs,
 ) -> Result<()> {
     // Every output is checked before any work: a batch never computes what it cannot write.
-    for o in format.outputs(output)? {
-        crate::output::check_overwrite(&o, args.force)?;
+    if target.is_some() {
+        crate::rig_arg::Target::check_output(output, args.force)?;
+    } else {
+        for o in format.outputs(output)? {
+            crate::output::check_overwrite(&o, args.force)?;
+        }
     }
     if let Some(kind) = args.preview {
         crate::output::check_overwrite(&kind.path(output), args.force)?;
     }
     let motion = motion_of(gen, input, args)?;
-    motion.save(output, Some(format), args.force)?;
+    match target {
+        Some(rig) => rig.write(&motion, output, args.force)?,
+        None => motion.save(output, Some(format), args.force)?,
+    }
     if let Some(kind) = args.preview {
         let audio = (!args.from_features).then_some(input);
         crate::preview::write(kind, &motion, audio, output, args.force)?;

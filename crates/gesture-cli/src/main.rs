@@ -13,6 +13,7 @@ mod output;
 mod preview;
 mod progress;
 mod render_cmd;
+mod rig_arg;
 mod serve_cmd;
 mod smooth_arg;
 mod usage;

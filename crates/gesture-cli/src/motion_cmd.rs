@@ -14,7 +14,8 @@ use std::path::PathBuf;
 pub struct MotionArgs {
     /// Input BVH file.
     pub input: PathBuf,
-    /// Output `.npy` file; the sidecar goes beside it with extension `.json`.
+    /// Output `.npy` file; the sidecar goes beside it with extension `.json` (with --rig: the
+    /// `.bvh` of the motion on the rig).
     #[arg(short, long)]
     pub output: PathBuf,
     /// Output frame rate (uniform resampling, see --resample).
@@ -60,6 +61,8 @@ pub struct MotionArgs {
     #[arg(long)]
     pub force: bool,
     #[command(flatten)]
+    pub rig: crate::rig_arg::RigArgs,
+    #[command(flatten)]
     pub limits: crate::limits::BvhLimitArgs,
 }
 
@@ -90,6 +93,16 @@ pub fn run(args: MotionArgs) -> Result<()> {
         units: args.units.clone(),
         limits: args.limits.limits(),
     };
+    if let Some(target) = args.rig.load()? {
+        if args.bvh_out.is_some() {
+            return Err(crate::usage::usage(
+                "--bvh-out writes the file's own skeleton: with --rig, -o is the BVH",
+            ));
+        }
+        crate::rig_arg::Target::check_output(&args.output, args.force)?;
+        let capture = capture::load(&args.input, &options)?;
+        return target.write(&capture.motion, &args.output, args.force);
+    }
     // Every output is checked before the file is read.
     capture::check_outputs(&args.output, args.bvh_out.as_deref(), args.force)?;
     let capture = capture::load(&args.input, &options)?;

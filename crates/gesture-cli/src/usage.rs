@@ -33,6 +33,8 @@ fn is_usage(e: &(dyn std::error::Error + 'static)) -> bool {
             .is_some_and(SaveError::is_usage)
         || e.downcast_ref::<CaptureError>()
             .is_some_and(CaptureError::is_usage)
+        || e.downcast_ref::<gesture_core::rig::RigError>()
+            .is_some_and(gesture_core::rig::RigError::is_usage)
         || e.downcast_ref::<EvalError>()
             .is_some_and(EvalError::is_usage)
         || e.downcast_ref::<gesture_render::RenderError>()

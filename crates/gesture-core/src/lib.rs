@@ -49,6 +49,7 @@ pub mod postprocess;
 pub mod recurrent;
 pub mod resample;
 pub mod retarget;
+pub mod rig;
 pub mod rotation;
 pub mod skeleton;
 pub mod stream;

@@ -136,20 +136,68 @@ pub fn rows_to_bvh(
     joint_names: &[String],
     fps: f64,
     frames: usize,
+    fill: impl FnMut(usize, &mut [f64]),
+) -> Result<Bvh, RetargetError> {
+    let col = columns_of(skeleton, joint_names)?;
+    fit_rows(skeleton, &col, Aim::Positions, fps, frames, fill)
+}
+
+/// How bones are aimed at the positions they are given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Aim {
+    /// Joints should land on their positions: each bone is aimed from where the output's FK put
+    /// its joint, with two-bone IK on one-child chains.
+    Positions,
+    /// Bones should point the way the positions' bones point (retargeting onto other
+    /// proportions): each bone is aimed along its given joint's position minus its parent's.
+    Directions,
+}
+
+/// The column of each skeleton joint in `joint_names` (every joint needs one).
+fn columns_of(
+    skeleton: &Skeleton,
+    joint_names: &[String],
+) -> Result<Vec<Option<usize>>, RetargetError> {
+    skeleton
+        .joints()
+        .iter()
+        .map(|j| {
+            joint_names
+                .iter()
+                .position(|n| *n == j.name)
+                .map(Some)
+                .ok_or_else(|| RetargetError::MissingJoint {
+                    name: j.name.clone(),
+                })
+        })
+        .collect()
+}
+
+/// Rotations of `skeleton` for `frames` frames of positions that `fill` writes; `col[j]` is
+/// the position (column triple) of joint `j`, `None` for a joint without one: a joint none of
+/// whose children has a position keeps its rest rotation relative to its parent.
+pub(crate) fn fit_rows(
+    skeleton: &Skeleton,
+    col: &[Option<usize>],
+    aim: Aim,
+    fps: f64,
+    frames: usize,
     mut fill: impl FnMut(usize, &mut [f64]),
 ) -> Result<Bvh, RetargetError> {
     if !(fps.is_finite() && fps > 0.0) {
         return Err(RetargetError::BadRate(fps));
     }
-    let mut rt = Retargeter::new(skeleton, joint_names)?;
+    let width = col.iter().flatten().map(|&c| c + 1).max().unwrap_or(0);
+    let mut rt = Retargeter::new(skeleton, col.to_vec(), aim)?;
     let mut motion = Array2::<f64>::zeros((frames, rt.out_skel.channel_count()));
-    let mut row = vec![0.0; 3 * joint_names.len()];
+    let mut row = vec![0.0; 3 * width];
     let mut out = vec![0.0; motion.ncols()];
     for f in 0..frames {
         fill(f, &mut row);
         if let Some(c) = row.iter().position(|v| !v.is_finite()) {
+            let j = col.iter().position(|&k| k == Some(c / 3)).unwrap_or(0);
             return Err(RetargetError::NonFinite {
-                joint: joint_names[c / 3].clone(),
+                joint: skeleton.joints()[j].name.clone(),
                 frame: f,
             });
         }
@@ -169,7 +217,8 @@ pub fn rows_to_bvh(
 /// rotations start from the last frame's (so bones turn the short way and angles unwrap).
 struct Retargeter<'a> {
     joints: &'a [Joint],
-    col: Vec<usize>,
+    col: Vec<Option<usize>>,
+    aim: Aim,
     orders: Vec<[usize; 3]>,
     translated: Vec<bool>,
     out_skel: Skeleton,
@@ -183,19 +232,12 @@ struct Retargeter<'a> {
 }
 
 impl<'a> Retargeter<'a> {
-    fn new(skeleton: &'a Skeleton, joint_names: &[String]) -> Result<Self, RetargetError> {
+    fn new(
+        skeleton: &'a Skeleton,
+        col: Vec<Option<usize>>,
+        aim: Aim,
+    ) -> Result<Self, RetargetError> {
         let joints = skeleton.joints();
-        let col: Vec<usize> = joints
-            .iter()
-            .map(|j| {
-                joint_names
-                    .iter()
-                    .position(|n| *n == j.name)
-                    .ok_or_else(|| RetargetError::MissingJoint {
-                        name: j.name.clone(),
-                    })
-            })
-            .collect::<Result<_, _>>()?;
 
         // Output skeleton: same hierarchy and offsets, our channels.
         let orders: Vec<[usize; 3]> = joints.iter().map(order_of).collect();
@@ -237,14 +279,36 @@ impl<'a> Retargeter<'a> {
             .map(|cs| {
                 cs.iter()
                     .copied()
-                    .filter(|&c| rotation::norm(&joints[c].offset) > 1e-9)
+                    .filter(|&c| col[c].is_some() && rotation::norm(&joints[c].offset) > 1e-9)
                     .collect()
             })
+            .collect();
+        // In direction mode a joint that also carries bones with nowhere to point (legs when
+        // the motion has none) keeps its rest rotation rather than swinging them with its one
+        // aimed bone.
+        let held: Vec<bool> = children
+            .iter()
+            .zip(&drivers)
+            .map(|(cs, ds)| {
+                aim == Aim::Directions
+                    && ds.len() == 1
+                    && cs.iter().any(|&c| {
+                        col[c].is_none()
+                            && !joints[c].end_site
+                            && rotation::norm(&joints[c].offset) > 1e-9
+                    })
+            })
+            .collect();
+        let drivers = drivers
+            .into_iter()
+            .zip(&held)
+            .map(|(ds, &h)| if h { Vec::new() } else { ds })
             .collect();
         let n = joints.len();
         Ok(Self {
             joints,
             col,
+            aim,
             orders,
             translated,
             out_skel,
@@ -263,6 +327,7 @@ impl<'a> Retargeter<'a> {
         let Self {
             joints,
             col,
+            aim,
             orders,
             translated,
             first_col,
@@ -274,9 +339,13 @@ impl<'a> Retargeter<'a> {
             pairs,
             ..
         } = self;
+        // Joints without a position are only asked for as drivers' parents in `Directions`
+        // mode, where they have one whenever a child has (see `crate::rig`).
         let pos = |j: usize| -> Vec3 {
-            let c = 3 * col[j];
-            [row[c], row[c + 1], row[c + 2]]
+            match col[j] {
+                Some(c) => [row[3 * c], row[3 * c + 1], row[3 * c + 2]],
+                None => [0.0; 3],
+            }
         };
         for (j, joint) in joints.iter().enumerate() {
             if joint.end_site {
@@ -285,18 +354,27 @@ impl<'a> Retargeter<'a> {
             }
             // Where FK of the output puts this joint: bones are aimed from there, so a bone-length
             // mismatch in the positions stays local instead of accumulating down the chain.
-            let pj = match joint.parent {
+            let fk = match joint.parent {
                 None => pos(j),
                 Some(_) if translated[j] => pos(j),
                 Some(p) => add(&recon[p], &rotation::apply(&g[p], &joint.offset)),
             };
-            recon[j] = pj;
+            recon[j] = fk;
+            // Where this joint's bones are aimed from.
+            let pj = match *aim {
+                Aim::Directions if col[j].is_some() => pos(j),
+                _ => fk,
+            };
             let mut gj = match drivers[j].first() {
                 None => joint.parent.map_or(rotation::IDENTITY, |p| g[p]),
                 Some(&c) => {
                     // Where the child goes: its own position, or on a chain of one-child joints
                     // the point nearest to it from which its child can be reached exactly.
-                    let target = match ik_grandchild(joints, drivers, translated, j, c) {
+                    let ik = match aim {
+                        Aim::Positions => ik_grandchild(joints, drivers, translated, j, c),
+                        Aim::Directions => None,
+                    };
+                    let target = match ik {
                         Some(gc) => reach(
                             &pj,
                             rotation::norm(&joints[c].offset),
@@ -342,10 +420,10 @@ impl<'a> Retargeter<'a> {
             let mut k = first_col[j];
             if translated[j] {
                 let t = match joint.parent {
-                    None => pj,
+                    None => fk,
                     Some(p) => {
                         let gp = g[p];
-                        let d = sub(&pj, &recon[p]);
+                        let d = sub(&fk, &recon[p]);
                         rotation::apply(&transpose(&gp), &d)
                     }
                 };
