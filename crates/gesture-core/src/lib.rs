@@ -38,6 +38,7 @@ pub mod bvh;
 pub mod eval;
 pub mod fk;
 pub mod generate;
+pub mod gltf;
 pub mod metrics;
 pub mod motion;
 pub mod motion_stream;
