@@ -8,7 +8,7 @@ pub(super) struct Body {
     pub positions: Vec<[f32; 3]>,
     /// Unit normals.
     pub normals: Vec<[f32; 3]>,
-    /// `JOINTS_0`: skin joint indices (the first is the bone's parent joint).
+    /// `JOINTS_0`: skin joint indices (the bone's parent joint, then three unused zeros).
     pub joints: Vec<[u16; 4]>,
     /// `WEIGHTS_0`: `[1, 0, 0, 0]`.
     pub weights: Vec<[f32; 4]>,
@@ -23,7 +23,6 @@ const MIN_BONE: f64 = 1e-4;
 /// 12 % of the bone's length, kept within 0.5–3 cm.
 pub(super) fn body(parents: &[Option<usize>], world: &[[f64; 3]]) -> Body {
     let mut out = Body::default();
-    let nodes = parents.len();
     for (child, parent) in parents.iter().enumerate() {
         let Some(parent) = *parent else { continue };
         let a = world[parent];
@@ -36,11 +35,8 @@ pub(super) fn body(parents: &[Option<usize>], world: &[[f64; 3]]) -> Body {
         let axis = d.map(|c| c / length);
         let half = (0.12 * length).clamp(0.005, 0.03);
         let (u, w) = perpendiculars(axis);
-        // Joint indices other than the first carry weight 0; they are kept distinct (glTF
-        // forbids repeated indices among the influences).
-        let j = parent as u16;
-        let others = [1, 2, 3].map(|k| ((parent + k) % nodes) as u16);
-        let influences = [j, others[0], others[1], others[2]];
+        // The other three influences carry weight 0 and, as glTF asks of unused ones, index 0.
+        let influences = [parent as u16, 0, 0, 0];
         // Each face: its outward normal n and two edge directions e1, e2 with e1 × e2 = n.
         let faces = [
             (u, w, axis),

@@ -2,6 +2,7 @@
 
 use super::bvh::ToBvhError;
 use super::{npy, Motion};
+use crate::gltf::{GltfError, GltfOptions};
 use crate::output::{check_overwrite, write_atomic, OutputError};
 use std::path::{Path, PathBuf};
 
@@ -17,11 +18,26 @@ pub enum Format {
     Csv,
     /// One JSON document: fps, joints with parents, frames ([`super::json`]).
     Json,
+    /// Binary glTF 2.0 of the motion's BVH: skinned skeleton, animation, a simple body
+    /// ([`crate::gltf`]).
+    Glb,
+    /// glTF 2.0 JSON with its buffer embedded as base64 ([`crate::gltf`]).
+    Gltf,
 }
 
 impl Format {
     /// Every format, in the order help texts list them.
-    pub const ALL: [Format; 4] = [Format::Bvh, Format::Npy, Format::Csv, Format::Json];
+    pub const ALL: [Format; 6] = [
+        Format::Bvh,
+        Format::Npy,
+        Format::Csv,
+        Format::Json,
+        Format::Glb,
+        Format::Gltf,
+    ];
+
+    /// Every format's name, as help texts and errors list them (`bvh, npy, …, glb or gltf`).
+    pub const NAMES: &'static str = "bvh, npy, csv, json, glb or gltf";
 
     /// The format's name, which is also its file extension.
     pub fn extension(self) -> &'static str {
@@ -30,6 +46,8 @@ impl Format {
             Format::Npy => "npy",
             Format::Csv => "csv",
             Format::Json => "json",
+            Format::Glb => "glb",
+            Format::Gltf => "gltf",
         }
     }
 
@@ -46,6 +64,9 @@ impl Format {
             Format::Csv => super::csv::write(motion, w)?,
             Format::Json => super::json::write(motion, w)?,
             Format::Bvh => crate::bvh::write_to(&super::bvh::to_bvh(motion)?, w)?,
+            Format::Glb | Format::Gltf => {
+                w.write_all(&gltf_bytes(self, &super::bvh::to_bvh(motion)?)?)?
+            }
         }
         Ok(())
     }
@@ -79,7 +100,7 @@ impl std::str::FromStr for Format {
         Format::ALL
             .into_iter()
             .find(|f| f.extension() == lower)
-            .ok_or_else(|| format!("unknown motion format '{s}' (bvh, npy, csv or json)"))
+            .ok_or_else(|| format!("unknown motion format '{s}' ({})", Format::NAMES))
     }
 }
 
@@ -102,6 +123,19 @@ pub enum WriteError {
     /// Writing the BVH text failed.
     #[error(transparent)]
     BvhText(#[from] crate::bvh::BvhError),
+    /// The motion's BVH cannot be written as glTF.
+    #[error(transparent)]
+    Gltf(#[from] GltfError),
+}
+
+/// The `.glb` or `.gltf` bytes of a motion's BVH ([`super::bvh::to_bvh`]) with the default
+/// options (centimetres to metres).
+fn gltf_bytes(format: Format, bvh: &crate::bvh::Bvh) -> Result<Vec<u8>, GltfError> {
+    let options = GltfOptions::default();
+    match format {
+        Format::Gltf => crate::gltf::bvh_to_gltf(bvh, &options),
+        _ => crate::gltf::bvh_to_glb(bvh, &options),
+    }
 }
 
 /// Why a motion could not be saved.
@@ -125,7 +159,7 @@ pub enum SaveError {
         path: PathBuf,
     },
     /// The extension names no motion format and none was given.
-    #[error("{}: the extension names no motion format (bvh, npy, csv or json)", path.display())]
+    #[error("{}: the extension names no motion format ({})", path.display(), Format::NAMES)]
     UnknownFormat {
         /// The output.
         path: PathBuf,
@@ -136,6 +170,9 @@ pub enum SaveError {
     /// The BVH text could not be formatted.
     #[error(transparent)]
     BvhText(#[from] crate::bvh::BvhError),
+    /// The motion's BVH cannot be written as glTF.
+    #[error(transparent)]
+    Gltf(#[from] GltfError),
 }
 
 impl SaveError {
@@ -177,6 +214,11 @@ pub(crate) fn save(
         Format::Bvh => {
             let bvh = super::bvh::to_bvh(motion)?;
             write_atomic(path, force, |w| crate::bvh::write_to(&bvh, w))?;
+        }
+        // Likewise the glTF is made in memory first.
+        Format::Glb | Format::Gltf => {
+            let bytes = gltf_bytes(format, &super::bvh::to_bvh(motion)?)?;
+            write_atomic(path, force, |w| std::io::Write::write_all(w, &bytes))?;
         }
         _ => write_atomic(path, force, |w| format.write_to(motion, w))?,
     }
