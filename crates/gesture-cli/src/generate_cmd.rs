@@ -1,5 +1,5 @@
 //! `gesture-cli generate`: speech recordings → gestures (BVH on the model's skeleton, or joint
-//! positions as npy / csv / json). Directories are processed in parallel; one bad file does not
+//! positions as npy / csv / json, or glTF). Directories are processed in parallel; one bad file does not
 //! stop the others; every output is written atomically and never overwritten without `--force`.
 
 use anyhow::{bail, Context, Result};
@@ -24,8 +24,9 @@ pub struct GenerateArgs {
     /// Model bundle directory (default: the model built into the binary).
     #[arg(short, long)]
     pub model: Option<PathBuf>,
-    /// Output format: bvh, npy (float32 [frames, joints·3] + JSON sidecar), csv or json
-    /// (default: from the output's extension, else bvh).
+    /// Output format: bvh, npy (float32 [frames, joints·3] + JSON sidecar), csv, json, glb
+    /// (binary glTF 2.0: skinned skeleton, animation, a simple body) or gltf (the same as JSON
+    /// with an embedded buffer) (default: from the output's extension, else bvh).
     #[arg(long, value_parser = parse_format)]
     pub format: Option<Format>,
     /// Smoothing, overriding the model's default: none, ma5 (maN, ma:N), euro

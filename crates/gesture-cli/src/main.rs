@@ -49,11 +49,11 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Speech → gestures (BVH, or joint positions as npy / csv / json).
+    /// Speech → gestures (BVH, joint positions as npy / csv / json, or glTF 2.0 as glb / gltf).
     Generate(generate_cmd::GenerateArgs),
     /// Compute speech features (MFCC, mel spectrogram, prosody) at the motion frame rate.
     Features(features_cmd::FeaturesArgs),
-    /// BVH motion capture to joint positions (.npy + JSON sidecar).
+    /// BVH motion capture to joint positions (.npy + JSON sidecar), or to glTF 2.0 (.glb / .gltf).
     Motion(motion_cmd::MotionArgs),
     /// Compare predicted motion with a reference: APE, speed/acc/jerk, speed-histogram
     /// Hellinger distances, CCA (the paper's Tables 1–3).

@@ -1,11 +1,16 @@
 //! `gesture-cli motion`: a BVH file to global joint positions at a uniform frame rate, written as
 //! a float32 `.npy` `[frames, joints×3 (+ joints×3 velocities)]` and a JSON sidecar describing
 //! the joints, their parents and rest offsets, the frame rate, units and column layout
-//! ([`gesture_core::motion::capture`] does the work).
+//! ([`gesture_core::motion::capture`] does the work). An output named `.glb` or `.gltf` gets the
+//! BVH's own animation (resampled in its rotations unless `--no-resample`) as glTF 2.0 instead
+//! ([`gesture_core::gltf`]).
 
-use anyhow::Result;
+use crate::usage::usage;
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
+use gesture_core::gltf::GltfOptions;
 use gesture_core::motion::capture::{self, CaptureOptions, Resampling as CoreResampling};
+use gesture_core::motion::Format;
 use gesture_core::postprocess::Smoothing;
 use std::path::PathBuf;
 
@@ -14,7 +19,9 @@ use std::path::PathBuf;
 pub struct MotionArgs {
     /// Input BVH file.
     pub input: PathBuf,
-    /// Output `.npy` file; the sidecar goes beside it with extension `.json`.
+    /// Output `.npy` file; the sidecar goes beside it with extension `.json`. An output named
+    /// `.glb` or `.gltf` gets the capture's skeleton and animation as glTF 2.0 instead, in metres
+    /// (--units cm, m or mm names the file's unit; --fps, --no-resample and --force apply).
     #[arg(short, long)]
     pub output: PathBuf,
     /// Output frame rate (uniform resampling, see --resample).
@@ -74,6 +81,9 @@ pub enum Resampling {
 
 /// Runs the command.
 pub fn run(args: MotionArgs) -> Result<()> {
+    if let Some(format @ (Format::Glb | Format::Gltf)) = Format::from_path(&args.output) {
+        return run_gltf(&args, format);
+    }
     let options = CaptureOptions {
         fps: args.fps,
         resampling: match (args.no_resample, args.resample) {
@@ -94,5 +104,58 @@ pub fn run(args: MotionArgs) -> Result<()> {
     capture::check_outputs(&args.output, args.bvh_out.as_deref(), args.force)?;
     let capture = capture::load(&args.input, &options)?;
     capture.save(&args.output, args.bvh_out.as_deref(), args.force)?;
+    Ok(())
+}
+
+/// `gesture-cli motion in.bvh -o out.glb`: the BVH (resampled in its rotations to `--fps`
+/// unless `--no-resample`) as glTF, through the atomic output writer.
+fn run_gltf(args: &MotionArgs, format: Format) -> Result<()> {
+    let unsupported = [
+        (args.joints.is_some(), "--joints"),
+        (args.end_sites, "--end-sites"),
+        (args.velocities, "--velocities"),
+        (args.hip_center, "--hip-center"),
+        (args.hip_joint.is_some(), "--hip-joint"),
+        (args.smooth != Smoothing::None, "--smooth"),
+        (
+            args.resample == Resampling::Positions,
+            "--resample positions",
+        ),
+        (args.bvh_out.is_some(), "--bvh-out"),
+    ];
+    if let Some((_, flag)) = unsupported.iter().find(|(set, _)| *set) {
+        return Err(usage(format!(
+            "{flag} does not apply to a .{format} output (it holds the BVH's skeleton and rotations)"
+        )));
+    }
+    let unit_scale = match args.units.as_str() {
+        "cm" => 0.01,
+        "m" => 1.0,
+        "mm" => 0.001,
+        other => {
+            return Err(usage(format!(
+                "--units {other}: a .{format} output needs the file's unit as cm, m or mm"
+            )))
+        }
+    };
+    gesture_core::output::check_output(&args.output, args.force)?;
+    let bvh = gesture_core::bvh::read_file_with(&args.input, &args.limits.limits())
+        .with_context(|| format!("cannot read {}", args.input.display()))?;
+    let bvh = if args.no_resample {
+        bvh
+    } else {
+        gesture_core::resample::resample_take(&bvh, args.fps)
+            .with_context(|| format!("cannot resample {}", args.input.display()))?
+    };
+    let options = GltfOptions {
+        unit_scale,
+        ..GltfOptions::default()
+    };
+    let bytes = match format {
+        Format::Gltf => gesture_core::gltf::bvh_to_gltf(&bvh, &options),
+        _ => gesture_core::gltf::bvh_to_glb(&bvh, &options),
+    }
+    .with_context(|| format!("cannot write {} as glTF", args.input.display()))?;
+    gesture_core::output::write_bytes(&args.output, &bytes, args.force)?;
     Ok(())
 }
