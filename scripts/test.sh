@@ -20,6 +20,15 @@ fi
 
 # Blender (Debian's package) for the test that imports our BVH into a real client.
 command -v blender >/dev/null || (apt-get update && apt-get install -y --no-install-recommends blender)
+# Blender's glTF importer (tests/blender/import_gltf.py) needs NumPy in Blender's Python (the
+# system python3); Debian's blender package only recommends it.
+blender -b --factory-startup -noaudio --python-exit-code 1 --python-expr "import numpy" >/dev/null 2>&1 \
+  || (apt-get update && apt-get install -y --no-install-recommends python3-numpy)
+# The Khronos glTF validator (npm gltf-validator) for tests/python/test_gltf.py, in the ignored
+# target/node; it needs Node.js and npm.
+command -v npm >/dev/null || (apt-get update && apt-get install -y --no-install-recommends nodejs npm)
+[ -d target/node/node_modules/gltf-validator ] \
+  || npm install --prefix target/node --no-save --no-audit --no-fund gltf-validator@2.0.0-dev.3.10
 # `gesture-cli render` encodes MP4 with ffmpeg (tests decode with ffprobe); `view` is tested in
 # headless Chromium through Debian's chromedriver.
 command -v ffmpeg >/dev/null || (apt-get update && apt-get install -y --no-install-recommends ffmpeg)
