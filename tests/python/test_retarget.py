@@ -243,4 +243,26 @@ def test_a_rig_that_is_not_a_skeleton_is_refused(tmp_path: Path) -> None:
         assert proc.returncode != 0 and message in proc.stderr, proc.stderr
         assert not (tmp_path / "x.bvh").exists()
     proc = run("generate", str(TRINITY), "--rig", str(MIXAMO), "-o", str(tmp_path / "x.npy"))
-    assert proc.returncode == 2 and "written as .bvh" in proc.stderr, proc.stderr
+    assert proc.returncode == 2 and "written as .bvh, .glb or .gltf" in proc.stderr, proc.stderr
+
+
+def test_motion_on_the_rig_as_glb(tmp_path: Path) -> None:
+    """`--rig … -o x.glb`: the rig's animation as glTF, which the Khronos validator accepts, with
+    a node per rig joint and the same frames as the BVH."""
+    from test_gltf import validate
+
+    glb = tmp_path / "mixamo.glb"
+    proc = run("generate", str(TRINITY), "--rig", str(MIXAMO), "-o", str(glb))
+    assert proc.returncode == 0, proc.stderr
+    report = validate(glb, tmp_path)
+    assert report["issues"]["numErrors"] == 0
+    assert report["info"]["animationCount"] == 1 and report["info"]["hasSkins"]
+    # The GLB's JSON chunk: a node for every rig joint, named as the rig names it.
+    data = glb.read_bytes()
+    length = int.from_bytes(data[12:16], "little")
+    doc = json.loads(data[20 : 20 + length])
+    node_names = {n.get("name") for n in doc["nodes"]}
+    assert {n.name for n in read_bvh(MIXAMO)[0]} <= node_names
+    proc = run("motion", str(ZEGGS), "--rig", str(MIXAMO), "-o", str(tmp_path / "z.gltf"))
+    assert proc.returncode == 0, proc.stderr
+    assert validate(tmp_path / "z.gltf", tmp_path)["issues"]["numErrors"] == 0

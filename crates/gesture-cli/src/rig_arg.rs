@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Args)]
 pub struct RigArgs {
     /// Write the motion onto this skeleton (a BVH file: Mixamo, CMU, Unreal or VRM joint names
-    /// are recognised) instead of the source's; the output is a BVH with the rig's joints.
+    /// are recognised) instead of the source's; the output (.bvh, .glb or .gltf) has the rig's
+    /// joints.
     #[arg(long, value_name = "FILE.bvh")]
     pub rig: Option<PathBuf>,
     /// JSON object pairing rig joint names with the motion's joint names, for rigs whose names

@@ -39,6 +39,7 @@ pub mod eval;
 pub mod fit;
 pub mod fk;
 pub mod generate;
+pub mod gltf;
 pub mod metrics;
 pub mod motion;
 pub mod motion_stream;

@@ -20,7 +20,7 @@ mod names;
 mod onto;
 
 use crate::bvh::{Bvh, BvhError};
-use crate::motion::{Motion, MotionError};
+use crate::motion::{Format, Motion, MotionError};
 use crate::retarget::RetargetError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -76,8 +76,8 @@ pub enum RigError {
     /// Rotations could not be fitted.
     #[error(transparent)]
     Retarget(#[from] RetargetError),
-    /// Motion on a rig is written as BVH.
-    #[error("{}: motion on a rig is written as .bvh", path.display())]
+    /// Motion on a rig is written as BVH or glTF.
+    #[error("{}: motion on a rig is written as .bvh, .glb or .gltf", path.display())]
     OutputKind {
         /// The output asked for.
         path: PathBuf,
@@ -85,6 +85,9 @@ pub enum RigError {
     /// The output could not be written.
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
+    /// The animated rig could not be written as glTF.
+    #[error(transparent)]
+    Gltf(#[from] crate::gltf::GltfError),
 }
 
 impl RigError {
@@ -187,22 +190,39 @@ pub struct Retargeted {
 }
 
 impl Retargeted {
-    /// Checks that `path` can take motion on a rig (a `.bvh`, not there unless `force`), before
-    /// any work.
-    pub fn check_output(path: &Path, force: bool) -> Result<(), RigError> {
-        let ext = path.extension().and_then(|e| e.to_str());
-        if !ext.is_some_and(|e| e.eq_ignore_ascii_case("bvh")) {
-            return Err(RigError::OutputKind { path: path.into() });
+    /// The format of an output for motion on a rig (BVH, GLB or glTF), from its extension.
+    fn format_of(path: &Path) -> Result<Format, RigError> {
+        match Format::from_path(path) {
+            Some(f @ (Format::Bvh | Format::Glb | Format::Gltf)) => Ok(f),
+            _ => Err(RigError::OutputKind { path: path.into() }),
         }
+    }
+
+    /// Checks that `path` can take motion on a rig (`.bvh`, `.glb` or `.gltf`, not there unless
+    /// `force`), before any work.
+    pub fn check_output(path: &Path, force: bool) -> Result<(), RigError> {
+        Self::format_of(path)?;
         Ok(crate::output::check_overwrite(path, force)?)
     }
 
-    /// Writes the animated rig to `path` (BVH), atomically.
+    /// Writes the animated rig to `path`, atomically: BVH, or glTF (GLB or `.gltf`) in metres
+    /// from the rig's centimetres.
     pub fn save(&self, path: &Path, force: bool) -> Result<(), RigError> {
-        Self::check_output(path, force)?;
-        Ok(crate::output::write_atomic(path, force, |w| {
-            crate::bvh::write_to(&self.bvh, w)
-        })?)
+        let format = Self::format_of(path)?;
+        crate::output::check_overwrite(path, force)?;
+        let options = crate::gltf::GltfOptions::default();
+        match format {
+            Format::Glb => {
+                let bytes = crate::gltf::bvh_to_glb(&self.bvh, &options)?;
+                crate::output::write_bytes(path, &bytes, force)?;
+            }
+            Format::Gltf => {
+                let bytes = crate::gltf::bvh_to_gltf(&self.bvh, &options)?;
+                crate::output::write_bytes(path, &bytes, force)?;
+            }
+            _ => crate::output::write_atomic(path, force, |w| crate::bvh::write_to(&self.bvh, w))?,
+        }
+        Ok(())
     }
 }
 
