@@ -266,3 +266,25 @@ def test_motion_on_the_rig_as_glb(tmp_path: Path) -> None:
     proc = run("motion", str(ZEGGS), "--rig", str(MIXAMO), "-o", str(tmp_path / "z.gltf"))
     assert proc.returncode == 0, proc.stderr
     assert validate(tmp_path / "z.gltf", tmp_path)["issues"]["numErrors"] == 0
+
+
+def test_the_package_writes_the_bytes_the_cli_writes(tmp_path: Path) -> None:
+    """`gesture.Motion.save(path, rig=…)` is the same library call as `generate --rig`."""
+    import gesture
+    import pytest
+
+    motion = gesture.Generator().generate(str(TRINITY))
+    for ext in ("bvh", "glb"):
+        cli_out, py_out = tmp_path / f"cli.{ext}", tmp_path / f"py.{ext}"
+        assert run("generate", str(TRINITY), "--rig", str(MIXAMO), "-o", str(cli_out)).returncode == 0
+        motion.save(py_out, rig=MIXAMO)
+        assert py_out.read_bytes() == cli_out.read_bytes(), ext
+    with pytest.raises(gesture.OutputError, match="force=True"):
+        motion.save(tmp_path / "py.bvh", rig=MIXAMO)
+    odd = tmp_path / "odd.bvh"
+    odd.write_text(MIXAMO.read_text().replace("mixamorig:", "bone_").replace("Hips", "Root"))
+    with pytest.raises(gesture.MotionError, match="cannot pair the skeletons' joints"):
+        motion.save(tmp_path / "odd_out.bvh", rig=odd)
+    with pytest.raises(gesture.ArgumentError, match="need rig="):
+        motion.save(tmp_path / "x.bvh", in_place=True)
+    assert not (tmp_path / "odd_out.bvh").exists() and not (tmp_path / "x.bvh").exists()

@@ -109,9 +109,11 @@ def test_health_and_model(server: Server) -> None:
 @pytest.mark.parametrize("audio", speech_files(), ids=lambda p: p.name)
 def test_generate_returns_the_files_the_cli_writes(server: Server, audio: Path, tmp_path: Path) -> None:
     body = audio.read_bytes()
-    for fmt in ("bvh", "npy"):
+    for fmt in ("bvh", "npy", "glb"):
         status, headers, data = server.request("POST", f"/v1/generate?format={fmt}", body)
         assert status == 200, data[:300]
+        if fmt == "glb":
+            assert headers["content-type"] == "model/gltf-binary" and data[:4] == b"glTF"
         out = tmp_path / f"cli.{fmt}"
         run_cli("generate", audio, "-o", out)
         assert data == out.read_bytes(), f"{audio.name} {fmt}"
@@ -130,7 +132,7 @@ def test_bad_requests_get_clear_errors_and_the_server_goes_on(server: Server) ->
     assert "gesture-request" not in message, "the temporary file is not named"
     status, message = server.error("POST", "/v1/generate", b"")
     assert status == 400 and "empty" in message
-    status, message = server.error("POST", "/v1/generate?format=glb", b"x")
+    status, message = server.error("POST", "/v1/generate?format=fbx", b"x")
     assert status == 400 and "format" in message
     status, message = server.error("POST", "/v1/generate?smooth=wobble", b"x")
     assert status == 400 and message.startswith("smooth:")

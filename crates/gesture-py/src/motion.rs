@@ -188,16 +188,55 @@ impl PyMotion {
         json_to_py(py, &text)
     }
 
-    /// Writes the motion to `path`: BVH, `.npy` (+ `.json` sidecar), CSV or JSON, from the
-    /// extension unless `format` names one. Refuses to overwrite a file unless `force`.
-    #[pyo3(signature = (path, format=None, force=false))]
+    /// Writes the motion to `path`: BVH, `.npy` (+ `.json` sidecar), CSV, JSON, GLB or `.gltf`,
+    /// from the extension unless `format` names one. Refuses to overwrite a file unless `force`.
+    /// With `rig` (a BVH skeleton) the motion is retargeted onto it and written as `.bvh`, `.glb`
+    /// or `.gltf` with the rig's joints, as `gesture-cli generate --rig` (`rig_map`: a JSON file
+    /// pairing rig joints with the motion's; `in_place`: the root stays where the rig stands).
+    #[pyo3(signature = (path, format=None, force=false, rig=None, rig_map=None, in_place=false))]
+    #[allow(clippy::too_many_arguments)]
     fn save(
         &self,
         py: Python<'_>,
         path: PathBuf,
         format: Option<&str>,
         force: bool,
+        rig: Option<PathBuf>,
+        rig_map: Option<PathBuf>,
+        in_place: bool,
     ) -> PyResult<()> {
+        if let Some(rig) = rig {
+            if format.is_some() {
+                return Err(errors::raise(
+                    Kind::Argument,
+                    "format= does not apply with rig=: the path's extension (.bvh, .glb, .gltf) \
+                     names the format",
+                ));
+            }
+            return py
+                .detach(|| {
+                    use gesture_core::rig;
+                    let target = rig::Rig::read(&rig)?;
+                    let map = rig_map.as_deref().map(rig::read_map).transpose()?;
+                    let options = rig::RetargetOptions { map, in_place };
+                    rig::Retargeted::check_output(&path, force)?;
+                    rig::retarget(&self.motion, &target, &options)?.save(&path, force)
+                })
+                .map_err(|e: gesture_core::rig::RigError| {
+                    let kind = match e {
+                        gesture_core::rig::RigError::Output(_) => Kind::Output,
+                        _ if e.is_usage() => Kind::Argument,
+                        _ => Kind::Motion,
+                    };
+                    errors::from(kind, e)
+                });
+        }
+        if rig_map.is_some() || in_place {
+            return Err(errors::raise(
+                Kind::Argument,
+                "rig_map= and in_place= need rig=",
+            ));
+        }
         let format = format
             .map(|f| {
                 f.parse::<Format>()

@@ -200,6 +200,8 @@ fn content_type(format: Format) -> &'static str {
         Format::Bvh => "text/plain; charset=utf-8",
         Format::Csv => "text/csv; charset=utf-8",
         Format::Json => "application/json",
+        Format::Glb => "model/gltf-binary",
+        Format::Gltf => "model/gltf+json",
         _ => "application/octet-stream",
     }
 }

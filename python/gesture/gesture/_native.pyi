@@ -73,8 +73,17 @@ class Motion:
         """The float32 [frames, columns] table a .npy of this motion holds."""
     def sidecar(self) -> dict[str, Any]:
         """The JSON sidecar a .npy of this motion gets."""
-    def save(self, path: PathLike, format: str | None = None, force: bool = False) -> None:
-        """Writes BVH, .npy (+ sidecar), CSV or JSON, by extension unless format is given."""
+    def save(
+        self,
+        path: PathLike,
+        format: str | None = None,
+        force: bool = False,
+        rig: PathLike | None = None,
+        rig_map: PathLike | None = None,
+        in_place: bool = False,
+    ) -> None:
+        """Writes BVH, .npy (+ sidecar), CSV, JSON, GLB or .gltf, by extension unless format is
+        given; with rig= (a BVH skeleton), the motion retargeted onto it (.bvh, .glb, .gltf)."""
 
 MotionSet = PathLike | Motion | Sequence[PathLike | Motion]
 
