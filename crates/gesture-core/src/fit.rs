@@ -22,7 +22,7 @@
 //! translate below a fixed root, as Bandai's, has only that one bone refitted.)
 
 use crate::motion::Joint;
-use crate::rotation::{self, Vec3};
+use crate::rotation::{self, add, sub, Vec3};
 use ndarray::ArrayView2;
 
 /// A bone keeps its rest length when every frame's length is within this fraction of it (f32
@@ -168,14 +168,6 @@ fn scaled(v: &Vec3, length: f64) -> Vec3 {
         Some(d) => [d[0] * length, d[1] * length, d[2] * length],
         None => [0.0; 3],
     }
-}
-
-fn add(a: &Vec3, b: &Vec3) -> Vec3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 #[cfg(test)]

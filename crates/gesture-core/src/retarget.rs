@@ -23,7 +23,7 @@
 
 use crate::bvh::Bvh;
 use crate::motion::Motion;
-use crate::rotation::{self, Mat3, Vec3};
+use crate::rotation::{self, add, sub, Mat3, Vec3};
 use crate::skeleton::{Channel, Joint, Skeleton};
 use ndarray::Array2;
 use thiserror::Error;
@@ -496,14 +496,6 @@ fn transpose(m: &Mat3) -> Mat3 {
         [m[0][1], m[1][1], m[2][1]],
         [m[0][2], m[1][2], m[2][2]],
     ]
-}
-
-fn add(a: &Vec3, b: &Vec3) -> Vec3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 #[cfg(test)]

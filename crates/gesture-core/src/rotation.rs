@@ -127,6 +127,24 @@ pub fn cross(a: &Vec3, b: &Vec3) -> Vec3 {
     ]
 }
 
+/// `a + b`.
+#[inline]
+pub fn add(a: &Vec3, b: &Vec3) -> Vec3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// `a − b`.
+#[inline]
+pub fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `k · a`.
+#[inline]
+pub fn scale(a: &Vec3, k: f64) -> Vec3 {
+    [a[0] * k, a[1] * k, a[2] * k]
+}
+
 /// Euclidean norm.
 #[inline]
 pub fn norm(a: &Vec3) -> f64 {

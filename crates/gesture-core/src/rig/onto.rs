@@ -8,7 +8,7 @@ use crate::bvh::Bvh;
 use crate::fk::Fk;
 use crate::motion::{Motion, MotionError};
 use crate::retarget::{fit_rows, Aim};
-use crate::rotation::{self, Vec3};
+use crate::rotation::{self, add, scale as mul, sub, Vec3};
 
 /// How a rig joint's position is found each frame.
 #[derive(Debug, Clone, Copy)]
@@ -259,16 +259,4 @@ fn along_chain(tree: &Tree, at: impl Fn(usize) -> Vec3, a: usize, d: usize, frac
         left -= len;
     }
     pd
-}
-
-fn add(a: &Vec3, b: &Vec3) -> Vec3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn mul(a: &Vec3, k: f64) -> Vec3 {
-    [a[0] * k, a[1] * k, a[2] * k]
 }
