@@ -203,6 +203,68 @@ def test_capture_onto_the_mixamo_rig(tmp_path: Path) -> None:
     assert one.mean() <= 2.0 and np.percentile(one, 99) <= 5.0
 
 
+def scaled_rig(tmp_path: Path, k: float) -> Path:
+    """Mixamo's rig with every offset, and its first frame's root position, times `k`."""
+    head, motion = MIXAMO.read_text().split("MOTION", 1)
+    lines = []
+    for line in head.splitlines():
+        words = line.split()
+        if words and words[0] == "OFFSET":
+            o = [float(v) * k for v in words[1:4]]
+            line = line[: line.index("OFFSET")] + "OFFSET " + " ".join(f"{v:.6f}" for v in o)
+        lines.append(line)
+    frames = motion.strip().splitlines()
+    first = frames[2].split()
+    first[:3] = [f"{float(v) * k:.6f}" for v in first[:3]]
+    rig = tmp_path / f"mixamo_x{k:g}.bvh"
+    rig.write_text("\n".join(lines) + "\nMOTION\nFrames: 1\n" + frames[1] + "\n" + " ".join(first) + "\n")
+    return rig
+
+
+def test_the_root_moves_scaled_to_the_rig_or_stays_in_place(tmp_path: Path) -> None:
+    """`motion --rig` on the ZEGGS capture, whose hips walk about: the rig's root moves along the
+    capture's hip path scaled by one factor, the ratio of the skeletons' sizes (a rig twice as
+    big moves exactly twice as far); `--in-place` keeps it where the rig stands."""
+    assert run("motion", str(ZEGGS), "-o", str(tmp_path / "z.npy")).returncode == 0
+    side = json.loads((tmp_path / "z.json").read_text())
+    src = np.load(tmp_path / "z.npy").astype(np.float64).reshape(-1, len(side["joints"]), 3)
+    hips = src[:, side["joints"].index("Hips")] - src[0, side["joints"].index("Hips")]
+    assert np.abs(hips).max() > 20.0  # the capture does move its hips
+
+    def root_path(rig: Path, *flags: str) -> np.ndarray:
+        out = tmp_path / f"on_{rig.stem}{''.join(flags)}.bvh"
+        proc = run("motion", str(ZEGGS), "--rig", str(rig), "-o", str(out), *flags)
+        assert proc.returncode == 0, proc.stderr
+        pos = positions(out)[1]
+        start = positions(rig)[1][0, 0]
+        assert np.allclose(pos[0, 0], start, atol=1e-3), "the root starts where the rig stands"
+        return pos[:, 0] - start
+
+    factors = []
+    for rig in (MIXAMO, scaled_rig(tmp_path, 2.0)):
+        moved = root_path(rig)
+        k = float((moved * hips).sum() / (hips * hips).sum())
+        assert np.abs(moved - k * hips).max() < 1e-3, "the root follows the hips' path"
+        factors.append(k)
+    # The tool sizes the skeletons by all their paired bones; limbs and trunk alone give a
+    # ratio within 10 % of it (the skeletons' proportions differ).
+    rig_names, rig_pos = positions(MIXAMO)
+    bare_names = [bare(n) for n in rig_names]
+    bones = [("LeftArm", "LeftForeArm"), ("LeftForeArm", "LeftHand"), ("LeftUpLeg", "LeftLeg"),
+             ("LeftLeg", "LeftFoot"), ("Hips", "Neck"), ("Neck", "Head")]
+
+    def size(pos: np.ndarray, names: list[str]) -> float:
+        return sum(float(np.median(np.linalg.norm(pos[:, names.index(b)] - pos[:, names.index(a)],
+                                                  axis=-1))) for a, b in bones)
+
+    ratio = size(rig_pos[:1], bare_names) / size(src, side["joints"])
+    print(f"\nroot scale {factors[0]:.4f} (limb and trunk ratio {ratio:.4f}), "
+          f"rig x2: {factors[1]:.4f}")
+    assert abs(factors[0] / ratio - 1.0) < 0.1
+    assert abs(factors[1] / factors[0] - 2.0) < 1e-4
+    assert np.abs(root_path(MIXAMO, "--in-place")).max() < 1e-6
+
+
 def test_unknown_names_need_a_map(tmp_path: Path) -> None:
     text = MIXAMO.read_text()
     odd = tmp_path / "odd.bvh"
