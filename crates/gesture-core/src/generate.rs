@@ -279,7 +279,11 @@ impl Generator {
             // Post-processing runs in f64 on the network's f32 output; the result is f32 again.
             data.mapv_inplace(|v| v as f32 as f64);
         }
-        Ok(Motion::on_joints(data, m.fps, &m.motion.joints)?
+        let mut motion = Motion::on_joints(data, m.fps, &m.motion.joints)?;
+        if let Some(rest) = &m.motion.rest {
+            motion = motion.with_typical_offsets(rest.offsets.clone())?;
+        }
+        Ok(motion
             .with_units(m.motion.units.clone())
             .with_provenance(Provenance::Generated {
                 model: m.name.clone(),

@@ -207,6 +207,14 @@ fn every_broken_bundle_is_refused_with_the_file_and_the_reason() {
             "does not come before it",
         ),
         (
+            "short rest skeleton",
+            Box::new(|m, _| {
+                m["motion"]["rest"]["offsets"].as_array_mut().unwrap().pop();
+            }),
+            "bundle.json",
+            "rest.offsets has 45 offsets for 46 joints",
+        ),
+        (
             "not onnx",
             Box::new(|_, d| std::fs::write(d.join("speech_encoder.onnx"), b"not a graph").unwrap()),
             "speech_encoder.onnx",
@@ -233,4 +241,38 @@ fn every_broken_bundle_is_refused_with_the_file_and_the_reason() {
         );
     }
     println!("{n} broken bundles refused");
+}
+
+/// Every motion of the shipped model is written on its measured rest skeleton (`motion.rest`),
+/// whatever the speech; the same rows without it get a skeleton fitted to them.
+#[test]
+fn generated_motion_is_written_on_the_bundles_rest_skeleton() {
+    let bundle = default_bundle();
+    let rest = bundle
+        .manifest()
+        .motion
+        .rest
+        .clone()
+        .expect("the default model has motion.rest");
+    let joints = bundle.manifest().motion.joints.clone();
+    let gen = Generator::new(bundle);
+    let audio = decode_file(shared("speech/arctic/arctic_a0007.wav")).unwrap();
+    let motion = gen.generate(&audio, &GenerateOptions::default()).unwrap();
+    assert!(motion.has_typical_offsets());
+    assert_eq!(motion.rest_offsets().unwrap(), rest.offsets);
+    let written = gesture_core::motion::bvh::to_bvh(&motion).unwrap();
+    for joint in written.skeleton.joints().iter().filter(|j| !j.end_site) {
+        let k = joints.iter().position(|j| j.name == joint.name).unwrap();
+        assert_eq!(joint.offset, rest.offsets[k], "{}", joint.name);
+    }
+    // The same positions on the mean-pose offsets alone are fitted to this clip instead.
+    let plain =
+        gesture_core::Motion::on_joints(motion.rows().to_owned(), motion.fps(), &joints).unwrap();
+    assert!(!plain.has_typical_offsets());
+    let fitted = plain.rest_offsets().unwrap();
+    assert_ne!(fitted, rest.offsets);
+    assert_eq!(
+        fitted,
+        gesture_core::fit::fit_offsets(&joints, motion.rows()).unwrap()
+    );
 }

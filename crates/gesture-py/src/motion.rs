@@ -134,6 +134,19 @@ impl PyMotion {
             .transpose()
     }
 
+    /// The rest offsets, float64 `[joints, 3]`, that BVH and glTF outputs of this motion are
+    /// written with: the model's typical bones when its bundle measured them, else a skeleton
+    /// fitted to these positions (median bone lengths), else the motion's own offsets.
+    fn rest_offsets<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let o = self
+            .motion
+            .rest_offsets()
+            .map_err(|e| errors::from(Kind::Motion, e))?;
+        let flat: Vec<f64> = o.iter().flatten().copied().collect();
+        let a = Array2::from_shape_vec((o.len(), 3), flat).expect("three values a joint");
+        crate::arrays::matrix(py, &a)
+    }
+
     /// The motion's name (its file's base name), used to pair sequences in `evaluate`.
     #[getter]
     fn name(&self) -> Option<String> {

@@ -322,6 +322,29 @@ def _check_motion(path: Path, motion: Any, k: int) -> None:
         if (parent is None) != (i == 0) or (parent is not None and not 0 <= parent < i):
             raise BundleError(path, f"motion.joints[{i}] ({name}): bad parent {parent!r}")
         _floats(path, f"motion.joints[{i}].offset", joint.get("offset"), 3)
+    rest = motion.get("rest")
+    if rest is not None:
+        if not isinstance(rest, dict) or set(rest) != {"offsets", "measured_on"}:
+            raise BundleError(path, "motion.rest must hold offsets and measured_on")
+        offsets = rest["offsets"]
+        if not isinstance(offsets, list) or len(offsets) != len(joints):
+            raise BundleError(path, f"motion.rest.offsets: one offset per joint ({len(joints)})")
+        for i, offset in enumerate(offsets):
+            _floats(path, f"motion.rest.offsets[{i}]", offset, 3)
+        if not isinstance(rest["measured_on"], str):
+            raise BundleError(path, "motion.rest.measured_on must be a string")
+
+
+def measure_rest(directory: Path, audio: Path) -> dict[str, Any]:
+    """The rest skeleton of the bundle in `directory` measured on its own output for `audio`:
+    the offsets `gesture` writes that motion's BVH with (median bone lengths, rigid layouts of the
+    joints with several children; `gesture_core::fit`), for `motion.rest` in the manifest, so that
+    every BVH and glTF of the model shares one skeleton."""
+    import gesture
+
+    motion = gesture.Generator(directory).generate(str(audio))
+    offsets = motion.rest_offsets()
+    return {"offsets": [[float(v) for v in row] for row in offsets], "measured_on": audio.name}
 
 
 def _check_postprocess(path: Path, post: Any) -> None:

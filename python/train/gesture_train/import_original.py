@@ -209,7 +209,9 @@ format (docs/bundle-format.md).
   `y · (max_val + 1e-15) + mean_pose` (the original's de-normalisation). The decoder is run
   deterministically (no dropout).
 - Output: 46 upper-body joints × (x, y, z), hip-centred, cm (joint order and parents in
-  `bundle.json`; rest offsets are mean-pose differences). Default post-processing:
+  `bundle.json`; rest offsets are mean-pose differences). BVH and glTF outputs are written on
+  `motion.rest`: the typical bones of the model's own output for `{audio.name}` (median lengths,
+  rigid layouts of the chest and hands), measured at import. Default post-processing:
   hip-centring, Savitzky–Golay (window 9, order 3).
 
 ## Input conditions
@@ -314,6 +316,10 @@ def import_original(src: Path, dst: Path, force: bool, audio: Path) -> dict[str,
     try:
         onnx.save(speech_onnx, str(tmp / "speech_encoder.onnx"))
         onnx.save(decoder_onnx, str(tmp / "motion_decoder.onnx"))
+        bundle.write_manifest(tmp, manifest)
+        # The skeleton BVH and glTF outputs are written on: the typical bones of the model's
+        # output, measured on the parity clip with the bundle just written.
+        manifest["motion"]["rest"] = bundle.measure_rest(tmp, audio)
         bundle.write_manifest(tmp, manifest)
         shutil.copyfile(src / "LICENSE", tmp / "LICENSE")
         (tmp / "MODEL_CARD.md").write_text(_model_card(manifest, metrics, audio), encoding="utf-8")

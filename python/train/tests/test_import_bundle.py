@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import json
+import os
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -101,6 +103,35 @@ def test_normalisation_and_skeleton_come_from_the_source(imported: Path, src_dir
     assert names[joints[names.index("LeftHand")]["parent"]] == "LeftForeArm"
 
 
+def test_rest_skeleton_is_the_typical_bones_of_the_output(
+    imported: Path, trinity_wav: Path, tmp_path: Path
+) -> None:
+    """`motion.rest`: measured on the parity clip, each bone whose parent has one child is as
+    long as the median of its lengths in the model's output for that clip (NumPy on what
+    `gesture-cli generate --model` writes) and points as its mean-pose offset does."""
+    manifest = json.loads((imported / "bundle.json").read_text())
+    rest = manifest["motion"]["rest"]
+    assert rest["measured_on"] == trinity_wav.name
+    joints = manifest["motion"]["joints"]
+    cli = os.environ.get("GESTURE_CLI", str(REPO / "target" / "debug" / "gesture-cli"))
+    subprocess.run([cli, "generate", str(trinity_wav), "--model", str(imported), "-o",
+                    str(tmp_path / "m.npy")], check=True)
+    pos = np.load(tmp_path / "m.npy").astype(np.float64).reshape(-1, len(joints), 3)
+    kids = [sum(1 for j in joints if j["parent"] == p) for p in range(len(joints))]
+    checked = 0
+    for i, joint in enumerate(joints):
+        p = joint["parent"]
+        if p is None or kids[p] != 1:
+            continue
+        median = np.median(np.linalg.norm(pos[:, i] - pos[:, p], axis=1))
+        offset, mean_pose = np.array(rest["offsets"][i]), np.array(joint["offset"])
+        assert np.linalg.norm(offset) == pytest.approx(median, rel=1e-9), joint["name"]
+        cos = offset @ mean_pose / np.linalg.norm(offset) / np.linalg.norm(mean_pose)
+        assert cos > 1 - 1e-12, joint["name"]
+        checked += 1
+    assert checked >= 30
+
+
 def test_padding_matches_silence(imported: Path) -> None:
     padding = json.loads((imported / "bundle.json").read_text())["padding"]
     assert len(padding) == 30
@@ -132,6 +163,8 @@ def _broken(imported: Path, tmp_path: Path, edit) -> Path:
         (lambda m: m["motion"]["joints"][3].update(parent=7), "bad parent"),
         (lambda m: m.update(context=20), "2·context+1"),
         (lambda m: m["postprocess"]["smooth"].update(window=8), "odd"),
+        (lambda m: m["motion"]["rest"]["offsets"].pop(), "one offset per joint"),
+        (lambda m: m["motion"]["rest"].pop("measured_on"), "motion.rest must hold"),
     ],
 )
 def test_validator_rejects_broken_manifests(imported: Path, tmp_path: Path, edit, message) -> None:

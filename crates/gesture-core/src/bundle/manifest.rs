@@ -143,6 +143,21 @@ pub struct MotionLayout {
     pub hip_centred: bool,
     /// Output joints, parents indexing into this list.
     pub joints: Vec<JointSpec>,
+    /// The typical bones of the model's output, measured on a reference clip when the bundle
+    /// was made: the skeleton every BVH and glTF of the model is written on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rest: Option<RestSkeleton>,
+}
+
+/// A model's rest skeleton measured on its own output ([`crate::Motion::rest_offsets`] of the
+/// motion it generates for a reference clip).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RestSkeleton {
+    /// One rest offset (cm) per joint of [`MotionLayout::joints`], from its parent.
+    pub offsets: Vec<[f64; 3]>,
+    /// The clip they were measured on (its file name).
+    pub measured_on: String,
 }
 
 /// One joint of the output skeleton (name, parent, rest offset).
@@ -351,6 +366,23 @@ fn check_layout(m: &MotionLayout) -> Result<(), String> {
         }
         if j.offset.iter().any(|v| !v.is_finite()) {
             return Err(format!("joint '{}' has a non-finite offset", j.name));
+        }
+    }
+    if let Some(rest) = &m.rest {
+        if rest.offsets.len() != m.joints.len() {
+            return Err(format!(
+                "rest.offsets has {} offsets for {} joints",
+                rest.offsets.len(),
+                m.joints.len()
+            ));
+        }
+        for (j, o) in m.joints.iter().zip(&rest.offsets) {
+            if o.iter().any(|v| !v.is_finite()) {
+                return Err(format!(
+                    "rest.offsets: joint '{}' has a non-finite offset",
+                    j.name
+                ));
+            }
         }
     }
     Ok(())

@@ -92,16 +92,15 @@ fn order_depth_first(joints: Vec<BvhJoint>) -> Vec<BvhJoint> {
 }
 
 /// `motion` as an animated BVH on the skeleton of its joints ([`skeleton`]). Rotations are
-/// computed a frame at a time, so only the BVH's channels are held. Motion that does not keep
-/// its bone lengths (a network's output) gets the rest offsets of [`crate::fit::fit_offsets`],
-/// so that the skeleton's joints land near the positions; motion that keeps them keeps its
-/// skeleton.
+/// computed a frame at a time, so only the BVH's channels are held. The skeleton's offsets are
+/// [`Motion::rest_offsets`]: a model's typical bones when its bundle measured them, else those
+/// fitted to the motion ([`crate::fit::fit_offsets`]) when it does not keep its bone lengths (a
+/// network's output), so that the skeleton's joints land near the positions; motion that keeps
+/// them keeps its skeleton.
 pub fn to_bvh(motion: &Motion) -> Result<Bvh, ToBvhError> {
     let mut joints = motion.joints()?;
-    if let Some(offsets) = crate::fit::fit_offsets(&joints, motion.rows()) {
-        for (j, o) in joints.iter_mut().zip(offsets) {
-            j.offset = o;
-        }
+    for (j, o) in joints.iter_mut().zip(motion.rest_offsets()?) {
+        j.offset = o;
     }
     let skel = skeleton(&joints)?;
     // Order the position columns as the BVH skeleton orders its joints.

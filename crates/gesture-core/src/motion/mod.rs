@@ -94,6 +94,9 @@ pub struct Motion {
     names: Option<Vec<String>>,
     parents: Option<Vec<Option<usize>>>,
     offsets: Option<Vec<[f64; 3]>>,
+    /// Whether `offsets` are the typical bones of the model's output (measured at import), which
+    /// writers keep instead of fitting a skeleton to this motion.
+    typical: bool,
     end_sites: Option<Vec<bool>>,
     units: String,
     name: Option<String>,
@@ -124,6 +127,7 @@ impl Motion {
             names: None,
             parents: None,
             offsets: None,
+            typical: false,
             end_sites: None,
             units: "cm".into(),
             name: None,
@@ -188,7 +192,35 @@ impl Motion {
     pub fn with_offsets(mut self, offsets: Vec<[f64; 3]>) -> Result<Motion, MotionError> {
         self.check_len("offsets", offsets.len())?;
         self.offsets = Some(offsets);
+        self.typical = false;
         Ok(self)
+    }
+
+    /// Rest offsets that are the typical bones of the model's output (a bundle's measured rest
+    /// skeleton): the BVH and glTF writers keep them for every motion of the model, instead of
+    /// fitting a skeleton to each motion ([`crate::fit`]), so all its outputs share one skeleton.
+    pub fn with_typical_offsets(mut self, offsets: Vec<[f64; 3]>) -> Result<Motion, MotionError> {
+        self = self.with_offsets(offsets)?;
+        self.typical = true;
+        Ok(self)
+    }
+
+    /// Whether the offsets are the model's typical bones ([`with_typical_offsets`](Self::with_typical_offsets)).
+    pub fn has_typical_offsets(&self) -> bool {
+        self.typical && self.offsets.is_some()
+    }
+
+    /// The rest offsets a skeleton driven by rotations (BVH, glTF, retargeting) gives this
+    /// motion: its typical offsets when it has them, else those fitted to its positions
+    /// ([`crate::fit::fit_offsets`]), else its own offsets (motion that keeps its bone lengths).
+    pub fn rest_offsets(&self) -> Result<Vec<[f64; 3]>, MotionError> {
+        let joints = self.joints()?;
+        if !self.typical {
+            if let Some(fitted) = crate::fit::fit_offsets(&joints, self.data.view()) {
+                return Ok(fitted);
+            }
+        }
+        Ok(joints.into_iter().map(|j| j.offset).collect())
     }
 
     /// Which joints are BVH End Sites.
@@ -339,6 +371,7 @@ impl Motion {
             names: self.names.clone(),
             parents: self.parents.clone(),
             offsets: self.offsets.clone(),
+            typical: self.typical,
             end_sites: self.end_sites.clone(),
             units: self.units.clone(),
             name: self.name.clone(),
