@@ -290,10 +290,9 @@ fn one(
     target: Option<&crate::rig_arg::Target>,
     args: &GenerateArgs,
 ) -> Result<()> {
-    // Every output is checked before any work: a batch never computes what it cannot write.
-    if target.is_some() {
-        crate::rig_arg::Target::check_output(output, args.force)?;
-    } else {
+    // Every output is checked before any work (a batch never computes what it cannot write):
+    // outputs on a rig by `run`, before the model is loaded.
+    if target.is_none() {
         for o in format.outputs(output)? {
             crate::output::check_overwrite(&o, args.force)?;
         }

@@ -6,9 +6,9 @@
 //! ([`gesture_core::gltf`]).
 
 use crate::usage::usage;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
-use gesture_core::gltf::GltfOptions;
+use gesture_core::gltf::TakeOptions;
 use gesture_core::motion::capture::{self, CaptureOptions, Resampling as CoreResampling};
 use gesture_core::motion::Format;
 use gesture_core::postprocess::Smoothing;
@@ -143,34 +143,19 @@ fn run_gltf(args: &MotionArgs, format: Format) -> Result<()> {
             "{flag} does not apply to a .{format} output (it holds the BVH's skeleton and rotations)"
         )));
     }
-    let unit_scale = match args.units.as_str() {
-        "cm" => 0.01,
-        "m" => 1.0,
-        "mm" => 0.001,
-        other => {
-            return Err(usage(format!(
-                "--units {other}: a .{format} output needs the file's unit as cm, m or mm"
-            )))
-        }
+    let Some(unit_scale) = gesture_core::gltf::unit_scale(&args.units) else {
+        return Err(usage(format!(
+            "--units {}: a .{format} output needs the file's unit as cm, m or mm",
+            args.units
+        )));
     };
     gesture_core::output::check_output(&args.output, args.force)?;
-    let bvh = gesture_core::bvh::read_file_with(&args.input, &args.limits.limits())
-        .with_context(|| format!("cannot read {}", args.input.display()))?;
-    let bvh = if args.no_resample {
-        bvh
-    } else {
-        gesture_core::resample::resample_take(&bvh, args.fps)
-            .with_context(|| format!("cannot resample {}", args.input.display()))?
-    };
-    let options = GltfOptions {
+    let options = TakeOptions::new(
         unit_scale,
-        ..GltfOptions::default()
-    };
-    let bytes = match format {
-        Format::Gltf => gesture_core::gltf::bvh_to_gltf(&bvh, &options),
-        _ => gesture_core::gltf::bvh_to_glb(&bvh, &options),
-    }
-    .with_context(|| format!("cannot write {} as glTF", args.input.display()))?;
+        (!args.no_resample).then_some(args.fps),
+        args.limits.limits(),
+    );
+    let bytes = gesture_core::gltf::take_bytes(&args.input, format, &options)?;
     gesture_core::output::write_bytes(&args.output, &bytes, args.force)?;
     Ok(())
 }

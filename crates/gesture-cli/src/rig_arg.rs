@@ -10,10 +10,13 @@ use std::path::{Path, PathBuf};
 /// The retargeting flags shared by `generate` and `motion`.
 #[derive(Debug, Args)]
 pub struct RigArgs {
-    /// Write the motion onto this skeleton (a BVH file: Mixamo, CMU, Unreal or VRM joint names
-    /// are recognised) instead of the source's; the output (.bvh, .glb or .gltf) has the rig's
-    /// joints.
-    #[arg(long, value_name = "FILE.bvh")]
+    /// Write the motion onto this skeleton instead of the source's: a BVH file, or the user's
+    /// own avatar as .glb, .gltf or .vrm (the skins' joints; a VRM's humanoid map names its
+    /// bones). Mixamo, CMU, Unreal or VRM joint names are recognised. The output (.bvh, .glb or
+    /// .gltf) has the rig's joints; from a glTF/VRM rig a .glb/.gltf output is the user's own
+    /// file (meshes, materials, textures kept) with the motion added as its first animation,
+    /// "gesture".
+    #[arg(long, value_name = "FILE.bvh|.glb|.gltf|.vrm")]
     pub rig: Option<PathBuf>,
     /// JSON object pairing rig joint names with the motion's joint names, for rigs whose names
     /// follow no known convention (taking precedence over the names).

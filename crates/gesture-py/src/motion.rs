@@ -203,9 +203,11 @@ impl PyMotion {
 
     /// Writes the motion to `path`: BVH, `.npy` (+ `.json` sidecar), CSV, JSON, GLB or `.gltf`,
     /// from the extension unless `format` names one. Refuses to overwrite a file unless `force`.
-    /// With `rig` (a BVH skeleton) the motion is retargeted onto it and written as `.bvh`, `.glb`
-    /// or `.gltf` with the rig's joints, as `gesture-cli generate --rig` (`rig_map`: a JSON file
-    /// pairing rig joints with the motion's; `in_place`: the root stays where the rig stands).
+    /// With `rig` (a BVH skeleton, or the user's avatar as `.glb`, `.gltf` or `.vrm`) the motion
+    /// is retargeted onto it and written as `.bvh`, `.glb` or `.gltf` with the rig's joints, as
+    /// `gesture-cli generate --rig` (`rig_map`: a JSON file pairing rig joints with the motion's;
+    /// `in_place`: the root stays where the rig stands). From a glTF/VRM rig a `.glb`/`.gltf` is
+    /// the user's own file with the motion added as its first animation, `gesture`.
     #[pyo3(signature = (path, format=None, force=false, rig=None, rig_map=None, in_place=false))]
     #[allow(clippy::too_many_arguments)]
     fn save(

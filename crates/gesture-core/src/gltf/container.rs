@@ -142,8 +142,12 @@ fn json_numbers(values: &[f64]) -> Value {
 }
 
 /// The GLB of a document whose buffer 0 is `bin`.
-pub(super) fn glb(root: &Root, mut bin: Vec<u8>) -> Result<Vec<u8>, GltfError> {
-    let mut json = root.to_vec()?;
+pub(super) fn glb(root: &Root, bin: Vec<u8>) -> Result<Vec<u8>, GltfError> {
+    glb_bytes(root.to_vec()?, bin)
+}
+
+/// The GLB of a document's JSON text and its buffer 0.
+pub(crate) fn glb_bytes(mut json: Vec<u8>, mut bin: Vec<u8>) -> Result<Vec<u8>, GltfError> {
     while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }

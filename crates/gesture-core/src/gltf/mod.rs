@@ -19,12 +19,16 @@ mod container;
 mod document;
 mod mesh;
 mod pose;
+mod take;
 
 use crate::bvh::Bvh;
 use std::io::Write;
 use thiserror::Error;
 
+pub(crate) use container::glb_bytes;
+pub(crate) use pose::keyframe_times;
 pub use pose::{continue_hemisphere, quaternion_from_matrix};
+pub use take::{take_bytes, unit_scale, TakeError, TakeOptions};
 
 /// What the glTF writer does with a BVH.
 #[derive(Debug, Clone, PartialEq)]
@@ -109,6 +113,24 @@ pub enum GltfError {
     /// The writer failed.
     #[error(transparent)]
     Io(#[from] std::io::Error),
+    /// A format other than GLB or glTF was asked of the glTF writer.
+    #[error("{0} is not a glTF format (glb or gltf)")]
+    NotGltf(crate::motion::Format),
+}
+
+/// The bytes of `bvh` in `format`: a GLB ([`Format::Glb`](crate::motion::Format::Glb)) or a
+/// `.gltf` with its buffer embedded ([`Format::Gltf`](crate::motion::Format::Gltf)). Every
+/// writer of glTF from a BVH (motion files, motion on a BVH rig, BVH takes) goes through here.
+pub fn encode(
+    bvh: &Bvh,
+    format: crate::motion::Format,
+    options: &GltfOptions,
+) -> Result<Vec<u8>, GltfError> {
+    match format {
+        crate::motion::Format::Glb => bvh_to_glb(bvh, options),
+        crate::motion::Format::Gltf => bvh_to_gltf(bvh, options),
+        other => Err(GltfError::NotGltf(other)),
+    }
 }
 
 /// The GLB (binary glTF) of `bvh`.

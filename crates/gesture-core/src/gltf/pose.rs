@@ -173,7 +173,7 @@ impl Pose {
 }
 
 /// `k · frame_time` seconds for every frame, in `f32`, checked to increase strictly.
-fn keyframe_times(frame_time: f64, frames: usize) -> Result<Vec<f32>, GltfError> {
+pub(crate) fn keyframe_times(frame_time: f64, frames: usize) -> Result<Vec<f32>, GltfError> {
     if !(frame_time.is_finite() && frame_time > 0.0) {
         return Err(GltfError::FrameRate { frame_time });
     }

@@ -131,11 +131,7 @@ pub enum WriteError {
 /// The `.glb` or `.gltf` bytes of a motion's BVH ([`super::bvh::to_bvh`]) with the default
 /// options (centimetres to metres).
 fn gltf_bytes(format: Format, bvh: &crate::bvh::Bvh) -> Result<Vec<u8>, GltfError> {
-    let options = GltfOptions::default();
-    match format {
-        Format::Gltf => crate::gltf::bvh_to_gltf(bvh, &options),
-        _ => crate::gltf::bvh_to_glb(bvh, &options),
-    }
+    crate::gltf::encode(bvh, format, &GltfOptions::default())
 }
 
 /// Why a motion could not be saved.

@@ -9,9 +9,20 @@ use std::collections::BTreeMap;
 pub(crate) struct Tree<'a> {
     pub names: &'a [String],
     pub parents: &'a [Option<usize>],
+    /// Per joint, a humanoid bone name the conventions read instead of the joint's name (a
+    /// VRM's humanoid map); empty where there is none.
+    pub aliases: &'a [Option<String>],
 }
 
 impl Tree<'_> {
+    /// The name the naming conventions read for joint `j`: its alias, else its name.
+    fn seen_name(&self, j: usize) -> &str {
+        match self.aliases.get(j) {
+            Some(Some(alias)) => alias,
+            _ => &self.names[j],
+        }
+    }
+
     /// `a` is `d` or one of its ancestors.
     fn is_ancestor(&self, a: usize, d: usize) -> bool {
         let mut k = Some(d);
@@ -45,7 +56,9 @@ impl Tree<'_> {
 /// where there is one), the first neck joint `neck`; other spine and neck joints are chain
 /// joints and get no key.
 pub(crate) fn keys(tree: &Tree) -> Vec<Option<String>> {
-    let parsed: Vec<Option<Named>> = tree.names.iter().map(|n| names::parse(n)).collect();
+    let parsed: Vec<Option<Named>> = (0..tree.names.len())
+        .map(|j| names::parse(tree.seen_name(j)))
+        .collect();
     let mut keys: Vec<Option<String>> = vec![None; parsed.len()];
     let mut torso: Vec<(u32, usize)> = Vec::new();
     let mut necks: Vec<(u32, usize)> = Vec::new();
@@ -122,12 +135,9 @@ pub(crate) fn anchors(
         .all(|t| placed_below(target, &pairs, t));
     if placed < 2 || !root_placed {
         let unnamed = |tree: &Tree, keys: &[Option<String>]| -> Vec<String> {
-            tree.names
-                .iter()
-                .zip(keys)
-                .zip(tree.names.iter().map(|n| names::parse(n)))
-                .filter(|((_, k), p)| k.is_none() && p.is_none())
-                .map(|((n, _), _)| n.clone())
+            (0..tree.names.len())
+                .filter(|&j| keys[j].is_none() && names::parse(tree.seen_name(j)).is_none())
+                .map(|j| tree.names[j].clone())
                 .collect()
         };
         return Err(RigError::Unmapped {
@@ -182,10 +192,12 @@ mod tests {
         let t = Tree {
             names: &tn,
             parents: &tp,
+            aliases: &[],
         };
         let s = Tree {
             names: &sn,
             parents: &sp,
+            aliases: &[],
         };
         let pairs = anchors(&t, &s, None).unwrap();
         assert_eq!(
@@ -199,6 +211,7 @@ mod tests {
         let b = Tree {
             names: &bn,
             parents: &bp,
+            aliases: &[],
         };
         let e = anchors(&b, &s, None).unwrap_err();
         assert!(
@@ -214,5 +227,17 @@ mod tests {
         );
         map.insert("leg".to_string(), "Hips".to_string());
         assert!(matches!(anchors(&b, &s, Some(&map)), Err(RigError::Map(_))));
+
+        // Humanoid bone names (a VRM's map) pair joints whose own names say nothing.
+        let aliases = ["hips", "spine", "chest"].map(|a| Some(a.to_string()));
+        let v = Tree {
+            names: &bn,
+            parents: &bp,
+            aliases: &aliases,
+        };
+        assert_eq!(
+            anchors(&v, &s, None).unwrap(),
+            vec![Some(0), Some(1), Some(2)]
+        );
     }
 }

@@ -12,18 +12,26 @@
 //!   A joint several paired bones leave (chest, hands) takes the rotation that fits them all
 //!   best. Rig joints with nothing paired below them (legs when the motion has none, eyes,
 //!   finger tips) keep their rest rotation.
+//! - **glTF, GLB and VRM rigs** ([`gltf_in`], [`vrm`], [`gltf_out`]): the skins' joints are the
+//!   skeleton, a VRM's humanoid map names its bones, and the motion is written back into the
+//!   user's own file as its first animation, everything else in the file kept.
 //! - **The root** moves as the motion's root, scaled by the ratio of the two skeletons' sizes
 //!   (their paired bones' lengths), or stays in place ([`RetargetOptions::in_place`]).
 
+mod gltf_file;
+mod gltf_in;
+mod gltf_out;
 mod map;
 mod names;
 mod onto;
+mod vrm;
 
 use crate::bvh::{Bvh, BvhError};
 use crate::motion::{Format, Motion, MotionError};
 use crate::retarget::RetargetError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// What can go wrong while retargeting.
 #[derive(Debug, thiserror::Error)]
@@ -37,8 +45,16 @@ pub enum RigError {
         /// The reader's error.
         source: BvhError,
     },
+    /// A glTF, GLB or VRM rig file could not be read, or is no skeleton.
+    #[error("cannot use {} as a rig: {reason}", path.display())]
+    Gltf {
+        /// The rig file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The rig file is of a kind not read as a rig.
-    #[error("{}: rigs are read from BVH files (.bvh)", path.display())]
+    #[error("{}: rigs are read from .bvh, .glb, .gltf or .vrm files", path.display())]
     Kind {
         /// The rig file.
         path: PathBuf,
@@ -87,7 +103,7 @@ pub enum RigError {
     Output(#[from] crate::output::OutputError),
     /// The animated rig could not be written as glTF.
     #[error(transparent)]
-    Gltf(#[from] crate::gltf::GltfError),
+    GltfOutput(#[from] crate::gltf::GltfError),
 }
 
 impl RigError {
@@ -120,18 +136,37 @@ fn list(names: &[String]) -> String {
 #[derive(Debug, Clone)]
 pub struct Rig {
     bvh: Bvh,
+    /// Per joint, the humanoid bone name of a VRM's map (empty for other rigs).
+    aliases: Vec<Option<String>>,
+    /// The file, for a glTF rig.
+    gltf: Option<Arc<gltf_in::GltfRig>>,
 }
 
 impl Rig {
-    /// The rig of a BVH file: its hierarchy and offsets (the rest pose is all rotations zero);
-    /// its root stands where the first frame puts it (where the file has frames).
+    /// The rig of a file. A BVH: its hierarchy and offsets (the rest pose is all rotations
+    /// zero); its root stands where the first frame puts it (where the file has frames). A
+    /// glTF (`.glb`, `.vrm`, `.gltf`): the skins' joints at the nodes' rest pose, a VRM's
+    /// humanoid map naming its bones ([`gltf_in`]).
     pub fn read(path: &Path) -> Result<Rig, RigError> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase);
-        if ext.as_deref() != Some("bvh") {
-            return Err(RigError::Kind { path: path.into() });
+        match ext.as_deref() {
+            Some("bvh") => {}
+            Some("glb" | "gltf" | "vrm") => {
+                let (bvh, aliases, gltf) =
+                    gltf_in::read(path).map_err(|reason| RigError::Gltf {
+                        path: path.into(),
+                        reason,
+                    })?;
+                return Ok(Rig {
+                    bvh,
+                    aliases,
+                    gltf: Some(Arc::new(gltf)),
+                });
+            }
+            _ => return Err(RigError::Kind { path: path.into() }),
         }
         let bvh = crate::bvh::read_file(path).map_err(|source| RigError::Read {
             path: path.into(),
@@ -148,7 +183,11 @@ impl Rig {
                 "it has {real} joint(s), a rig needs at least two"
             )));
         }
-        Ok(Rig { bvh })
+        Ok(Rig {
+            bvh,
+            aliases: Vec::new(),
+            gltf: None,
+        })
     }
 
     /// The rig's joint names (End Sites included, as `<Parent>_End`), in file order.
@@ -187,6 +226,8 @@ pub struct Retargeted {
     pub pairs: Vec<(String, String)>,
     /// Rig joints that keep their rest rotation (nothing paired below them).
     pub at_rest: Vec<String>,
+    /// The rig's file and whether the root stays in place, for a glTF rig.
+    gltf: Option<(Arc<gltf_in::GltfRig>, bool)>,
 }
 
 impl Retargeted {
@@ -205,24 +246,27 @@ impl Retargeted {
         Ok(crate::output::check_overwrite(path, force)?)
     }
 
-    /// Writes the animated rig to `path`, atomically: BVH, or glTF (GLB or `.gltf`) in metres
-    /// from the rig's centimetres.
+    /// Writes the animated rig to `path`, atomically: BVH (the rig's joints, centimetres), or
+    /// glTF (GLB or `.gltf`): for a glTF rig its own file with the motion as its first
+    /// animation ([`gltf_out`]), for a BVH rig the skeleton with a simple body, in metres.
     pub fn save(&self, path: &Path, force: bool) -> Result<(), RigError> {
         let format = Self::format_of(path)?;
         crate::output::check_overwrite(path, force)?;
-        let options = crate::gltf::GltfOptions::default();
-        match format {
-            Format::Glb => {
-                let bytes = crate::gltf::bvh_to_glb(&self.bvh, &options)?;
-                crate::output::write_bytes(path, &bytes, force)?;
-            }
-            Format::Gltf => {
-                let bytes = crate::gltf::bvh_to_gltf(&self.bvh, &options)?;
-                crate::output::write_bytes(path, &bytes, force)?;
-            }
-            _ => crate::output::write_atomic(path, force, |w| crate::bvh::write_to(&self.bvh, w))?,
+        if format == Format::Bvh {
+            crate::output::write_atomic(path, force, |w| crate::bvh::write_to(&self.bvh, w))?;
+            return Ok(());
         }
+        let bytes = self.gltf_bytes(format)?;
+        crate::output::write_bytes(path, &bytes, force)?;
         Ok(())
+    }
+
+    /// The GLB or `.gltf` bytes [`Retargeted::save`] writes.
+    pub fn gltf_bytes(&self, format: Format) -> Result<Vec<u8>, RigError> {
+        Ok(match &self.gltf {
+            Some((rig, in_place)) => gltf_out::bytes(rig, &self.bvh, format, *in_place)?,
+            None => crate::gltf::encode(&self.bvh, format, &crate::gltf::GltfOptions::default())?,
+        })
     }
 }
 
@@ -232,5 +276,10 @@ pub fn retarget(
     rig: &Rig,
     options: &RetargetOptions,
 ) -> Result<Retargeted, RigError> {
-    onto::retarget(motion, &rig.bvh, options)
+    let mut done = onto::retarget(motion, &rig.bvh, &rig.aliases, options)?;
+    done.gltf = rig.gltf.clone().map(|g| (g, options.in_place));
+    Ok(done)
 }
+
+#[cfg(test)]
+mod gltf_tests;

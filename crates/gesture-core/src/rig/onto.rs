@@ -26,6 +26,7 @@ enum Place {
 pub(crate) fn retarget(
     motion: &Motion,
     rig: &Bvh,
+    aliases: &[Option<String>],
     options: &RetargetOptions,
 ) -> Result<Retargeted, RigError> {
     let snames = motion.names().ok_or(MotionError::Missing("joint names"))?;
@@ -37,10 +38,12 @@ pub(crate) fn retarget(
     let target = Tree {
         names: &tnames,
         parents: &tparents,
+        aliases,
     };
     let source = Tree {
         names: snames,
         parents: sparents,
+        aliases: &[],
     };
     let pairs = map::anchors(&target, &source, options.map.as_ref())?;
     let n = joints.len();
@@ -204,6 +207,7 @@ pub(crate) fn retarget(
         bvh,
         pairs: paired,
         at_rest,
+        gltf: None,
     })
 }
 
