@@ -300,7 +300,10 @@ def test_a_rig_that_is_not_a_skeleton_is_refused(tmp_path: Path) -> None:
                    "Frame Time: 0.05\n0 0 0\n")
     glb = tmp_path / "avatar.glb"
     glb.write_bytes(b"glTF")
-    for rig, message in [(one, "the rig is not a skeleton"), (glb, "rigs are read from BVH")]:
+    fbx = tmp_path / "avatar.fbx"
+    fbx.write_bytes(b"Kaydara FBX Binary")
+    for rig, message in [(one, "the rig is not a skeleton"), (glb, "avatar.glb as a rig: malformed GLB"),
+                         (fbx, "rigs are read from .bvh, .glb, .gltf or .vrm files")]:
         proc = run("generate", str(TRINITY), "--rig", str(rig), "-o", str(tmp_path / "x.bvh"))
         assert proc.returncode != 0 and message in proc.stderr, proc.stderr
         assert not (tmp_path / "x.bvh").exists()

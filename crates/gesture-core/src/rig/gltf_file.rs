@@ -32,8 +32,13 @@ pub(crate) fn parse_glb(bytes: &[u8]) -> Result<(Value, Option<Vec<u8>>), String
             .ok_or_else(|| bad("a chunk runs past the end"))?;
         match kind {
             0x4E4F_534A if json.is_none() => {
+                // Padding is spaces; some writers pad with zeros.
+                let end = body
+                    .iter()
+                    .rposition(|&c| c != 0 && c != b' ')
+                    .map_or(0, |k| k + 1);
                 json = Some(
-                    serde_json::from_slice::<Value>(body)
+                    serde_json::from_slice::<Value>(&body[..end])
                         .map_err(|e| bad(&format!("its JSON chunk: {e}")))?,
                 );
             }

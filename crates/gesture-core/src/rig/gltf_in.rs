@@ -51,7 +51,7 @@ impl Xf {
     }
 
     /// The point `p` (world) in this transform's local frame.
-    pub fn to_local(&self, p: &Vec3) -> Vec3 {
+    pub fn local_point(&self, p: &Vec3) -> Vec3 {
         let d = rotation::sub(p, &self.t);
         let r_t = transpose(&self.r);
         rotation::scale(&rotation::apply(&r_t, &d), 1.0 / self.s)
@@ -121,10 +121,13 @@ pub(crate) struct GltfRig {
 /// Why a glTF file cannot be a rig (the caller names the file).
 pub(crate) type Reason = String;
 
+/// Per joint, its VRM humanoid bone name, if any.
+pub(crate) type Aliases = Vec<Option<String>>;
+
 /// Reads `path` (`.glb`, `.vrm` or `.gltf`): the BVH-equivalent skeleton (one frame: the rest
 /// pose), the VRM humanoid bone name of every joint where the file has a humanoid map, and the
 /// rig.
-pub(crate) fn read(path: &Path) -> Result<(Bvh, Vec<Option<String>>, GltfRig), Reason> {
+pub(crate) fn read(path: &Path) -> Result<(Bvh, Aliases, GltfRig), Reason> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read it: {e}"))?;
     let (json, chunk) = if bytes.starts_with(b"glTF") {
         let (json, bin) = gltf_file::parse_glb(&bytes)?;
@@ -199,7 +202,7 @@ fn local_of(node: &gltf_json::Node, i: usize) -> Result<Xf, Reason> {
 fn skeleton(
     doc: &gltf_json::Root,
     humanoid: &[Option<String>],
-) -> Result<(Vec<RigJoint>, Bvh, Vec<Option<String>>), Reason> {
+) -> Result<(Vec<RigJoint>, Bvh, Aliases), Reason> {
     let n = doc.nodes.len();
     let mut parent: Vec<Option<usize>> = vec![None; n];
     for (i, node) in doc.nodes.iter().enumerate() {

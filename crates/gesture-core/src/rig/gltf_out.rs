@@ -83,7 +83,7 @@ pub(crate) fn bytes(
                 root_moves.push(if in_place {
                     rj.local.t
                 } else {
-                    rj.parent_world.to_local(&position.map(|v| v * 0.01))
+                    rj.parent_world.local_point(&position.map(|v| v * 0.01))
                 });
             }
         }
