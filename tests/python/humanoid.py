@@ -143,8 +143,15 @@ def _quat(r: Rotation) -> list[float]:
     return [float(c) for c in r.as_quat()]  # [x, y, z, w]
 
 
-def build(vrm: bool = False, skin: bool = True) -> tuple[dict, bytes]:
-    """The humanoid's glTF JSON and binary buffer."""
+def vrm0_name(bone: str) -> str:
+    """VRM 0.x's name of a VRM 1.0 bone (its thumbs are Proximal, Intermediate, Distal)."""
+    return bone.replace("ThumbProximal", "ThumbIntermediate").replace("ThumbMetacarpal", "ThumbProximal")
+
+
+def build(vrm: bool = False, skin: bool = True, vrm0: bool = False) -> tuple[dict, bytes]:
+    """The humanoid's glTF JSON and binary buffer (`vrm`: `bone_NN` names and a VRM 1.0
+    humanoid map; `vrm0`: the same with a VRM 0.x map)."""
+    vrm = vrm or vrm0
     pos = rest_world()
     rot = _rest_rotations(pos)
     names = [f"bone_{k:02d}" for k in range(len(JOINTS))] if vrm else MIXAMO_NAMES
@@ -237,7 +244,11 @@ def build(vrm: bool = False, skin: bool = True) -> tuple[dict, bytes]:
     out = b.accessor(wave, "VEC4")
     doc["animations"] = [{"name": "wave", "channels": [{"sampler": 0, "target": {"node": fore, "path": "rotation"}}],
                           "samplers": [{"input": times, "output": out, "interpolation": "LINEAR"}]}]
-    if vrm:
+    if vrm0:
+        doc["extensionsUsed"] = ["VRM"]
+        doc["extensions"] = {"VRM": {"specVersion": "0.0", "humanoid": {"humanBones": [
+            {"bone": vrm0_name(n), "node": k, "useDefaultValues": True} for k, n in enumerate(VRM_NAMES)]}}}
+    elif vrm:
         doc["extensionsUsed"] = ["VRMC_vrm"]
         doc["extensions"] = {"VRMC_vrm": {
             "specVersion": "1.0",

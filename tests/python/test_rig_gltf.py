@@ -37,13 +37,14 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> dict:
     d = tmp_path_factory.mktemp("rig_gltf")
     glb = hum.write_glb(d / "humanoid.glb", *hum.build())
     vrm = hum.write_glb(d / "humanoid.vrm", *hum.build(vrm=True))
+    vrm0 = hum.write_glb(d / "humanoid0.vrm", *hum.build(vrm0=True))
     proc = run("generate", TRINITY, "-o", d / "src.npy")
     assert proc.returncode == 0, proc.stderr
     side = json.loads((d / "src.json").read_text())
     src = np.load(d / "src.npy").astype(np.float64)
     out = {"dir": d, "glb": glb, "vrm": vrm, "src_names": side["joints"],
            "src": src.reshape(len(src), len(side["joints"]), 3)}
-    for name, rig in (("out.glb", glb), ("out.gltf", glb), ("vrm_out.glb", vrm)):
+    for name, rig in (("out.glb", glb), ("out.gltf", glb), ("vrm_out.glb", vrm), ("vrm0_out.glb", vrm0)):
         proc = run("generate", TRINITY, "--rig", rig, "-o", d / name)
         assert proc.returncode == 0, proc.stderr
     return out
@@ -79,7 +80,7 @@ def check_directions(label: str, path: Path, work: dict) -> None:
     assert len(one) > 0 and one.mean() < 2.0 and np.percentile(one, 99) < 5.0
 
 
-@pytest.mark.parametrize("name", ["out.glb", "out.gltf", "vrm_out.glb"])
+@pytest.mark.parametrize("name", ["out.glb", "out.gltf", "vrm_out.glb", "vrm0_out.glb"])
 def test_bones_point_the_models_way(work: dict, name: str) -> None:
     check_directions(name, work["dir"] / name, work)
 
@@ -99,9 +100,9 @@ def test_unpaired_joints_stay_at_rest(work: dict, name: str) -> None:
     assert np.ptp(ev["rotation"][:, k], axis=0).max() > 0.05
 
 
-@pytest.mark.parametrize("name", ["out.glb", "out.gltf", "vrm_out.glb"])
+@pytest.mark.parametrize("name", ["out.glb", "out.gltf", "vrm_out.glb", "vrm0_out.glb"])
 def test_the_users_file_is_kept(work: dict, name: str) -> None:
-    src, src_bin = hum.build(vrm=name.startswith("vrm"))
+    src, src_bin = hum.build(vrm=name.startswith("vrm"), vrm0=name.startswith("vrm0"))
     doc, binary = hum.read_gltf(work["dir"] / name)
     for key in ("meshes", "materials", "textures", "samplers", "images", "skins", "nodes",
                 "scenes", "scene"):
@@ -131,7 +132,7 @@ def test_the_users_file_is_kept(work: dict, name: str) -> None:
     assert all(s["interpolation"] == "LINEAR" for s in gesture["samplers"])
 
 
-@pytest.mark.parametrize("name", ["out.glb", "out.gltf"])
+@pytest.mark.parametrize("name", ["out.glb", "out.gltf", "vrm_out.glb", "vrm0_out.glb"])
 def test_validator_finds_no_error(work: dict, name: str, tmp_path: Path) -> None:
     from test_gltf import validate
 

@@ -139,9 +139,38 @@ pub(crate) fn gather(
             let base = *bases
                 .get(b)
                 .ok_or_else(|| format!("bufferView {k} names a missing buffer"))?;
-            let offset = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) as usize;
-            v["buffer"] = Value::from(0);
-            v["byteOffset"] = Value::from(base + offset);
+            let offset = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
+            let rebased = (base as u64)
+                .checked_add(offset)
+                .ok_or_else(|| format!("bufferView {k} has an impossible byteOffset"))?;
+            let view = v
+                .as_object_mut()
+                .ok_or_else(|| format!("bufferView {k} is not an object"))?;
+            view.insert("buffer".into(), Value::from(0));
+            view.insert("byteOffset".into(), Value::from(rebased));
+            // EXT_meshopt_compression names the buffer of its compressed data too.
+            if let Some(meshopt) = view
+                .get_mut("extensions")
+                .and_then(|e| e.get_mut("EXT_meshopt_compression"))
+                .and_then(Value::as_object_mut)
+            {
+                let b = meshopt
+                    .get("buffer")
+                    .and_then(Value::as_u64)
+                    .unwrap_or(u64::MAX);
+                let base = *bases.get(b as usize).ok_or_else(|| {
+                    format!("bufferView {k}'s meshopt data names a missing buffer")
+                })?;
+                let offset = meshopt
+                    .get("byteOffset")
+                    .and_then(Value::as_u64)
+                    .unwrap_or(0);
+                meshopt.insert("buffer".into(), Value::from(0));
+                meshopt.insert(
+                    "byteOffset".into(),
+                    Value::from(base as u64 + offset.min(u64::MAX / 2)),
+                );
+            }
         }
     }
     let mut new_views = Vec::new();
