@@ -239,3 +239,23 @@ fn a_glb_round_trips_with_one_buffer() {
     assert_eq!(out["buffers"][0]["byteLength"].as_u64(), Some(bin_len));
     assert_eq!(out["buffers"].as_array().map(Vec::len), Some(1));
 }
+
+#[test]
+fn the_largest_joint_tree_is_the_rig() {
+    let dir = tempfile::tempdir().expect("dir");
+    let mut json = rig_json();
+    json["nodes"][0]["children"] = json!([1, 4]);
+    let nodes = json["nodes"].as_array_mut().expect("nodes");
+    nodes.push(json!({"name": "prop", "translation": [5.0, 0.0, 0.0], "children": [5]}));
+    nodes.push(json!({"name": "prop_tip", "translation": [0.0, 3.0, 0.0]}));
+    json["skins"] = json!([{"joints": [4, 5]}, {"joints": [1, 2, 3]}]);
+    let (bvh, _, rig) = gltf_in::read(&write(dir.path(), "two.gltf", &json)).expect("read");
+    assert_eq!(
+        bvh.skeleton.names(),
+        vec!["mixamorig:Hips", "Spine", "Head"]
+    );
+    assert_eq!(
+        rig.joints.iter().map(|j| j.node).collect::<Vec<_>>(),
+        vec![1, 2, 3]
+    );
+}
