@@ -24,11 +24,16 @@ command -v blender >/dev/null || (apt-get update && apt-get install -y --no-inst
 # system python3); Debian's blender package only recommends it.
 blender -b --factory-startup -noaudio --python-exit-code 1 --python-expr "import numpy" >/dev/null 2>&1 \
   || (apt-get update && apt-get install -y --no-install-recommends python3-numpy)
-# The Khronos glTF validator (npm gltf-validator) for tests/python/test_gltf.py, in the ignored
-# target/node; it needs Node.js and npm.
+# npm packages in the ignored target/node (Node.js and npm needed): the Khronos glTF validator
+# for tests/python/test_gltf.py and test_vrma.py; three.js, three-vrm and three-vrm-animation for
+# tests/python/test_threejs.py and test_vrma.py (run in headless Chromium). One npm command for
+# all: with --no-save a later install would remove the packages of an earlier one.
 command -v npm >/dev/null || (apt-get update && apt-get install -y --no-install-recommends nodejs npm)
-[ -d target/node/node_modules/gltf-validator ] \
-  || npm install --prefix target/node --no-save --no-audit --no-fund gltf-validator@2.0.0-dev.3.10
+npm_packages="gltf-validator@2.0.0-dev.3.10 three@0.180.0 @pixiv/three-vrm@3.5.5 @pixiv/three-vrm-animation@3.5.5"
+for p in $npm_packages; do
+  [ -d "target/node/node_modules/${p%@*}" ] || { npm install --prefix target/node --no-save \
+    --no-audit --no-fund $npm_packages; break; }
+done
 # `gesture-cli render` encodes MP4 with ffmpeg (tests decode with ffprobe); `view` is tested in
 # headless Chromium through Debian's chromedriver.
 command -v ffmpeg >/dev/null || (apt-get update && apt-get install -y --no-install-recommends ffmpeg)

@@ -115,10 +115,30 @@ pub fn run(args: MotionArgs) -> Result<()> {
         let capture = capture::load(&args.input, &options)?;
         return target.write(&capture.motion, &args.output, args.force);
     }
+    if Format::from_path(&args.output) == Some(Format::Vrma) {
+        return run_vrma(&args, &options);
+    }
     // Every output is checked before the file is read.
     capture::check_outputs(&args.output, args.bvh_out.as_deref(), args.force)?;
     let capture = capture::load(&args.input, &options)?;
     capture.save(&args.output, args.bvh_out.as_deref(), args.force)?;
+    Ok(())
+}
+
+/// `gesture-cli motion in.bvh -o out.vrma`: the capture's (processed) joint positions as VRM
+/// Animation, retargeted onto a VRM humanoid.
+fn run_vrma(args: &MotionArgs, options: &CaptureOptions) -> Result<()> {
+    if args.bvh_out.is_some() || args.velocities {
+        return Err(usage(
+            "--bvh-out and --velocities do not apply to a .vrma output (it holds the motion on a \
+             VRM humanoid)",
+        ));
+    }
+    gesture_core::output::check_output(&args.output, args.force)?;
+    let capture = capture::load(&args.input, options)?;
+    capture
+        .motion
+        .save(&args.output, Some(Format::Vrma), args.force)?;
     Ok(())
 }
 

@@ -202,6 +202,8 @@ fn content_type(format: Format) -> &'static str {
         Format::Json => "application/json",
         Format::Glb => "model/gltf-binary",
         Format::Gltf => "model/gltf+json",
+        // A VRMA is a GLB (VRM Animation has no media type of its own).
+        Format::Vrma => "model/gltf-binary",
         _ => "application/octet-stream",
     }
 }

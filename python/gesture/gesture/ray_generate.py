@@ -27,7 +27,7 @@ from typing import Any
 #: Audio files taken from INPUT_DIR, as `gesture-cli generate` takes them from a directory.
 AUDIO_SUFFIXES = (".wav", ".flac", ".mp3", ".ogg", ".oga", ".m4a", ".mp4", ".aac", ".mkv",
                   ".webm", ".aif", ".aiff")
-FORMATS = ("bvh", "npy", "csv", "json", "glb", "gltf")
+FORMATS = ("bvh", "npy", "csv", "json", "glb", "gltf", "vrma")
 
 
 @dataclass

@@ -142,8 +142,13 @@ fn json_numbers(values: &[f64]) -> Value {
 }
 
 /// The GLB of a document whose buffer 0 is `bin`.
-pub(super) fn glb(root: &Root, mut bin: Vec<u8>) -> Result<Vec<u8>, GltfError> {
-    let mut json = root.to_vec()?;
+pub(super) fn glb(root: &Root, bin: Vec<u8>) -> Result<Vec<u8>, GltfError> {
+    glb_of_json(root.to_vec()?, bin)
+}
+
+/// The GLB of a serialised document whose buffer 0 is `bin` (for documents with extensions
+/// the typed [`Root`] does not hold).
+pub(super) fn glb_of_json(mut json: Vec<u8>, mut bin: Vec<u8>) -> Result<Vec<u8>, GltfError> {
     while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }

@@ -14,17 +14,22 @@
 //! ([`GltfOptions::unit_scale`], 0.01 by default). Rotations follow [`crate::fk`] exactly: the
 //! local rotation of a joint is the product of its rotation channels in file order, and position
 //! channels replace the matching components of the joint's offset.
+//!
+//! [`motion_to_vrma`] writes motion as VRM Animation (`.vrma`): the motion retargeted onto a
+//! VRM humanoid in the T-pose, with the `VRMC_vrm_animation` extension naming its bones.
 
 mod container;
 mod document;
 mod mesh;
 mod pose;
+mod vrma;
 
 use crate::bvh::Bvh;
 use std::io::Write;
 use thiserror::Error;
 
 pub use pose::{continue_hemisphere, quaternion_from_matrix};
+pub use vrma::{motion_to_vrma, VrmaError};
 
 /// What the glTF writer does with a BVH.
 #[derive(Debug, Clone, PartialEq)]

@@ -2,7 +2,7 @@
 
 use super::bvh::ToBvhError;
 use super::{npy, Motion};
-use crate::gltf::{GltfError, GltfOptions};
+use crate::gltf::{GltfError, GltfOptions, VrmaError};
 use crate::output::{check_overwrite, write_atomic, OutputError};
 use std::path::{Path, PathBuf};
 
@@ -23,21 +23,25 @@ pub enum Format {
     Glb,
     /// glTF 2.0 JSON with its buffer embedded as base64 ([`crate::gltf`]).
     Gltf,
+    /// VRM Animation: a GLB with the `VRMC_vrm_animation` extension, the motion on a VRM
+    /// humanoid in the T-pose, for any VRM avatar ([`crate::gltf::motion_to_vrma`]).
+    Vrma,
 }
 
 impl Format {
     /// Every format, in the order help texts list them.
-    pub const ALL: [Format; 6] = [
+    pub const ALL: [Format; 7] = [
         Format::Bvh,
         Format::Npy,
         Format::Csv,
         Format::Json,
         Format::Glb,
         Format::Gltf,
+        Format::Vrma,
     ];
 
-    /// Every format's name, as help texts and errors list them (`bvh, npy, …, glb or gltf`).
-    pub const NAMES: &'static str = "bvh, npy, csv, json, glb or gltf";
+    /// Every format's name, as help texts and errors list them (`bvh, npy, …, gltf or vrma`).
+    pub const NAMES: &'static str = "bvh, npy, csv, json, glb, gltf or vrma";
 
     /// The format's name, which is also its file extension.
     pub fn extension(self) -> &'static str {
@@ -48,6 +52,7 @@ impl Format {
             Format::Json => "json",
             Format::Glb => "glb",
             Format::Gltf => "gltf",
+            Format::Vrma => "vrma",
         }
     }
 
@@ -67,6 +72,7 @@ impl Format {
             Format::Glb | Format::Gltf => {
                 w.write_all(&gltf_bytes(self, &super::bvh::to_bvh(motion)?)?)?
             }
+            Format::Vrma => w.write_all(&crate::gltf::motion_to_vrma(motion)?)?,
         }
         Ok(())
     }
@@ -126,6 +132,9 @@ pub enum WriteError {
     /// The motion's BVH cannot be written as glTF.
     #[error(transparent)]
     Gltf(#[from] GltfError),
+    /// The motion cannot be written as VRM Animation.
+    #[error(transparent)]
+    Vrma(#[from] VrmaError),
 }
 
 /// The `.glb` or `.gltf` bytes of a motion's BVH ([`super::bvh::to_bvh`]) with the default
@@ -173,6 +182,9 @@ pub enum SaveError {
     /// The motion's BVH cannot be written as glTF.
     #[error(transparent)]
     Gltf(#[from] GltfError),
+    /// The motion cannot be written as VRM Animation.
+    #[error(transparent)]
+    Vrma(#[from] VrmaError),
 }
 
 impl SaveError {
@@ -218,6 +230,10 @@ pub(crate) fn save(
         // Likewise the glTF is made in memory first.
         Format::Glb | Format::Gltf => {
             let bytes = gltf_bytes(format, &super::bvh::to_bvh(motion)?)?;
+            write_atomic(path, force, |w| std::io::Write::write_all(w, &bytes))?;
+        }
+        Format::Vrma => {
+            let bytes = crate::gltf::motion_to_vrma(motion)?;
             write_atomic(path, force, |w| std::io::Write::write_all(w, &bytes))?;
         }
         _ => write_atomic(path, force, |w| format.write_to(motion, w))?,

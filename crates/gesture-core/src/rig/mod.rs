@@ -15,7 +15,7 @@
 //! - **The root** moves as the motion's root, scaled by the ratio of the two skeletons' sizes
 //!   (their paired bones' lengths), or stays in place ([`RetargetOptions::in_place`]).
 
-mod map;
+pub(crate) mod map;
 mod names;
 mod onto;
 
