@@ -1,7 +1,8 @@
 """VRM Animation output (`gesture-cli generate speech.wav -o x.vrma`, `gesture-cli motion
 take.bvh -o x.vrma`), checked against the VRMC_vrm_animation 1.0 spec and two real clients:
 
-- the Khronos glTF validator reports no error;
+- the Khronos glTF validator reports no error and no warning (its infos: it does not know the
+  VRMC_vrm_animation extension, and the chains' last bones are nodes without children);
 - the extension names human bones whose nodes exist, with the hierarchy the VRM spec gives
   (hips the root, every bone under its spec parent), and the rest pose is the VRM T-pose
   facing +Z (NumPy forward kinematics of the nodes);
@@ -122,7 +123,16 @@ def human_bones(doc: dict) -> dict[str, int]:
 @pytest.mark.parametrize("which", ["generate", "motion"])
 def test_validator_accepts_vrma(files: dict, which: str, tmp_path: Path) -> None:
     report = validate(files[which][0], tmp_path)
-    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:10]
+    issues = report["issues"]
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:10]
+    # Its remarks (infos): it does not know the VRM extension, and the last bones of the chains
+    # (head, finger tips, toes: animated, but with no child or mesh) are "empty" nodes.
+    doc, _ = glb.read(files[which][0])
+    leaves = {f"/nodes/{n}" for n in human_bones(doc).values() if not doc["nodes"][n].get("children")}
+    codes = [(m["code"], m.get("pointer")) for m in issues["messages"]]
+    assert codes[0] == ("UNSUPPORTED_EXTENSION", "/extensionsUsed/0"), codes
+    assert {c for c, _ in codes[1:]} <= {"NODE_EMPTY"}, codes
+    assert {p for _, p in codes[1:]} == leaves, codes
 
 
 @pytest.mark.parametrize("which", ["generate", "motion"])
@@ -180,8 +190,7 @@ def test_human_bones_hierarchy_and_t_pose(files: dict, which: str) -> None:
             assert err < 1.0, (a, b, axis, err)
     # Facing +Z: the toes and the thumbs point forward, the feet stand on the ground.
     for s in ("left", "right"):
-        assert (p[f"{s}Toes"] - p[f"{s}Foot"])[2] > 0.02 or (
-            pos[0, nodes[bones[f"{s}Toes"]]["children"][0]] - p[f"{s}Toes"])[2] > 0.02
+        assert (p[f"{s}Toes"] - p[f"{s}Foot"])[2] > 0.02
         assert (p[f"{s}ThumbDistal"] - p[f"{s}ThumbMetacarpal"])[2] > 0.01
     assert abs(pos[0, :, 1].min()) < 1e-4, pos[0, :, 1].min()
     height = p["head"][1] - pos[0, :, 1].min()

@@ -25,8 +25,9 @@ pub struct GenerateArgs {
     #[arg(short, long)]
     pub model: Option<PathBuf>,
     /// Output format: bvh, npy (float32 [frames, joints·3] + JSON sidecar), csv, json, glb
-    /// (binary glTF 2.0: skinned skeleton, animation, a simple body) or gltf (the same as JSON
-    /// with an embedded buffer) (default: from the output's extension, else bvh).
+    /// (binary glTF 2.0: skinned skeleton, animation, a simple body), gltf (the same as JSON
+    /// with an embedded buffer) or vrma (VRM Animation, for any VRM avatar) (default: from the
+    /// output's extension, else bvh).
     #[arg(long, value_parser = parse_format)]
     pub format: Option<Format>,
     /// Smoothing, overriding the model's default: none, ma5 (maN, ma:N), euro

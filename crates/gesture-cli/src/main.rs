@@ -50,11 +50,13 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Speech → gestures (BVH, joint positions as npy / csv / json, or glTF 2.0 as glb / gltf).
+    /// Speech → gestures (BVH, joint positions as npy / csv / json, glTF 2.0 as glb / gltf, or
+    /// VRM Animation as vrma).
     Generate(generate_cmd::GenerateArgs),
     /// Compute speech features (MFCC, mel spectrogram, prosody) at the motion frame rate.
     Features(features_cmd::FeaturesArgs),
-    /// BVH motion capture to joint positions (.npy + JSON sidecar), or to glTF 2.0 (.glb / .gltf).
+    /// BVH motion capture to joint positions (.npy + JSON sidecar), to glTF 2.0 (.glb / .gltf) or
+    /// to VRM Animation (.vrma).
     Motion(motion_cmd::MotionArgs),
     /// Compare predicted motion with a reference: APE, speed/acc/jerk, speed-histogram
     /// Hellinger distances, CCA (the paper's Tables 1–3).

@@ -22,7 +22,8 @@ pub struct MotionArgs {
     /// Output `.npy` file; the sidecar goes beside it with extension `.json`. An output named
     /// `.glb` or `.gltf` gets the capture's skeleton and animation as glTF 2.0 instead, in metres
     /// (--units cm, m or mm names the file's unit; --fps, --no-resample and --force apply). With
-    /// --rig: the motion on the rig, as `.bvh`, `.glb` or `.gltf`.
+    /// --rig: the motion on the rig, as `.bvh`, `.glb` or `.gltf`. An output named `.vrma` gets
+    /// the (processed) motion as VRM Animation, on a VRM humanoid.
     #[arg(short, long)]
     pub output: PathBuf,
     /// Output frame rate (uniform resampling, see --resample).

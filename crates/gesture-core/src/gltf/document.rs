@@ -31,10 +31,11 @@ pub(super) fn build(bvh: &Bvh, options: &GltfOptions) -> Result<(Root, Vec<u8>),
         ..Root::default()
     });
     let joints = joint_nodes(&mut b, &pose);
-    let skin = skin(&mut b, &pose, &joints);
+    // The skin only with the body that uses it (without, it would be an unused object).
+    let skin = options.mesh.then(|| skin(&mut b, &pose, &joints));
     animation(&mut b, &pose, &joints, &options.animation_name);
     let mut scene_nodes = vec![joints[0]];
-    if options.mesh {
+    if let Some(skin) = skin {
         if let Some(mesh) = body_mesh(&mut b, &pose) {
             let node = b.root.push(Node {
                 mesh: Some(mesh),

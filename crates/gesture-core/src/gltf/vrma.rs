@@ -249,7 +249,7 @@ pub fn motion_to_vrma(motion: &Motion) -> Result<Vec<u8>, VrmaError> {
         mesh: false,
         animation_name: "motion".into(),
     };
-    let (root, bin) = document::build(&done.bvh, &gltf)?;
+    let (root, bin) = document::build(&without_end_sites(done.bvh)?, &gltf)?;
     let mut human = serde_json::Map::new();
     for b in bones.iter().filter(|b| !b.end_site) {
         let node = root
@@ -270,6 +270,27 @@ pub fn motion_to_vrma(motion: &Motion) -> Result<Vec<u8>, VrmaError> {
     }
     let json = serde_json::to_vec(&doc).map_err(GltfError::from)?;
     Ok(container::glb_of_json(json, bin)?)
+}
+
+/// `bvh` less its End Sites (leaves without channels, so the motion's columns stay): a VRMA
+/// needs the bones alone, and End Sites would be empty nodes.
+fn without_end_sites(bvh: Bvh) -> Result<Bvh, SkeletonError> {
+    let joints = bvh.skeleton.joints();
+    let mut index = vec![None; joints.len()];
+    let mut kept = Vec::new();
+    for (j, joint) in joints.iter().enumerate() {
+        if !joint.end_site {
+            index[j] = Some(kept.len());
+            kept.push(Joint {
+                parent: joint.parent.and_then(|p| index[p]),
+                ..joint.clone()
+            });
+        }
+    }
+    Ok(Bvh {
+        skeleton: Skeleton::new(kept)?,
+        ..bvh
+    })
 }
 
 /// Turns `motion` about the vertical through the origin by the multiple of 90° that makes its
