@@ -109,10 +109,10 @@ def test_health_and_model(server: Server) -> None:
 @pytest.mark.parametrize("audio", speech_files(), ids=lambda p: p.name)
 def test_generate_returns_the_files_the_cli_writes(server: Server, audio: Path, tmp_path: Path) -> None:
     body = audio.read_bytes()
-    for fmt in ("bvh", "npy", "glb"):
+    for fmt in ("bvh", "npy", "glb", "vrma"):
         status, headers, data = server.request("POST", f"/v1/generate?format={fmt}", body)
         assert status == 200, data[:300]
-        if fmt == "glb":
+        if fmt in ("glb", "vrma"):
             assert headers["content-type"] == "model/gltf-binary" and data[:4] == b"glTF"
         out = tmp_path / f"cli.{fmt}"
         run_cli("generate", audio, "-o", out)
