@@ -489,3 +489,23 @@ def test_three_vrm_plays_the_vrma_on_an_avatar(
     assert changed > 300
     logs = webpage.severe(browser)
     assert not logs, logs
+
+
+def test_what_a_vrma_cannot_hold_is_refused_before_any_work(tmp_path: Path) -> None:
+    out = tmp_path / "x.vrma"
+    for args, says in (
+        (["motion", ZEGGS, "-o", out, "--bvh-out", tmp_path / "x.bvh"], "do not apply to a .vrma"),
+        (["generate", TRINITY, "--rig", data_dir() / "bvh" / "misc" / "mixamo_rig.bvh", "-o", out],
+         "motion on a rig is written as .bvh, .glb or .gltf"),
+    ):
+        proc = run_cli(*args, check=False)
+        assert proc.returncode == 2 and says in proc.stderr, proc.stderr
+        assert not out.exists() and not (tmp_path / "x.bvh").exists()
+    # An existing output is kept unless --force; --format vrma names the format.
+    out.write_bytes(b"keep")
+    proc = run_cli("motion", ZEGGS, "-o", out, check=False)
+    assert proc.returncode == 2 and "already exists" in proc.stderr and out.read_bytes() == b"keep"
+    other = tmp_path / "speech.anim"
+    run_cli("generate", TRINITY, "--format", "vrma", "-o", other)
+    doc, _ = glb.read(other)
+    assert "VRMC_vrm_animation" in doc["extensions"]
