@@ -23,7 +23,7 @@ use std::collections::BTreeMap;
 use thiserror::Error;
 
 /// The extension's name.
-const EXTENSION: &str = "VRMC_vrm_animation";
+pub(super) const EXTENSION: &str = "VRMC_vrm_animation";
 
 /// Why a motion cannot be written as VRM Animation.
 #[derive(Debug, Error)]
@@ -296,7 +296,7 @@ fn without_end_sites(bvh: Bvh) -> Result<Bvh, SkeletonError> {
 /// Turns `motion` about the vertical through the origin by the multiple of 90° that makes its
 /// character face +Z: the facing is `up × right`, right being from the left to the right upper
 /// arm (or leg, or shoulder) averaged over the frames. Motion without such a pair is kept.
-fn face_plus_z(motion: &mut Motion, mkeys: &[Option<String>]) {
+pub(super) fn face_plus_z(motion: &mut Motion, mkeys: &[Option<String>]) {
     let find = |k: &str| mkeys.iter().position(|m| m.as_deref() == Some(k));
     let pair = ["UpperArm", "UpperLeg", "Shoulder"]
         .iter()
@@ -434,108 +434,4 @@ fn end_site_map(
         }
     }
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::motion::Joint as MotionJoint;
-
-    /// An upper body facing −Z (its right arm at +X), two frames: the left forearm drops.
-    fn motion() -> Motion {
-        let joints: Vec<(&str, Option<usize>, [f64; 3])> = vec![
-            ("Hips", None, [0.0, 100.0, 0.0]),
-            ("Spine", Some(0), [0.0, 20.0, 0.0]),
-            ("Spine1", Some(1), [0.0, 20.0, 0.0]),
-            ("Neck", Some(2), [0.0, 15.0, 0.0]),
-            ("Head", Some(3), [0.0, 10.0, 0.0]),
-            ("LeftShoulder", Some(2), [-3.0, 12.0, 0.0]),
-            ("LeftArm", Some(5), [-12.0, 0.0, 0.0]),
-            ("LeftForeArm", Some(6), [-28.0, 0.0, 0.0]),
-            ("RightShoulder", Some(2), [3.0, 12.0, 0.0]),
-            ("RightArm", Some(8), [12.0, 0.0, 0.0]),
-            ("RightForeArm", Some(9), [28.0, 0.0, 0.0]),
-        ];
-        let n = joints.len();
-        let mut rows = Array2::zeros((2, 3 * n));
-        for f in 0..2 {
-            let mut world = vec![[0.0; 3]; n];
-            for (j, (name, parent, offset)) in joints.iter().enumerate() {
-                let o = if f == 1 && *name == "LeftForeArm" {
-                    [0.0, -28.0, 0.0]
-                } else {
-                    *offset
-                };
-                let base = parent.map_or([0.0; 3], |p| world[p]);
-                world[j] = std::array::from_fn(|a| base[a] + o[a]);
-                for a in 0..3 {
-                    rows[[f, 3 * j + a]] = world[j][a];
-                }
-            }
-        }
-        let joints: Vec<MotionJoint> = joints
-            .iter()
-            .map(|(name, parent, offset)| MotionJoint {
-                name: name.to_string(),
-                parent: *parent,
-                offset: *offset,
-            })
-            .collect();
-        Motion::on_joints(rows, 20.0, &joints).expect("motion")
-    }
-
-    fn json_chunk(glb: &[u8]) -> Value {
-        let len = u32::from_le_bytes([glb[12], glb[13], glb[14], glb[15]]) as usize;
-        serde_json::from_slice(&glb[20..20 + len]).expect("json")
-    }
-
-    #[test]
-    fn motion_facing_minus_z_is_turned_to_face_plus_z() {
-        let mut m = motion();
-        let names = m.names().expect("names").to_vec();
-        let parents = m.parents().expect("parents").to_vec();
-        let k = keys(&Tree {
-            names: &names,
-            parents: &parents,
-        });
-        face_plus_z(&mut m, &k);
-        // Facing +Z, the character's left arm is at +X.
-        let (l, r) = (6, 9);
-        assert!(m.rows()[[0, 3 * l]] > 10.0 && m.rows()[[0, 3 * r]] < -10.0);
-        // Already facing +Z: kept.
-        let before = m.rows().to_owned();
-        face_plus_z(&mut m, &k);
-        assert_eq!(m.rows(), before.view());
-    }
-
-    #[test]
-    fn vrma_names_its_human_bones_and_animates_them() {
-        let glb = motion_to_vrma(&motion()).expect("vrma");
-        let doc = json_chunk(&glb);
-        assert_eq!(doc["extensionsUsed"], json!([EXTENSION]));
-        let ext = &doc["extensions"][EXTENSION];
-        assert_eq!(ext["specVersion"], "1.0");
-        let bones = ext["humanoid"]["humanBones"].as_object().expect("bones");
-        assert_eq!(bones["hips"]["node"], 0);
-        for (bone, v) in bones {
-            let node = v["node"].as_u64().expect("node") as usize;
-            assert_eq!(doc["nodes"][node]["name"], bone.as_str());
-        }
-        assert!(bones.contains_key("leftThumbMetacarpal") && bones.contains_key("rightToes"));
-        assert!(!bones.keys().any(|b| b.ends_with("_End")));
-        let channels = doc["animations"][0]["channels"]
-            .as_array()
-            .expect("channels");
-        let rotations = channels
-            .iter()
-            .filter(|c| c["target"]["path"] == "rotation")
-            .count();
-        assert_eq!(rotations, bones.len());
-        // The hips stand as high as the legs are long (defaults scaled to the motion).
-        let hips_y = doc["nodes"][0]["translation"][1].as_f64().expect("y");
-        assert!((0.5..1.5).contains(&hips_y), "{hips_y}");
-
-        let m = motion().with_units("furlong");
-        assert!(matches!(motion_to_vrma(&m), Err(VrmaError::Units(_))));
-    }
 }
