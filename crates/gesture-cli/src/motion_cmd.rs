@@ -22,7 +22,8 @@ pub struct MotionArgs {
     /// Output `.npy` file; the sidecar goes beside it with extension `.json`. An output named
     /// `.glb` or `.gltf` gets the capture's skeleton and animation as glTF 2.0 instead, in metres
     /// (--units cm, m or mm names the file's unit; --fps, --no-resample and --force apply). With
-    /// --rig: the motion on the rig, as `.bvh`, `.glb` or `.gltf`.
+    /// --rig: the motion on the rig, as `.bvh`, `.glb` or `.gltf`. An output named `.vrma` gets
+    /// the (processed) motion as VRM Animation, on a VRM humanoid.
     #[arg(short, long)]
     pub output: PathBuf,
     /// Output frame rate (uniform resampling, see --resample).
@@ -115,10 +116,30 @@ pub fn run(args: MotionArgs) -> Result<()> {
         let capture = capture::load(&args.input, &options)?;
         return target.write(&capture.motion, &args.output, args.force);
     }
+    if Format::from_path(&args.output) == Some(Format::Vrma) {
+        return run_vrma(&args, &options);
+    }
     // Every output is checked before the file is read.
     capture::check_outputs(&args.output, args.bvh_out.as_deref(), args.force)?;
     let capture = capture::load(&args.input, &options)?;
     capture.save(&args.output, args.bvh_out.as_deref(), args.force)?;
+    Ok(())
+}
+
+/// `gesture-cli motion in.bvh -o out.vrma`: the capture's (processed) joint positions as VRM
+/// Animation, retargeted onto a VRM humanoid.
+fn run_vrma(args: &MotionArgs, options: &CaptureOptions) -> Result<()> {
+    if args.bvh_out.is_some() || args.velocities {
+        return Err(usage(
+            "--bvh-out and --velocities do not apply to a .vrma output (it holds the motion on a \
+             VRM humanoid)",
+        ));
+    }
+    gesture_core::output::check_output(&args.output, args.force)?;
+    let capture = capture::load(&args.input, options)?;
+    capture
+        .motion
+        .save(&args.output, Some(Format::Vrma), args.force)?;
     Ok(())
 }
 

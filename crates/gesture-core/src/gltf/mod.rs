@@ -14,12 +14,16 @@
 //! ([`GltfOptions::unit_scale`], 0.01 by default). Rotations follow [`crate::fk`] exactly: the
 //! local rotation of a joint is the product of its rotation channels in file order, and position
 //! channels replace the matching components of the joint's offset.
+//!
+//! [`motion_to_vrma`] writes motion as VRM Animation (`.vrma`): the motion retargeted onto a
+//! VRM humanoid in the T-pose, with the `VRMC_vrm_animation` extension naming its bones.
 
 mod container;
 mod document;
 mod mesh;
 mod pose;
 mod take;
+mod vrma;
 
 use crate::bvh::Bvh;
 use std::io::Write;
@@ -29,6 +33,7 @@ pub(crate) use container::glb_bytes;
 pub(crate) use pose::keyframe_times;
 pub use pose::{continue_hemisphere, quaternion_from_matrix};
 pub use take::{take_bytes, unit_scale, TakeError, TakeOptions};
+pub use vrma::{motion_to_vrma, VrmaError};
 
 /// What the glTF writer does with a BVH.
 #[derive(Debug, Clone, PartialEq)]

@@ -21,7 +21,7 @@
 mod gltf_file;
 mod gltf_in;
 mod gltf_out;
-mod map;
+pub(crate) mod map;
 mod names;
 mod onto;
 mod vrm;
