@@ -371,6 +371,7 @@ mod vrma {
         let k = keys(&Tree {
             names: &names,
             parents: &parents,
+            aliases: &[],
         });
         face_plus_z(&mut m, &k);
         // Facing +Z, the character's left arm is at +X.
