@@ -30,7 +30,7 @@ use std::io::Write;
 use thiserror::Error;
 
 pub(crate) use container::glb_bytes;
-pub(crate) use pose::keyframe_times;
+pub(crate) use pose::{channel_pose, keyframe_times, quaternion_matrix};
 pub use pose::{continue_hemisphere, quaternion_from_matrix};
 pub use take::{take_bytes, unit_scale, TakeError, TakeOptions};
 pub use vrma::{motion_to_vrma, VrmaError};

@@ -5,6 +5,63 @@ use super::GltfError;
 use crate::bvh::Bvh;
 use crate::rotation::{self, Mat3};
 
+/// A joint's local rotation and translation in frame `frame` of a BVH's motion (`row`, the
+/// joint's channels from column `first`): the product of its rotation channels in file order,
+/// and its offset with position channels replacing the matching components ([`crate::fk`]'s
+/// meaning).
+pub(crate) fn channel_pose(
+    joint: &crate::skeleton::Joint,
+    row: ndarray::ArrayView1<f64>,
+    first: usize,
+    frame: usize,
+) -> Result<(Mat3, [f64; 3]), GltfError> {
+    let mut m = rotation::IDENTITY;
+    let mut local = joint.offset;
+    for (k, c) in joint.channels.iter().enumerate() {
+        let value = row[first + k];
+        if !value.is_finite() {
+            return Err(GltfError::NonFinite {
+                frame,
+                joint: joint.name.clone(),
+                value,
+            });
+        }
+        if c.is_rotation() {
+            rotation::rotate_right(&mut m, c.axis(), value);
+        } else {
+            local[c.axis()] = value;
+        }
+    }
+    Ok((m, local))
+}
+
+/// The rotation matrix of a quaternion `[x, y, z, w]` (normalised first; `None` for a zero or
+/// non-finite one).
+pub(crate) fn quaternion_matrix(q: [f64; 4]) -> Option<Mat3> {
+    let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+    if !(n.is_finite() && n > 1e-9) {
+        return None;
+    }
+    let [x, y, z, w] = q.map(|c| c / n);
+    Some([
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - z * w),
+            2.0 * (x * z + y * w),
+        ],
+        [
+            2.0 * (x * y + z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - x * w),
+        ],
+        [
+            2.0 * (x * z - y * w),
+            2.0 * (y * z + x * w),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ])
+}
+
 /// The unit quaternion `[x, y, z, w]` of a rotation matrix (Shepperd's method: the largest of
 /// the four squared components is taken from the trace, the others from off-diagonal sums, so no
 /// branch divides by a small number). The sign is the one with `w ≥ 0` where that is decided.
@@ -128,23 +185,7 @@ impl Pose {
             let has_position = j.channels.iter().any(|c| !c.is_rotation());
             let mut moves = Vec::with_capacity(if has_position || i == 0 { frames } else { 0 });
             for (t, row) in bvh.motion.rows().into_iter().enumerate() {
-                let mut m = rotation::IDENTITY;
-                let mut local = j.offset;
-                for (k, c) in j.channels.iter().enumerate() {
-                    let value = row[first + k];
-                    if !value.is_finite() {
-                        return Err(GltfError::NonFinite {
-                            frame: t,
-                            joint: j.name.clone(),
-                            value,
-                        });
-                    }
-                    if c.is_rotation() {
-                        rotation::rotate_right(&mut m, c.axis(), value);
-                    } else {
-                        local[c.axis()] = value;
-                    }
-                }
+                let (m, local) = channel_pose(j, row, first, t)?;
                 let q = quaternion_from_matrix(&m);
                 let q = match quats.last() {
                     Some(prev) => continue_hemisphere(prev, q),

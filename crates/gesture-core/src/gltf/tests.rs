@@ -132,7 +132,7 @@ fn quaternion_of_known_euler_rotations() {
         let q = quaternion_from_matrix(&m);
         let norm: f64 = q.iter().map(|c| c * c).sum();
         assert!((norm - 1.0).abs() < 1e-12);
-        assert_matrix_close(&matrix_of(q), &m);
+        assert_matrix_close(&quaternion_matrix(q).expect("unit quaternion"), &m);
     }
 }
 
@@ -257,7 +257,9 @@ fn node_transforms_reproduce_forward_kinematics_on_real_captures() {
                     .rotations
                     .iter()
                     .find(|(j, _)| *j == i)
-                    .map_or(rotation::IDENTITY, |(_, q)| matrix_of(q[t]));
+                    .map_or(rotation::IDENTITY, |(_, q)| {
+                        quaternion_matrix(q[t]).expect("unit quaternion")
+                    });
                 let (pr, pp) = match pose.parents[i] {
                     Some(p) => (world_r[p], world_p[p]),
                     None => (rotation::IDENTITY, [0.0; 3]),
@@ -273,28 +275,6 @@ fn node_transforms_reproduce_forward_kinematics_on_real_captures() {
         assert!(worst < 1e-6, "{rel}: worst {worst} cm");
         bvh_to_glb(&bvh, &GltfOptions::default()).expect("glb");
     }
-}
-
-/// The rotation matrix of unit quaternion `[x, y, z, w]`.
-fn matrix_of(q: [f64; 4]) -> Mat3 {
-    let [x, y, z, w] = q;
-    [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - z * w),
-            2.0 * (x * z + y * w),
-        ],
-        [
-            2.0 * (x * y + z * w),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - x * w),
-        ],
-        [
-            2.0 * (x * z - y * w),
-            2.0 * (y * z + x * w),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
-    ]
 }
 
 fn assert_matrix_close(a: &Mat3, b: &Mat3) {

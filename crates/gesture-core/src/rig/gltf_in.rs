@@ -16,6 +16,7 @@
 
 use super::{gltf_file, vrm};
 use crate::bvh::Bvh;
+use crate::gltf::quaternion_matrix;
 use crate::rotation::{self, Mat3, Vec3};
 use crate::skeleton::{Channel, Joint, Skeleton};
 use ndarray::Array2;
@@ -66,32 +67,6 @@ pub(crate) fn transpose(m: &Mat3) -> Mat3 {
         }
     }
     t
-}
-
-/// The rotation matrix of a unit quaternion `[x, y, z, w]` (normalised first).
-pub(crate) fn quaternion_matrix(q: [f64; 4]) -> Option<Mat3> {
-    let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
-    if !(n.is_finite() && n > 1e-9) {
-        return None;
-    }
-    let [x, y, z, w] = q.map(|c| c / n);
-    Some([
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - z * w),
-            2.0 * (x * z + y * w),
-        ],
-        [
-            2.0 * (x * y + z * w),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - x * w),
-        ],
-        [
-            2.0 * (x * z - y * w),
-            2.0 * (y * z + x * w),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
-    ])
 }
 
 /// One joint of the rig: its node, and its rest pose in world terms.

@@ -24,7 +24,7 @@
 use super::gltf_file::append;
 use super::gltf_in::{transpose, GltfRig};
 use crate::bvh::Bvh;
-use crate::gltf::{continue_hemisphere, quaternion_from_matrix, GltfError};
+use crate::gltf::{channel_pose, continue_hemisphere, quaternion_from_matrix, GltfError};
 use crate::motion::Format;
 use crate::rotation::{self, Mat3};
 use base64::Engine as _;
@@ -56,23 +56,7 @@ pub(crate) fn bytes(
     let mut root_moves: Vec<[f64; 3]> = Vec::with_capacity(frames);
     for (t, row) in bvh.motion.rows().into_iter().enumerate() {
         for (j, (joint, rj)) in skeleton.joints().iter().zip(&rig.joints).enumerate() {
-            let mut l = rotation::IDENTITY;
-            let mut position = joint.offset;
-            for (k, c) in joint.channels.iter().enumerate() {
-                let value = row[offsets[j] + k];
-                if !value.is_finite() {
-                    return Err(GltfError::NonFinite {
-                        frame: t,
-                        joint: joint.name.clone(),
-                        value,
-                    });
-                }
-                if c.is_rotation() {
-                    rotation::rotate_right(&mut l, c.axis(), value);
-                } else {
-                    position[c.axis()] = value;
-                }
-            }
+            let (l, position) = channel_pose(joint, row, offsets[j], t)?;
             let q = quaternion_from_matrix(&local_rotation(&rj.parent_world.r, &l, &rj.world));
             let q = match rotations[j].last() {
                 Some(prev) => continue_hemisphere(prev, q),

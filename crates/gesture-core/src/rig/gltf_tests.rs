@@ -1,9 +1,10 @@
 //! Tests of glTF rigs: reading the skeleton (world offsets through a scaled, rotated
 //! `Armature`), the refusals, and the written rotations (`q = W_n⁻¹ · L · W`).
 
-use super::gltf_in::{self, quaternion_matrix, Xf};
+use super::gltf_in::{self, Xf};
 use super::gltf_out;
 use crate::bvh::Bvh;
+use crate::gltf::quaternion_matrix;
 use crate::motion::Format;
 use crate::rotation::{self, Vec3};
 use serde_json::{json, Value};
