@@ -6,6 +6,7 @@ use crate::render_cmd::MotionInputs;
 use crate::usage::usage;
 use anyhow::Result;
 use clap::Args;
+use gesture_core::rig::{self, RetargetOptions, Rig};
 use gesture_render::viewer::Page;
 use gesture_render::Scene;
 use std::path::{Path, PathBuf};
@@ -23,6 +24,18 @@ pub struct ViewArgs {
     /// Overwrite an existing output.
     #[arg(long)]
     pub force: bool,
+    /// Draw the motion on this skinned character (.glb, .gltf or .vrm) instead of the stick
+    /// figure: the motion is retargeted onto its skins' joints as `generate --rig` does, and
+    /// the page draws its meshes with WebGL2 (base colours; textures are not drawn). One
+    /// motion only.
+    #[arg(long, value_name = "FILE.glb|.gltf|.vrm")]
+    pub avatar: Option<PathBuf>,
+    /// JSON object pairing the avatar's joint names with the motion's (as generate's).
+    #[arg(long, value_name = "MAP.json", requires = "avatar")]
+    pub rig_map: Option<PathBuf>,
+    /// Keep the avatar's root where it stands instead of moving it with the motion's root.
+    #[arg(long, requires = "avatar")]
+    pub in_place: bool,
 }
 
 /// Runs the command.
@@ -38,9 +51,36 @@ pub fn run(args: ViewArgs) -> Result<()> {
         )));
     }
     check_overwrite(&args.output, args.force)?;
+    let rig = match &args.avatar {
+        Some(path) => {
+            if args.inputs.motions.len() != 1 {
+                return Err(usage(format!(
+                    "--avatar draws one motion, {} were given",
+                    args.inputs.motions.len()
+                )));
+            }
+            let rig = Rig::read(path)?;
+            let map = args.rig_map.as_deref().map(rig::read_map).transpose()?;
+            let options = RetargetOptions {
+                map,
+                in_place: args.in_place,
+            };
+            Some((path, rig, options))
+        }
+        None => None,
+    };
     let scene = args.inputs.load()?;
     let audio = args.inputs.audio.as_deref();
-    write(&scene, audio, &args.output, args.force)?;
+    match &rig {
+        Some((path, rig, options)) => {
+            let on = |e: anyhow::Error| e.context(format!("--avatar {}", path.display()));
+            let done = rig::retarget(&scene.motions[0], rig, options).map_err(|e| on(e.into()))?;
+            let avatar = done.avatar().map_err(|e| on(e.into()))?;
+            let page = Page::avatar(&scene, &avatar, audio)?;
+            write_atomic(&args.output, args.force, |w| Ok(page.write_to(w)?))?;
+        }
+        None => write(&scene, audio, &args.output, args.force)?,
+    }
     eprintln!(
         "{}: {} frames at {} fps ({:.2} s){}",
         args.output.display(),

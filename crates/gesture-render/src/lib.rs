@@ -7,7 +7,8 @@
 //!   [`Format`] chosen by [`RenderOptions`]: an animated GIF into any writer
 //!   ([`Drawing::write_gif`]), a PNG contact sheet or an MP4 with the speech through ffmpeg into
 //!   a file ([`Drawing::write_file`]; [`check_ffmpeg`] first).
-//! - A [`viewer::Page`] is one self-contained HTML page that plays a scene in 3D with the speech.
+//! - A [`viewer::Page`] is one self-contained HTML page that plays a scene in 3D with the speech;
+//!   [`viewer::Page::avatar`] plays it on the user's skinned avatar instead (WebGL2).
 //! - [`plot::draw`] draws the speed histograms of an evaluation report.
 //!
 //! Every failure is a [`RenderError`]; [`RenderError::is_usage`] tells a bad request (options,
@@ -69,6 +70,7 @@
 
 #![deny(missing_docs)]
 
+mod avatar;
 mod drawing;
 mod error;
 mod font;

@@ -18,7 +18,7 @@ pub const MAX_AUDIO_BYTES: u64 = 64 << 20;
 /// A viewer page, built whole in memory.
 #[derive(Debug, Clone)]
 pub struct Page {
-    html: String,
+    pub(crate) html: String,
 }
 
 impl Page {
@@ -99,7 +99,7 @@ fn page(scene: &Scene, audio: Option<String>) -> Result<String, RenderError> {
 }
 
 /// The audio file as a `data:` URI, its type told by its first bytes (else its extension).
-fn data_uri(path: &Path) -> Result<String, RenderError> {
+pub(crate) fn data_uri(path: &Path) -> Result<String, RenderError> {
     let size = std::fs::metadata(path)
         .map_err(|source| RenderError::AudioMetadata {
             path: path.to_path_buf(),

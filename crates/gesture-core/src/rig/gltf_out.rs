@@ -51,43 +51,7 @@ pub(crate) fn bytes(
         return Err(GltfError::NoFrames);
     }
     let times = crate::gltf::keyframe_times(bvh.frame_time, frames)?;
-    let offsets = skeleton.channel_offsets();
-    let mut rotations: Vec<Vec<[f64; 4]>> = vec![Vec::with_capacity(frames); rig.joints.len()];
-    let mut root_moves: Vec<[f64; 3]> = Vec::with_capacity(frames);
-    for (t, row) in bvh.motion.rows().into_iter().enumerate() {
-        for (j, (joint, rj)) in skeleton.joints().iter().zip(&rig.joints).enumerate() {
-            let mut l = rotation::IDENTITY;
-            let mut position = joint.offset;
-            for (k, c) in joint.channels.iter().enumerate() {
-                let value = row[offsets[j] + k];
-                if !value.is_finite() {
-                    return Err(GltfError::NonFinite {
-                        frame: t,
-                        joint: joint.name.clone(),
-                        value,
-                    });
-                }
-                if c.is_rotation() {
-                    rotation::rotate_right(&mut l, c.axis(), value);
-                } else {
-                    position[c.axis()] = value;
-                }
-            }
-            let q = quaternion_from_matrix(&local_rotation(&rj.parent_world.r, &l, &rj.world));
-            let q = match rotations[j].last() {
-                Some(prev) => continue_hemisphere(prev, q),
-                None => q,
-            };
-            rotations[j].push(q);
-            if j == 0 {
-                root_moves.push(if in_place {
-                    rj.local.t
-                } else {
-                    rj.parent_world.local_point(&position.map(|v| v * 0.01))
-                });
-            }
-        }
-    }
+    let (rotations, root_moves) = animated(rig, bvh, in_place)?;
 
     let mut json = rig.json.clone();
     let mut bin = rig.bin.clone();
@@ -192,6 +156,56 @@ pub(crate) fn bytes(
     }
     crate::gltf::glb_bytes(serde_json::to_vec(&json)?, bin)
 }
+
+/// Per joint and frame the local rotation `q_j` (quaternions `[x, y, z, w]`, each frame in the
+/// previous one's hemisphere) the animation holds, and per frame the root node's translation,
+/// for `bvh` on `rig`'s skeleton (its shape checked by the caller).
+pub(crate) fn animated(rig: &GltfRig, bvh: &Bvh, in_place: bool) -> Result<Animated, GltfError> {
+    let skeleton = &bvh.skeleton;
+    let frames = bvh.frames();
+    let offsets = skeleton.channel_offsets();
+    let mut rotations: Vec<Vec<[f64; 4]>> = vec![Vec::with_capacity(frames); rig.joints.len()];
+    let mut root_moves: Vec<[f64; 3]> = Vec::with_capacity(frames);
+    for (t, row) in bvh.motion.rows().into_iter().enumerate() {
+        for (j, (joint, rj)) in skeleton.joints().iter().zip(&rig.joints).enumerate() {
+            let mut l = rotation::IDENTITY;
+            let mut position = joint.offset;
+            for (k, c) in joint.channels.iter().enumerate() {
+                let value = row[offsets[j] + k];
+                if !value.is_finite() {
+                    return Err(GltfError::NonFinite {
+                        frame: t,
+                        joint: joint.name.clone(),
+                        value,
+                    });
+                }
+                if c.is_rotation() {
+                    rotation::rotate_right(&mut l, c.axis(), value);
+                } else {
+                    position[c.axis()] = value;
+                }
+            }
+            let q = quaternion_from_matrix(&local_rotation(&rj.parent_world.r, &l, &rj.world));
+            let q = match rotations[j].last() {
+                Some(prev) => continue_hemisphere(prev, q),
+                None => q,
+            };
+            rotations[j].push(q);
+            if j == 0 {
+                root_moves.push(if in_place {
+                    rj.local.t
+                } else {
+                    rj.parent_world.local_point(&position.map(|v| v * 0.01))
+                });
+            }
+        }
+    }
+
+    Ok((rotations, root_moves))
+}
+
+/// Per joint and frame its local rotation, and per frame the root's translation.
+pub(crate) type Animated = (Vec<Vec<[f64; 4]>>, Vec<[f64; 3]>);
 
 /// `q_j = W_n⁻¹ · L_j · W_j` (see the module's documentation).
 pub(crate) fn local_rotation(parent_world: &Mat3, l: &Mat3, world: &Mat3) -> Mat3 {

@@ -14,10 +14,12 @@
 //!   finger tips) keep their rest rotation.
 //! - **glTF, GLB and VRM rigs** ([`gltf_in`], [`vrm`], [`gltf_out`]): the skins' joints are the
 //!   skeleton, a VRM's humanoid map names its bones, and the motion is written back into the
-//!   user's own file as its first animation, everything else in the file kept.
+//!   user's own file as its first animation, everything else in the file kept; its skinned
+//!   meshes with the motion, to draw ([`Retargeted::avatar`], [`avatar`]).
 //! - **The root** moves as the motion's root, scaled by the ratio of the two skeletons' sizes
 //!   (their paired bones' lengths), or stays in place ([`RetargetOptions::in_place`]).
 
+mod avatar;
 mod gltf_file;
 mod gltf_in;
 mod gltf_out;
@@ -29,6 +31,7 @@ mod vrm;
 use crate::bvh::{Bvh, BvhError};
 use crate::motion::{Format, Motion, MotionError};
 use crate::retarget::RetargetError;
+pub use avatar::{Avatar, AvatarError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
