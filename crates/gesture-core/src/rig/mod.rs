@@ -285,4 +285,6 @@ pub fn retarget(
 }
 
 #[cfg(test)]
+mod avatar_tests;
+#[cfg(test)]
 mod gltf_tests;
