@@ -146,3 +146,35 @@ def test_refusals_name_the_file(work: dict, tmp_path: Path) -> None:
     proc = run_cli("view", work["src"], "--avatar", bvh, "-o", page, check=False)
     assert proc.returncode != 0 and "rig.bvh" in proc.stderr, proc.stderr
     assert not page.exists()
+
+
+def test_render_draws_the_avatar_in_software(work: dict, tmp_path: Path) -> None:
+    """`render --avatar`: CPU skinning and z-buffered triangles, a front and a side view."""
+    from PIL import ImageSequence
+
+    gif = tmp_path / "avatar.gif"
+    run_cli("render", work["src"], "--avatar", work["glb"]["rig"], "--duration", "6", "-o", gif)
+    with Image.open(gif) as im:
+        frames = [np.asarray(f.convert("RGB"), dtype=np.int16) for f in ImageSequence.Iterator(im)]
+    assert len(frames) == 120 and frames[0].shape == (320, 640, 3)
+    bg = frames[0][2, 2]
+    covered = [int((np.abs(f - bg).max(axis=2) > 30).sum()) for f in (frames[0], frames[100])]
+    moved = int((np.abs(frames[20] - frames[100]).max(axis=2) > 40).sum())
+    ARTIFACTS = Path(__file__).resolve().parents[2] / "target" / "test-artifacts"
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(frames[100].astype(np.uint8)).save(ARTIFACTS / "render_avatar_5s.png")
+    print(f"render --avatar: avatar covers {covered} of {320 * 640} pixels; {moved} pixels "
+          f"differ between 1 s and 5 s")
+    for c in covered:
+        assert 0.02 * 320 * 640 < c < 0.5 * 320 * 640
+    assert moved > 200
+    # Both views hold the body.
+    for half in (frames[0][:, :320], frames[0][:, 320:]):
+        assert (np.abs(half - bg).max(axis=2) > 30).sum() > 1000
+    png = tmp_path / "avatar.png"
+    run_cli("render", work["src"], "--avatar", work["vrm"]["rig"], "-o", png, "--sheet-frames", "3")
+    with Image.open(png) as im:
+        assert im.size == (640, 960)
+    proc = run_cli("render", work["src"], work["src"], "--avatar", work["glb"]["rig"], "-o",
+                   tmp_path / "two.gif", check=False)
+    assert proc.returncode != 0 and "one motion" in proc.stderr

@@ -76,6 +76,8 @@ pub struct RenderArgs {
     /// Overwrite an existing output.
     #[arg(long)]
     pub force: bool,
+    #[command(flatten)]
+    pub avatar: crate::view_cmd::AvatarArgs,
 }
 
 fn parse_size(text: &str) -> std::result::Result<(u32, u32), String> {
@@ -118,8 +120,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if options.format == Format::Mp4 {
         gesture_render::check_ffmpeg()?;
     }
+    let rig = args.avatar.load(args.inputs.motions.len())?;
     let scene = args.inputs.load()?;
-    write(&scene, &options, &args.output, args.force)?;
+    let avatar = rig.map(|r| r.avatar(&scene)).transpose()?;
+    write_drawing(&scene, avatar.as_ref(), &options, &args.output, args.force)?;
     eprintln!(
         "{}: {} frames at {} fps ({:.2} s), {} motion(s)",
         args.output.display(),
@@ -133,7 +137,21 @@ pub fn run(args: RenderArgs) -> Result<()> {
 
 /// Draws `scene` into `out` as `options` say, atomically (`force` to replace an existing file).
 pub fn write(scene: &Scene, options: &RenderOptions, out: &Path, force: bool) -> Result<()> {
-    let drawing = Drawing::new(scene, options, warn)?;
+    write_drawing(scene, None, options, out, force)
+}
+
+/// [`write`], drawing `avatar` (the scene's one motion on a skinned rig) where given.
+pub fn write_drawing(
+    scene: &Scene,
+    avatar: Option<&gesture_core::rig::Avatar>,
+    options: &RenderOptions,
+    out: &Path,
+    force: bool,
+) -> Result<()> {
+    let mut drawing = Drawing::new(scene, options, warn)?;
+    if let Some(a) = avatar {
+        drawing = drawing.with_avatar(a);
+    }
     let written = match drawing.format() {
         Format::Gif => write_atomic(out, force, |w| Ok(drawing.write_gif(w)?)),
         Format::Png | Format::Mp4 => {

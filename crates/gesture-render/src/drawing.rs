@@ -120,6 +120,14 @@ impl<'a> Drawing<'a> {
         })
     }
 
+    /// Draws `avatar` (the scene's one motion retargeted onto a skinned glTF rig) instead of
+    /// the skeletons: a front and a side view, skinned on the CPU and rasterised with a
+    /// z-buffer (base colours, Lambert shading; textures are not drawn).
+    pub fn with_avatar(mut self, avatar: &'a gesture_core::rig::Avatar) -> Drawing<'a> {
+        self.renderer.avatar = Some(avatar);
+        self
+    }
+
     /// The format the options ask for.
     pub fn format(&self) -> Format {
         self.options.format

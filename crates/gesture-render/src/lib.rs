@@ -71,6 +71,7 @@
 #![deny(missing_docs)]
 
 mod avatar;
+mod avatar_raster;
 mod drawing;
 mod error;
 mod font;

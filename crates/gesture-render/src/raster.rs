@@ -141,6 +141,8 @@ pub(crate) struct Renderer<'a> {
     view: (u32, u32),
     /// Whether text can be drawn (a font was found).
     text: bool,
+    /// A skinned avatar drawn instead of the skeletons (one motion).
+    pub(crate) avatar: Option<&'a gesture_core::rig::Avatar>,
 }
 
 impl<'a> Renderer<'a> {
@@ -151,18 +153,27 @@ impl<'a> Renderer<'a> {
             cameras: fit_cameras(&scene.motions, view.0, view.1),
             view,
             text,
+            avatar: None,
         }
     }
 
     /// Size of a whole frame: motions side by side, each a front and a side view.
     pub(crate) fn frame_size(&self) -> (u32, u32) {
-        let panels = self.scene.motions.len() as u32;
+        let panels = if self.avatar.is_some() {
+            1
+        } else {
+            self.scene.motions.len() as u32
+        };
         (panels * 2 * self.view.0, self.view.1)
     }
 
     /// Draws frame `k` into an RGB24 buffer of [`Self::frame_size`].
     pub(crate) fn draw_into(&self, k: usize, rgb: &mut [u8]) -> Result<(), RenderError> {
         let size = self.frame_size();
+        if let Some(avatar) = self.avatar {
+            crate::avatar_raster::draw(avatar, k, self.view, rgb);
+            return Ok(());
+        }
         let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
         self.draw_on(k, &root)?;
         root.present().map_err(|e| draw_error(k, e))
@@ -178,6 +189,17 @@ impl<'a> Renderer<'a> {
         DB::ErrorType: 'static,
     {
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| draw_error(k, e);
+        if let Some(avatar) = self.avatar {
+            let (w, h) = self.frame_size();
+            let mut rgb = vec![0u8; (w * h * 3) as usize];
+            crate::avatar_raster::draw(avatar, k, self.view, &mut rgb);
+            for (i, px) in rgb.chunks_exact(3).enumerate() {
+                let (x, y) = ((i as u32 % w) as i32, (i as u32 / w) as i32);
+                area.draw_pixel((x, y), &RGBColor(px[0], px[1], px[2]))
+                    .map_err(err)?;
+            }
+            return Ok(());
+        }
         area.fill(&BACKGROUND).map_err(err)?;
         let (w, h) = self.view;
         for (m, (motion, cam)) in self.scene.motions.iter().zip(&self.cameras).enumerate() {
