@@ -20,7 +20,7 @@ use super::Retargeted;
 use crate::gltf::GltfError;
 use serde_json::Value;
 
-type Mat4 = [[f64; 4]; 4];
+use super::avatar_mat::{from_column_major, identity, mul, node_matrix, trs, Mat4};
 
 /// Why motion on a rig cannot be drawn as an avatar.
 #[derive(Debug, thiserror::Error)]
@@ -468,74 +468,4 @@ fn array<'a>(v: &'a Value, key: &str) -> &'a [Value] {
 
 fn index(v: &Value, key: &str) -> Option<usize> {
     v.get(key)?.as_u64().and_then(|i| usize::try_from(i).ok())
-}
-
-fn identity() -> Mat4 {
-    let mut m = [[0.0; 4]; 4];
-    for (i, row) in m.iter_mut().enumerate() {
-        row[i] = 1.0;
-    }
-    m
-}
-
-fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
-    let mut m = [[0.0; 4]; 4];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, c) in row.iter_mut().enumerate() {
-            *c = (0..4).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    m
-}
-
-fn from_column_major(c: &[f64]) -> Mat4 {
-    let mut m = [[0.0; 4]; 4];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = c[4 * j + i];
-        }
-    }
-    m
-}
-
-/// `T · R · S` of a translation, a quaternion `[x, y, z, w]` and a scale.
-fn trs(t: &[f64; 3], q: &[f64; 4], s: &[f64; 3]) -> Mat4 {
-    let r = super::gltf_in::quaternion_matrix(*q).unwrap_or(crate::rotation::IDENTITY);
-    let mut m = identity();
-    for i in 0..3 {
-        for j in 0..3 {
-            m[i][j] = r[i][j] * s[j];
-        }
-        m[i][3] = t[i];
-    }
-    m
-}
-
-/// A node's rest local matrix (`matrix`, or its TRS), `None` where a number is missing.
-fn node_matrix(node: &Value) -> Option<Mat4> {
-    let nums = |key: &str| -> Option<Option<Vec<f64>>> {
-        match node.get(key) {
-            None => Some(None),
-            Some(v) => v
-                .as_array()?
-                .iter()
-                .map(Value::as_f64)
-                .collect::<Option<Vec<f64>>>()
-                .map(Some),
-        }
-    };
-    if let Some(m) = nums("matrix")? {
-        return (m.len() == 16).then(|| from_column_major(&m));
-    }
-    let t = nums("translation")?.unwrap_or(vec![0.0; 3]);
-    let q = nums("rotation")?.unwrap_or(vec![0.0, 0.0, 0.0, 1.0]);
-    let s = nums("scale")?.unwrap_or(vec![1.0; 3]);
-    if t.len() != 3 || q.len() != 4 || s.len() != 3 {
-        return None;
-    }
-    Some(trs(
-        &[t[0], t[1], t[2]],
-        &[q[0], q[1], q[2], q[3]],
-        &[s[0], s[1], s[2]],
-    ))
 }

@@ -20,6 +20,7 @@
 //!   (their paired bones' lengths), or stays in place ([`RetargetOptions::in_place`]).
 
 mod avatar;
+mod avatar_mat;
 mod gltf_file;
 mod gltf_in;
 mod gltf_out;
