@@ -17,7 +17,6 @@ use std::path::Path;
 
 /// The page, with `/*GESTURE_DATA*/` where the JSON goes.
 const TEMPLATE: &str = include_str!("avatar.html");
-const PLACEHOLDER: &str = "/*GESTURE_DATA*/";
 
 #[derive(Debug, Serialize)]
 struct AvatarData {
@@ -88,12 +87,8 @@ impl Page {
                 matrices: f32s(&avatar.matrices),
             },
         };
-        let json =
-            serde_json::to_string(&data).map_err(|e| RenderError::PageData { source: e.into() })?;
-        // Inside <script> the only sequence that can end it early is "</".
-        let json = json.replace("</", "<\\/");
         Ok(Page {
-            html: TEMPLATE.replacen(PLACEHOLDER, &json, 1),
+            html: crate::viewer::fill(TEMPLATE, &data)?,
         })
     }
 }

@@ -91,11 +91,22 @@ fn page(scene: &Scene, audio: Option<String>) -> Result<String, RenderError> {
             })
             .collect(),
     };
+    fill(TEMPLATE, &data)
+}
+
+/// The play, scrub, orbit and clock code both pages share.
+const PLAYER: &str = include_str!("player.js");
+const PLAYER_PLACEHOLDER: &str = "  /*GESTURE_PLAYER*/\n";
+
+/// `template` with the shared player code and `data` (as JSON) in their places.
+pub(crate) fn fill(template: &str, data: &impl serde::Serialize) -> Result<String, RenderError> {
     let json =
-        serde_json::to_string(&data).map_err(|e| RenderError::PageData { source: e.into() })?;
+        serde_json::to_string(data).map_err(|e| RenderError::PageData { source: e.into() })?;
     // Inside <script> the only sequence that can end it early is "</".
     let json = json.replace("</", "<\\/");
-    Ok(TEMPLATE.replacen(PLACEHOLDER, &json, 1))
+    Ok(template
+        .replacen(PLAYER_PLACEHOLDER, PLAYER, 1)
+        .replacen(PLACEHOLDER, &json, 1))
 }
 
 /// The audio file as a `data:` URI, its type told by its first bytes (else its extension).
