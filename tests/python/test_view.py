@@ -5,7 +5,6 @@ scrubs and orbits, and canvas screenshots at two times differ. Screenshots are k
 
 from __future__ import annotations
 
-import io
 import re
 import time
 from collections.abc import Iterator
@@ -13,59 +12,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from harness import REPO, data_dir, run_cli
-from PIL import Image
-from selenium import webdriver
-from selenium.webdriver.chrome.service import Service
+from harness import data_dir, run_cli
 from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.by import By
 from selenium.webdriver.remote.webdriver import WebDriver
-
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMEDRIVER = Path("/usr/bin/chromedriver")
-ARTIFACTS = REPO / "target" / "test-artifacts"
+from webpage import chromium, differing, save, severe
 
 
 @pytest.fixture(scope="module")
 def browser() -> Iterator[WebDriver]:
-    """Headless Chromium; the driver path is given so selenium-manager downloads nothing."""
-    assert CHROMIUM.exists() and CHROMEDRIVER.exists(), (
-        "the viewer tests need Debian's chromium and chromium-driver (scripts/test.sh installs them)"
-    )
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = str(CHROMIUM)
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1000,700",
-                "--autoplay-policy=no-user-gesture-required", "--disable-dev-shm-usage"):
-        opts.add_argument(arg)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=opts)
-    try:
-        yield driver
-    finally:
-        driver.quit()
-
-
-def severe(driver: WebDriver) -> list[dict]:
-    return [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    """Headless Chromium (webpage.chromium) that may play audio without a click."""
+    yield from chromium("1000,700", ("--autoplay-policy=no-user-gesture-required",))
 
 
 def canvas_png(driver: WebDriver) -> bytes:
     return driver.find_element(By.ID, "view").screenshot_as_png
-
-
-def differing(a: bytes, b: bytes) -> int:
-    x = np.asarray(Image.open(io.BytesIO(a)).convert("L"), dtype=np.int16)
-    y = np.asarray(Image.open(io.BytesIO(b)).convert("L"), dtype=np.int16)
-    assert x.shape == y.shape
-    return int((np.abs(x - y) > 40).sum())
-
-
-def save(name: str, png: bytes) -> Path:
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    path = ARTIFACTS / name
-    path.write_bytes(png)
-    print(f"screenshot: {path}")
-    return path
 
 
 def open_page(driver: WebDriver, page: Path) -> None:

@@ -35,16 +35,17 @@ IMPORT_MAP = """<script type="importmap">{"imports": {
 }}</script>"""
 
 
-def chromium() -> Iterator[WebDriver]:
-    """Headless Chromium with WebGL (SwiftShader); the driver path is given so that
-    selenium-manager downloads nothing. Quits however the tests end."""
+def chromium(window: str = "900,700", extra: tuple[str, ...] = ()) -> Iterator[WebDriver]:
+    """Headless Chromium with WebGL (SwiftShader) and a `window` (width,height), with `extra`
+    switches; the driver path is given so that selenium-manager downloads nothing. Quits however
+    the tests end."""
     assert CHROMIUM.exists() and CHROMEDRIVER.exists(), (
         "these tests need Debian's chromium and chromium-driver (scripts/test.sh installs them)"
     )
     opts = webdriver.ChromeOptions()
     opts.binary_location = str(CHROMIUM)
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=900,700",
-                "--disable-dev-shm-usage", "--enable-unsafe-swiftshader"):
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", f"--window-size={window}",
+                "--disable-dev-shm-usage", "--enable-unsafe-swiftshader", *extra):
         opts.add_argument(arg)
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=opts)
@@ -97,7 +98,7 @@ def wait_for(driver: WebDriver, url: str, timeout: float = 60) -> dict:
 
 
 def differing(a: bytes, b: bytes) -> int:
-    """Pixels whose grey level differs by more than 40 (test_view.py's measure)."""
+    """Pixels whose grey level differs by more than 40."""
     x = np.asarray(Image.open(io.BytesIO(a)).convert("L"), dtype=np.int16)
     y = np.asarray(Image.open(io.BytesIO(b)).convert("L"), dtype=np.int16)
     assert x.shape == y.shape
