@@ -509,3 +509,16 @@ def test_what_a_vrma_cannot_hold_is_refused_before_any_work(tmp_path: Path) -> N
     run_cli("generate", TRINITY, "--format", "vrma", "-o", other)
     doc, _ = glb.read(other)
     assert "VRMC_vrm_animation" in doc["extensions"]
+
+
+def test_the_package_writes_the_vrma_the_cli_writes(files: dict, tmp_path: Path) -> None:
+    """`gesture.Motion.save("x.vrma")` is the same library call as `generate -o x.vrma`, and
+    `load_motion(take).save` the same as `motion take -o x.vrma`."""
+    import gesture
+
+    py = tmp_path / "py.vrma"
+    gesture.Generator().generate(str(TRINITY)).save(py)
+    assert py.read_bytes() == files["generate"][0].read_bytes()
+    take = tmp_path / "take.vrma"
+    gesture.load_motion(str(ZEGGS)).save(take)
+    assert take.read_bytes() == files["motion"][0].read_bytes()
