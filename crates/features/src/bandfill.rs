@@ -301,6 +301,14 @@ impl<S: Source> Source for BandFilled<S> {
             out: sink,
         })
     }
+
+    fn release(&mut self) {
+        self.inner.release();
+    }
+
+    fn memory(&self) -> usize {
+        self.inner.memory()
+    }
 }
 
 #[cfg(test)]

@@ -152,16 +152,16 @@ impl Extractor {
             });
         }
         let duration = x.len() as f64 / f64::from(self.rate);
-        let natives = self
-            .blocks
-            .iter_mut()
-            .map(|block| {
-                block.frames(x, duration).map(|frames| Native {
-                    frames,
-                    pooled: false,
-                })
+        // The blocks side by side on the pool's threads (and their frames too).
+        let blocks: Vec<&mut BlockPlan> = self.blocks.iter_mut().collect();
+        let natives = crate::parallel::map_each(blocks, |block| {
+            block.frames(x, duration).map(|frames| Native {
+                frames,
+                pooled: false,
             })
-            .collect::<Result<Vec<_>>>()?;
+        })
+        .into_iter()
+        .collect::<Result<Vec<_>>>()?;
         assemble(&self.config, natives, duration)
     }
 }
@@ -213,7 +213,9 @@ impl BlockPlan {
                 pitch,
                 intensity,
             } => {
-                let (pitch, intensity) = (pitch.track_of(x)?, intensity.track_of(x)?);
+                let (pitch, intensity) =
+                    rayon::join(|| pitch.track_of(x), || intensity.track_of(x));
+                let (pitch, intensity) = (pitch?, intensity?);
                 let tracks = ProsodyTracks {
                     pitch: &pitch,
                     intensity: &intensity,

@@ -306,6 +306,11 @@ impl IntensityPlan {
         base: usize,
         frames: std::ops::Range<usize>,
     ) -> Vec<f64> {
+        crate::parallel::map_pieces(frames, 1, |piece| self.db_of(segment, base, piece)).concat()
+    }
+
+    /// [`frames_range`](Self::frames_range) on one thread.
+    fn db_of(&self, segment: &[f32], base: usize, frames: std::ops::Range<usize>) -> Vec<f64> {
         frames
             .map(|i| {
                 let (mid, range) = self.span(i);

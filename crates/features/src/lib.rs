@@ -54,6 +54,7 @@ pub mod live;
 pub(crate) mod mel;
 mod metadata_check;
 pub mod mfcc;
+mod parallel;
 pub mod passes;
 pub mod pcm;
 pub mod pitch;

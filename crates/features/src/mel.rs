@@ -254,6 +254,20 @@ impl MelPlan {
             frames.start.is_multiple_of(2) && (frames.end.is_multiple_of(2) || frames.end == total),
             "mel frames {frames:?} split a pair"
         );
+        // Pieces of whole pairs: each frame shares its FFT with the frame it has on one thread.
+        crate::parallel::stacked_rows(frames, 2, self.filters.len(), |piece| {
+            self.rows(segment, base, n, piece)
+        })
+    }
+
+    /// [`compute_range`](Self::compute_range) on one thread.
+    fn rows(
+        &self,
+        segment: &[f32],
+        base: usize,
+        n: usize,
+        frames: std::ops::Range<usize>,
+    ) -> Array2<f64> {
         let seg = Segment {
             x: segment,
             base,

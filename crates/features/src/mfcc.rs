@@ -190,6 +190,19 @@ impl MfccPlan {
         n: usize,
         frames: std::ops::Range<usize>,
     ) -> Array2<f64> {
+        crate::parallel::stacked_rows(frames, 1, self.numcep, |piece| {
+            self.rows(segment, base, n, piece)
+        })
+    }
+
+    /// [`compute_range`](Self::compute_range) on one thread.
+    fn rows(
+        &self,
+        segment: &[f32],
+        base: usize,
+        n: usize,
+        frames: std::ops::Range<usize>,
+    ) -> Array2<f64> {
         let samples = segment;
         let mut out = Array2::<f64>::zeros((frames.len(), self.numcep));
         let mut input = self.fft.make_input_vec();

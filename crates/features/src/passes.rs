@@ -1,5 +1,6 @@
-//! Feature extraction in two passes over a [`Source`], holding only a short stretch of the
-//! signal: the first pass finds its length and peak (Praat's pitch needs the global peak, and
+//! Feature extraction in two passes over a [`Source`], holding only a short stretch of a long
+//! signal (a short one, up to [`crate::source::KEPT_SAMPLES`] samples, is kept from the first pass so
+//! that it is decoded and resampled once): the first pass finds its length and peak (Praat's pitch needs the global peak, and
 //! every analysis its frame grid, which depends on the length); the second keeps a window of
 //! samples and computes each frame as soon as the samples it reads have arrived. The features
 //! equal [`crate::extract()`]'s on the whole signal, bit for bit.
@@ -15,22 +16,25 @@ use crate::pitch::{PeakTracker, PitchPlan};
 use crate::pool::pooled_len;
 use crate::prosody::{self, ProsodyTracks};
 use crate::resample::Resampled;
-use crate::source::{SignalInfo, Sink, Source};
+use crate::source::{Kept, SignalInfo, Sink, Source};
 use ndarray::Array2;
 use std::ops::Range;
 
 /// Computes the features `config` describes on the signal `source` gives (resampled to the
 /// configuration's rate as it is read), reading it twice; also what the source said of itself.
-/// Memory holds a few analysis windows of samples, the features, and Praat's pitch candidates.
+/// Memory holds a few analysis windows of samples, the features, and Praat's pitch candidates
+/// (and the signal itself when it has at most [`crate::source::KEPT_SAMPLES`] samples).
 pub fn extract_from(
     source: &mut dyn Source,
     config: &FeatureConfig,
 ) -> Result<(Features, SignalInfo)> {
     config.validate()?;
-    let mut source: Box<dyn Source + '_> = match config.sample_rate {
+    let source: Box<dyn Source + '_> = match config.sample_rate {
         Some(sr) => Box::new(Resampled::new(source, sr)),
         None => Box::new(source),
     };
+    // Both passes read the same samples: for a short recording, decode and resample them once.
+    let mut source = Kept::new(source);
     let needs_peak = config
         .blocks
         .iter()
@@ -82,11 +86,25 @@ impl<T: Source + ?Sized> Source for &mut T {
     fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
         (**self).pass(sink)
     }
+    fn release(&mut self) {
+        (**self).release();
+    }
+
+    fn memory(&self) -> usize {
+        (**self).memory()
+    }
 }
 
 impl<T: Source + ?Sized> Source for Box<T> {
     fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
         (**self).pass(sink)
+    }
+    fn release(&mut self) {
+        (**self).release();
+    }
+
+    fn memory(&self) -> usize {
+        (**self).memory()
     }
 }
 
@@ -342,15 +360,21 @@ impl BlockPass {
             Self::Praat {
                 pitch, intensity, ..
             } => {
-                if let Some((p, next)) = pitch {
-                    let r = ready(*next..p.frames(), |i| p.support(i).end <= end);
-                    *next = r.end;
-                    p.analyse_range(buffer, base, r)?;
-                }
-                if let Some((i, db)) = intensity {
-                    let r = ready(db.len()..i.frames(), |f| i.support(f).end <= end);
-                    db.extend(i.frames_range(buffer, base, r));
-                }
+                let pitch = || -> Result<()> {
+                    if let Some((p, next)) = pitch {
+                        let r = ready(*next..p.frames(), |i| p.support(i).end <= end);
+                        *next = r.end;
+                        p.analyse_range(buffer, base, r)?;
+                    }
+                    Ok(())
+                };
+                let intensity = || {
+                    if let Some((i, db)) = intensity {
+                        let r = ready(db.len()..i.frames(), |f| i.support(f).end <= end);
+                        db.extend(i.frames_range(buffer, base, r));
+                    }
+                };
+                rayon::join(pitch, intensity).0?;
             }
         }
         Ok(())
@@ -413,9 +437,12 @@ struct Frames {
 
 impl Frames {
     fn advance(&mut self) -> Result<()> {
-        for b in &mut self.blocks {
-            b.advance(&self.buffer, self.base, self.n)?;
-        }
+        // The blocks side by side on the pool's threads (and their frames too).
+        let (buffer, base, n) = (&self.buffer[..], self.base, self.n);
+        let blocks: Vec<&mut BlockPass> = self.blocks.iter_mut().collect();
+        crate::parallel::map_each(blocks, |b| b.advance(buffer, base, n))
+            .into_iter()
+            .collect::<Result<()>>()?;
         // Let go of the samples no frame still needs, once there are enough to be worth moving.
         // A frame may start past what has arrived (a hop longer than the window): keep nothing.
         let end = self.base + self.buffer.len();

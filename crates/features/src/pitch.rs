@@ -12,6 +12,7 @@ mod path;
 mod sinc;
 
 use crate::error::{FeatureError, Result};
+use crate::parallel;
 use serde::{Deserialize, Serialize};
 
 use frames::{global_peak, Candidates, FrameAnalyser};
@@ -341,11 +342,35 @@ impl PitchPlan {
             self.candidates.len(),
             "frames must come in order"
         );
-        for i in frames {
-            let t = self.t1 + i as f64 * self.time_step;
+        let (t1, dt) = (self.t1, self.time_step);
+        let time = |i: usize| t1 + i as f64 * dt;
+        let mut pieces = parallel::pieces(frames, 1);
+        if pieces.len() == 1 {
             let analyser = &mut self.analyser;
-            self.candidates
-                .push_frame(|slot| analyser.analyse(segment, base, t, slot))?;
+            for i in pieces.pop().unwrap_or_default() {
+                self.candidates
+                    .push_frame(|slot| analyser.analyse(segment, base, time(i), slot))?;
+            }
+            return Ok(());
+        }
+        // Each thread analyses its piece with its own scratch memory (the FFTs are shared); the
+        // pieces' candidates are then appended in order, as one thread would have stored them.
+        let capacity = self.candidates.capacity();
+        let analyser = &self.analyser;
+        let done = parallel::map_each(pieces, |piece| -> Result<Candidates> {
+            let mut analyser = analyser.clone();
+            let mut found = Candidates::new(piece.len(), capacity);
+            for i in piece {
+                found.push_frame(|slot| analyser.analyse(segment, base, time(i), slot))?;
+            }
+            Ok(found)
+        });
+        for found in done {
+            let found = found?;
+            for j in 0..found.len() {
+                self.candidates
+                    .push_copy(found.frame(j), found.intensity(j));
+            }
         }
         Ok(())
     }

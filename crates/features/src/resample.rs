@@ -228,6 +228,14 @@ impl<S: Source> Source for Resampled<S> {
             None => Ok(()),
         }
     }
+
+    fn release(&mut self) {
+        self.inner.release();
+    }
+
+    fn memory(&self) -> usize {
+        self.inner.memory()
+    }
 }
 
 #[cfg(test)]

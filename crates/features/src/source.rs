@@ -10,6 +10,10 @@ use crate::error::Result;
 /// Samples a pass hands over at a time when it chooses the size.
 pub const CHUNK: usize = 1 << 16;
 
+/// Samples a [`Kept`] stage holds at most unless its source says otherwise (64 MiB as f32:
+/// 6 min at 44.1 kHz).
+pub const KEPT_SAMPLES: usize = 16 << 20;
+
 /// What a sink learns before the first chunk of a pass.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SignalInfo {
@@ -36,6 +40,121 @@ pub trait Source {
     /// Reads the whole signal into `sink`: [`Sink::begin`] once, then every sample in order
     /// through [`Sink::push`]. Every pass gives the same samples.
     fn pass(&mut self, sink: &mut dyn Sink) -> Result<()>;
+
+    /// Says that the signal will not be read again through this source: a stage that kept
+    /// samples for replay ([`Kept`]) lets go of them, and passes the word on to what it reads.
+    fn release(&mut self) {}
+
+    /// Samples a stage reading this source may keep for replay ([`Kept::new`]): a budget set
+    /// where the signal comes from ([`crate::FileSource::with_memory`]) and passed on by the
+    /// stages after it, so that a recording too long to keep is streamed by every stage.
+    fn memory(&self) -> usize {
+        KEPT_SAMPLES
+    }
+}
+
+/// A source whose first pass, when it gives at most [`Kept::with_memory`] samples, is kept and
+/// replayed for every later pass: the stages before it (decoding, resampling, the band floor)
+/// run once for a short recording, and afresh every pass for a long one, which is never held
+/// whole. Once it has a copy it [releases](Source::release) the source it reads.
+pub struct Kept<S> {
+    inner: S,
+    budget: usize,
+    kept: Option<(SignalInfo, Vec<f32>)>,
+    passes: usize,
+}
+
+impl<S: Source> Kept<S> {
+    /// Samples kept by default ([`KEPT_SAMPLES`]).
+    pub const DEFAULT_MEMORY: usize = KEPT_SAMPLES;
+
+    /// Keeps a first pass of `inner` of at most [`inner.memory()`](Source::memory) samples
+    /// ([`DEFAULT_MEMORY`](Self::DEFAULT_MEMORY) unless its source says otherwise).
+    pub fn new(inner: S) -> Self {
+        let budget = inner.memory();
+        Self::with_memory(inner, budget)
+    }
+
+    /// Keeps a first pass of `inner` of at most `samples` samples (0: keep nothing).
+    pub fn with_memory(inner: S, samples: usize) -> Self {
+        Self {
+            inner,
+            budget: samples,
+            kept: None,
+            passes: 0,
+        }
+    }
+
+    /// The source read.
+    pub fn inner(&self) -> &S {
+        &self.inner
+    }
+
+    /// The source read, given back (with nothing kept).
+    pub fn into_inner(self) -> S {
+        self.inner
+    }
+
+    /// How many passes have been read from the inner source.
+    pub fn inner_passes(&self) -> usize {
+        self.passes
+    }
+}
+
+impl<S: Source> Source for Kept<S> {
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        if let Some((info, samples)) = &self.kept {
+            sink.begin(*info)?;
+            for piece in samples.chunks(CHUNK) {
+                sink.push(piece)?;
+            }
+            return Ok(());
+        }
+        self.passes += 1;
+        if self.passes > 1 || self.budget == 0 {
+            return self.inner.pass(sink);
+        }
+        let mut keep = Collect::at_most(self.budget);
+        let mut info = None;
+        self.inner.pass(&mut Tee {
+            first: sink,
+            second: &mut Noted {
+                info: &mut info,
+                inner: &mut keep,
+            },
+        })?;
+        if let (Some(info), Some(audio)) = (info, keep.finish()) {
+            self.kept = Some((info, audio.samples));
+            self.inner.release();
+        }
+        Ok(())
+    }
+
+    fn release(&mut self) {
+        self.kept = None;
+        self.inner.release();
+    }
+
+    fn memory(&self) -> usize {
+        self.budget
+    }
+}
+
+/// Passes every call on, noting what [`Sink::begin`] said.
+struct Noted<'a> {
+    info: &'a mut Option<SignalInfo>,
+    inner: &'a mut dyn Sink,
+}
+
+impl Sink for Noted<'_> {
+    fn begin(&mut self, info: SignalInfo) -> Result<()> {
+        *self.info = Some(info);
+        self.inner.begin(info)
+    }
+
+    fn push(&mut self, samples: &[f32]) -> Result<()> {
+        self.inner.push(samples)
+    }
 }
 
 /// Decoded audio in memory as a source, handed over in chunks of `chunk` samples.

@@ -159,6 +159,8 @@ fn band_filled_passes_equal_filling_the_whole_signal() {
 struct Shrinking {
     audio: Audio,
     passes: usize,
+    /// What the stages reading it may keep ([`Source::memory`]).
+    memory: usize,
 }
 
 impl Source for Shrinking {
@@ -173,14 +175,31 @@ impl Source for Shrinking {
         })?;
         sink.push(&self.audio.samples[..n])
     }
+
+    fn memory(&self) -> usize {
+        self.memory
+    }
 }
 
 #[test]
 fn a_source_that_changes_between_passes_is_an_error() {
     let audio = decode_file(data("speech/arctic/arctic_a0009.wav")).unwrap();
-    let mut src = Shrinking { audio, passes: 0 };
+    // Read on every pass, as a recording too long to keep is.
+    let mut src = Shrinking {
+        audio: audio.clone(),
+        passes: 0,
+        memory: 0,
+    };
     let e = extract_from(&mut src, &preset("mfcc").unwrap()).unwrap_err();
     assert!(e.to_string().contains("changed between passes"), "{e}");
+    // A short one is read once and kept for the second pass.
+    let mut short = Shrinking {
+        audio,
+        passes: 0,
+        memory: usize::MAX,
+    };
+    extract_from(&mut short, &preset("mfcc").unwrap()).unwrap();
+    assert_eq!(short.passes, 1);
     let nothing = Audio::new(Vec::new(), 16_000);
     let mut empty = AudioSource::new(&nothing);
     let e = extract_from(&mut empty, &preset("mfcc").unwrap()).unwrap_err();

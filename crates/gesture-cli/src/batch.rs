@@ -1,21 +1,35 @@
 //! The one batch runner of every command that takes several inputs: the inputs shared out over
-//! worker threads, a progress bar for more than one, every failure reported as it happens and
+//! `-j` workers, a progress bar for more than one, every failure reported as it happens and
 //! named again in an "N of M inputs failed" summary. Exit code 0 when all succeeded, 1 when some
 //! failed (the others were processed).
+//!
+//! The workers and the work inside each input (frames, feature blocks, network windows) share
+//! one pool of `--threads` threads, so `-j` never multiplies the threads.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-/// Runs `job(i)` for every input `i` on `jobs` threads (at least one); returns the exit code.
-pub fn run(inputs: &[PathBuf], jobs: usize, job: impl Fn(usize) -> Result<()> + Sync) -> i32 {
+/// Runs `job(i)` for every input `i`, `jobs` at a time (at least one), in a pool of `threads`
+/// threads; returns the exit code.
+pub fn run(
+    inputs: &[PathBuf],
+    jobs: usize,
+    threads: usize,
+    job: impl Fn(usize) -> Result<()> + Sync,
+) -> Result<i32> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .thread_name(|i| format!("gesture-{i}"))
+        .build()
+        .context("cannot start the worker threads")?;
     let failures = Mutex::new(Vec::<usize>::new());
     let progress = (inputs.len() > 1).then(|| crate::progress::bar(inputs.len() as u64));
     let next = AtomicUsize::new(0);
-    std::thread::scope(|scope| {
+    pool.scope(|scope| {
         for _ in 0..jobs.clamp(1, inputs.len().max(1)) {
-            scope.spawn(|| loop {
+            scope.spawn(|_| loop {
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 if i >= inputs.len() {
                     break;
@@ -43,7 +57,7 @@ pub fn run(inputs: &[PathBuf], jobs: usize, job: impl Fn(usize) -> Result<()> + 
         if inputs.len() > 1 {
             eprintln!("{} files done", inputs.len());
         }
-        return 0;
+        return Ok(0);
     }
     let names: Vec<String> = failures
         .iter()
@@ -55,10 +69,10 @@ pub fn run(inputs: &[PathBuf], jobs: usize, job: impl Fn(usize) -> Result<()> + 
         inputs.len(),
         names.join(", ")
     );
-    1
+    Ok(1)
 }
 
-/// Worker threads: the number asked for, else every core.
+/// Workers, or threads: the number asked for, else one per core.
 pub fn jobs(asked: Option<usize>) -> usize {
     asked
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))

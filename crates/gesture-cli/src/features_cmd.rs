@@ -39,6 +39,10 @@ pub struct FeaturesArgs {
     /// Parallel jobs for several inputs (default: all cores).
     #[arg(short, long)]
     pub jobs: Option<usize>,
+    /// Threads for the work, shared by the jobs: one recording's frames and feature blocks are
+    /// spread over them (default: all cores). Results are bit-identical for any number.
+    #[arg(long)]
+    pub threads: Option<std::num::NonZeroUsize>,
     #[command(flatten)]
     pub limits: crate::limits::AudioLimitArgs,
 }
@@ -120,11 +124,12 @@ pub fn run(args: FeaturesArgs) -> Result<i32> {
             })
             .collect()
     };
-    Ok(crate::batch::run(
+    crate::batch::run(
         &args.inputs,
         crate::batch::jobs(args.jobs),
+        crate::batch::jobs(args.threads.map(|n| n.get())),
         |i| one(&args.inputs[i], &outputs[i], &config, &args),
-    ))
+    )
 }
 
 fn one(input: &Path, output: &Path, config: &FeatureConfig, args: &FeaturesArgs) -> Result<()> {

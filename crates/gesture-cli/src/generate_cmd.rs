@@ -46,6 +46,11 @@ pub struct GenerateArgs {
     /// Parallel jobs for directories (default: all cores).
     #[arg(short, long)]
     pub jobs: Option<usize>,
+    /// Threads for the work, shared by the jobs: one recording's frames, feature blocks and
+    /// network windows are spread over them (default: all cores). Results are bit-identical for
+    /// any number.
+    #[arg(long)]
+    pub threads: Option<std::num::NonZeroUsize>,
     /// Inputs are feature matrices (`.npy`, `[frames, dims]`) computed with the model's
     /// configuration (`gesture-cli features --config`), not audio.
     #[arg(long)]
@@ -186,7 +191,8 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
     }
     let generator = Generator::new(bundle);
     let jobs = crate::batch::jobs(args.jobs);
-    Ok(crate::batch::run(&files, jobs, |i| {
+    let threads = crate::batch::jobs(args.threads.map(|n| n.get()));
+    crate::batch::run(&files, jobs, threads, |i| {
         one(
             &generator,
             &files[i],
@@ -195,7 +201,7 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
             target.as_ref(),
             &args,
         )
-    }))
+    })
 }
 
 fn stem(p: &Path) -> PathBuf {

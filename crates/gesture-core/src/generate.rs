@@ -7,7 +7,7 @@ use crate::network::NetworkError;
 use crate::postprocess::{PostProcess, PostProcessError, Smoothing};
 use gesture_features::bandfill::{fill_empty_band, BandFilled, DEFAULT_LEVEL_DB};
 use gesture_features::resample::{resample, Resampled};
-use gesture_features::source::Source;
+use gesture_features::source::{Kept, Source};
 use gesture_features::FileSource;
 use gesture_features::{extract_from, Audio, AudioLimits, Extractor, FeatureError, Features};
 use ndarray::{s, Array2, ArrayView2, Axis};
@@ -354,7 +354,9 @@ impl Generator {
         let cfg = &self.bundle.manifest().features;
         match cfg.sample_rate {
             Some(sr) if options.band_fill => {
-                let mut filled = BandFilled::new(Resampled::new(source, sr), DEFAULT_LEVEL_DB)?;
+                // The floor is measured on one pass and added on the next two: resample once.
+                let resampled = Kept::new(Resampled::new(source, sr));
+                let mut filled = BandFilled::new(resampled, DEFAULT_LEVEL_DB)?;
                 Ok(extract_from(&mut filled, cfg)?)
             }
             _ => Ok(extract_from(source, cfg)?),

@@ -4,6 +4,7 @@
 use crate::onnx_split::{split, GruOutput, SplitError};
 use crate::recurrent::Gru;
 use ndarray::{s, Array2, ArrayView2};
+use rayon::iter::{IntoParallelIterator, ParallelIterator};
 use std::sync::Arc;
 use tract_onnx::pb::ModelProto;
 use tract_onnx::prelude::*;
@@ -214,17 +215,30 @@ impl SpeechNet {
     ) -> Result<Array2<f32>, NetworkError> {
         let n = padded.nrows().saturating_sub(len - 1);
         let mut out = Array2::<f32>::zeros((n, self.output));
-        let mut start = 0;
-        while start < n {
+        // The chunks are fixed whatever the threads, and independent: each is computed on a
+        // thread of the pool in scope and put in its place, so the outputs do not depend on
+        // how many threads there are.
+        let chunk = |start: usize| -> Result<(usize, Array2<f32>), NetworkError> {
             let end = (start + CHUNK).min(n);
             let frames = self.frames(padded.slice(s![start..end + len - 1, ..]))?;
             let gx = self.gru.project(frames.view());
             let starts: Vec<usize> = (0..end - start).collect();
             let states = self.gru.final_states(&gx, &starts, len);
             let dirs = self.gru.directions().len();
-            let y = self.head(states, &[dirs, end - start, self.gru.hidden()])?;
-            out.slice_mut(s![start..end, ..]).assign(&y);
-            start = end;
+            Ok((
+                start,
+                self.head(states, &[dirs, end - start, self.gru.hidden()])?,
+            ))
+        };
+        let starts: Vec<usize> = (0..n).step_by(CHUNK).collect();
+        let done: Vec<_> = if starts.len() > 1 && rayon::current_num_threads() > 1 {
+            starts.into_par_iter().map(chunk).collect()
+        } else {
+            starts.into_iter().map(chunk).collect()
+        };
+        for piece in done {
+            let (start, y) = piece?;
+            out.slice_mut(s![start..start + y.nrows(), ..]).assign(&y);
         }
         Ok(out)
     }

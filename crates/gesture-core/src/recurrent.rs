@@ -4,6 +4,7 @@
 //! frame-wise input projection `W·x + Wb` be computed once per frame instead of once per window.
 
 use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView2, Axis};
+use rayon::prelude::*;
 use wide::f32x8;
 
 /// A gate activation of the ONNX recurrent operators.
@@ -254,15 +255,27 @@ impl Gru {
     ) -> Vec<f32> {
         let b = starts.len();
         let hid = self.hidden();
-        let mut out = Vec::with_capacity(self.directions.len() * b * hid);
-        let mut scratch = Scratch::new(b, hid);
-        for (d, gxd) in self.directions.iter().zip(gx) {
-            scratch.h.fill(0.0);
+        // The directions are independent: each on a thread of the pool in scope, with its own
+        // scratch memory, their states concatenated in order.
+        let directions: Vec<_> = self.directions.iter().zip(gx).collect();
+        let run = |(d, gxd): (&GruDirection, &Array2<f32>)| {
+            let mut scratch = Scratch::new(b, hid);
             for k in 0..len {
                 let step = if d.reverse { len - 1 - k } else { k };
                 self.step(d, gxd, starts, step, &mut scratch);
             }
-            out.extend(scratch.h.iter());
+            scratch.h
+        };
+        // A stream's few windows are not worth waking a thread for.
+        let states: Vec<Array2<f32>> = if b >= PARALLEL_WINDOWS && rayon::current_num_threads() > 1
+        {
+            directions.into_par_iter().map(run).collect()
+        } else {
+            directions.into_iter().map(run).collect()
+        };
+        let mut out = Vec::with_capacity(self.directions.len() * b * hid);
+        for h in &states {
+            out.extend(h.iter());
         }
         out
     }
@@ -436,6 +449,9 @@ fn small_mat_mul_rows(
 }
 
 /// Per-batch buffers reused across steps.
+/// Windows in a batch from which the GRU's directions run on threads of their own.
+const PARALLEL_WINDOWS: usize = 32;
+
 struct Scratch {
     h: Array2<f32>,
     zr: Array2<f32>,

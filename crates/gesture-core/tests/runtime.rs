@@ -107,6 +107,44 @@ fn features_in_passes_over_the_file_equal_features_of_the_decoded_audio() {
     }
 }
 
+#[test]
+fn generation_does_not_depend_on_the_number_of_threads() {
+    // Frames, feature blocks, GRU directions, network windows and the BVH text are spread over
+    // the threads of the pool in scope; the motion and its text are the same for any number.
+    let gen = Generator::new(default_bundle());
+    let options = GenerateOptions::default();
+    for rel in [
+        "speech/arctic/arctic_a0007.wav",
+        "speech/trinity/audio3_20sec.wav",
+    ] {
+        let path = shared(rel);
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let motion = gen.generate(path.as_path(), &options).unwrap();
+                let bvh = gesture_core::motion::bvh::to_bvh(&motion).unwrap();
+                (motion, bvh::to_string(&bvh).unwrap())
+            })
+        };
+        let (one, text) = run(1);
+        for threads in [2, 4] {
+            let (motion, other) = run(threads);
+            assert_eq!(motion, one, "{rel}: {threads} threads");
+            assert!(
+                other == text,
+                "{rel}: the BVH text differs on {threads} threads"
+            );
+        }
+        println!(
+            "{rel}: {} frames, the same on 1, 2 and 4 threads",
+            one.frames()
+        );
+    }
+}
+
 /// A copy of the shipped bundle in a temp dir, with `edit` applied to its manifest.
 fn broken(
     edit: impl FnOnce(&mut serde_json::Value, &Path),

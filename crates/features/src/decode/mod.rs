@@ -16,7 +16,7 @@ use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
 use crate::limits::AudioLimits;
 use crate::metadata_check;
-use crate::source::{Collect, Sink, Source, Tee, CHUNK};
+use crate::source::{Collect, Kept, Sink, Source};
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;
@@ -96,69 +96,70 @@ pub fn decode_into(
 }
 
 /// A file decoded afresh for every pass, except that a recording of at most
-/// [`FileSource::with_memory`] samples is kept from the first pass and replayed: short files are
-/// decoded once, long ones never held whole.
+/// [`FileSource::with_memory`] samples is kept from the first pass and replayed ([`Kept`]):
+/// short files are decoded once, long ones never held whole.
 pub struct FileSource {
+    kept: Kept<Decoded>,
+}
+
+/// The file itself, decoded on every pass.
+struct Decoded {
     path: std::path::PathBuf,
     limits: AudioLimits,
-    keep: usize,
-    kept: Option<Audio>,
-    passes: usize,
+}
+
+impl Source for Decoded {
+    fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        decode_into(&self.path, &self.limits, sink)
+    }
 }
 
 impl FileSource {
     /// Samples kept for replay by default (64 MiB as f32: 6 min at 44.1 kHz).
-    pub const DEFAULT_MEMORY: usize = 16 << 20;
+    pub const DEFAULT_MEMORY: usize = Kept::<Decoded>::DEFAULT_MEMORY;
 
     /// Reads `path` within `limits`.
     pub fn new(path: impl AsRef<Path>, limits: &AudioLimits) -> Self {
-        Self {
+        let file = Decoded {
             path: path.as_ref().to_path_buf(),
             limits: *limits,
-            keep: Self::DEFAULT_MEMORY,
-            kept: None,
-            passes: 0,
+        };
+        Self {
+            kept: Kept::new(file),
         }
     }
 
     /// Keeps a recording of at most `samples` samples in memory after the first pass (0: decode
     /// every pass).
-    pub fn with_memory(mut self, samples: usize) -> Self {
-        self.keep = samples;
-        self
+    pub fn with_memory(self, samples: usize) -> Self {
+        let Decoded { path, limits } = self.kept.into_inner();
+        Self {
+            kept: Kept::with_memory(Decoded { path, limits }, samples),
+        }
     }
 
     /// The file.
     pub fn path(&self) -> &Path {
-        &self.path
+        &self.kept.inner().path
     }
 
     /// How many times the file has been decoded.
     pub fn decodes(&self) -> usize {
-        self.passes
+        self.kept.inner_passes()
     }
 }
 
 impl Source for FileSource {
     fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
-        if let Some(audio) = &self.kept {
-            return crate::source::replay(audio, CHUNK, sink);
-        }
-        self.passes += 1;
-        if self.passes > 1 || self.keep == 0 {
-            return decode_into(&self.path, &self.limits, sink);
-        }
-        let mut keep = Collect::at_most(self.keep);
-        decode_into(
-            &self.path,
-            &self.limits,
-            &mut Tee {
-                first: sink,
-                second: &mut keep,
-            },
-        )?;
-        self.kept = keep.finish();
-        Ok(())
+        self.kept.pass(sink)
+    }
+
+    fn release(&mut self) {
+        self.kept.release();
+    }
+
+    fn memory(&self) -> usize {
+        self.kept.memory()
     }
 }
 

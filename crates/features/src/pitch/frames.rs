@@ -186,6 +186,9 @@ pub(super) fn relative_peak(local_peak: f64, global_peak: f64) -> f64 {
     }
 }
 
+/// Cloned for each thread that analyses frames: the FFT plans are shared, the scratch memory is
+/// its own.
+#[derive(Clone)]
 pub(super) struct FrameAnalyser {
     /// Samples in the whole signal (a frame may be analysed from a segment of it).
     n: usize,

@@ -3,31 +3,43 @@
 use super::error::BvhError;
 use super::Bvh;
 use crate::skeleton::Skeleton;
+use rayon::iter::{IntoParallelIterator, ParallelIterator};
 use std::fmt::Write as _;
 use std::path::Path;
+
+/// Frames of text formatted by one thread at a time.
+const FRAMES_PER_PIECE: usize = 64;
 
 /// Formats a value with at least 9 significant digits for |v| ≥ 1e-11 (fixed notation, which
 /// every BVH reader accepts), trailing zeros trimmed. Non-finite values give "0"; [`to_string`]
 /// rejects them before formatting.
 pub fn format_value(v: f64) -> String {
+    let mut s = String::new();
+    push_value(&mut s, v);
+    s
+}
+
+/// Appends [`format_value`]`(v)` to `out` without a string of its own.
+fn push_value(out: &mut String, v: f64) {
     if v == 0.0 || !v.is_finite() {
-        return "0".to_string();
+        out.push('0');
+        return;
     }
     let magnitude = v.abs().log10().floor() as i32;
     let decimals = (8 - magnitude).clamp(6, 20) as usize;
-    let mut s = format!("{v:.decimals$}");
-    if s.contains('.') {
-        while s.ends_with('0') {
-            s.pop();
-        }
-        if s.ends_with('.') {
-            s.pop();
-        }
+    let from = out.len();
+    let _ = write!(out, "{v:.decimals$}");
+    if out[from..].contains('.') {
+        let kept = out[from..]
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .len();
+        out.truncate(from + kept);
     }
-    if s == "-0" {
-        s = "0".into();
+    if &out[from..] == "-0" {
+        out.truncate(from);
+        out.push('0');
     }
-    s
 }
 
 /// The BVH text of `bvh`. End-site joints become `End Site` blocks (their names are dropped).
@@ -38,8 +50,8 @@ pub fn to_string(bvh: &Bvh) -> Result<String, BvhError> {
     Ok(String::from_utf8(out).expect("the writer writes UTF-8"))
 }
 
-/// Writes the text [`to_string`] gives to `w`, a frame at a time (an hour of motion is about
-/// 90 MB of text, never held whole). Checked before anything is written.
+/// Writes the text [`to_string`] gives to `w`, a few frames at a time (an hour of motion is
+/// about 90 MB of text, never held whole). Checked before anything is written.
 pub fn write_to(bvh: &Bvh, w: &mut dyn std::io::Write) -> Result<(), BvhError> {
     let skel = &bvh.skeleton;
     let channels = skel.channel_count();
@@ -71,16 +83,35 @@ pub fn write_to(bvh: &Bvh, w: &mut dyn std::io::Write) -> Result<(), BvhError> {
         columns.extend(offsets[i]..offsets[i] + n);
     }
     w.write_all(out.as_bytes()).map_err(BvhError::Write)?;
-    for row in bvh.motion.rows() {
-        out.clear();
-        for (k, &c) in columns.iter().enumerate() {
-            if k > 0 {
-                out.push(' ');
+    // Frames are formatted in pieces on the pool's threads, a batch of pieces at a time, and
+    // written in order: the text is the same, and only a batch is held.
+    let frames = bvh.motion.nrows();
+    let batch = FRAMES_PER_PIECE * rayon::current_num_threads().max(1);
+    for first in (0..frames).step_by(batch) {
+        let last = (first + batch).min(frames);
+        let pieces: Vec<usize> = (first..last).step_by(FRAMES_PER_PIECE).collect();
+        let text = |start: usize| {
+            let mut out = String::new();
+            for f in start..(start + FRAMES_PER_PIECE).min(last) {
+                let row = bvh.motion.row(f);
+                for (k, &c) in columns.iter().enumerate() {
+                    if k > 0 {
+                        out.push(' ');
+                    }
+                    push_value(&mut out, row[c]);
+                }
+                out.push('\n');
             }
-            out.push_str(&format_value(row[c]));
+            out
+        };
+        let texts: Vec<String> = if pieces.len() > 1 {
+            pieces.into_par_iter().map(text).collect()
+        } else {
+            pieces.into_iter().map(text).collect()
+        };
+        for t in texts {
+            w.write_all(t.as_bytes()).map_err(BvhError::Write)?;
         }
-        out.push('\n');
-        w.write_all(out.as_bytes()).map_err(BvhError::Write)?;
     }
     Ok(())
 }
