@@ -255,10 +255,7 @@ impl FrameAnalyser {
         let r_max_lag = window_len / 2;
         // The maxima search reads one lag beyond the last one tried.
         let max_lag = max_lag.min(r_max_lag);
-        let mut fft_len = 1usize;
-        while (fft_len as f64) < window_len as f64 * 1.5 {
-            fft_len *= 2;
-        }
+        let fft_len = autocorrelation_fft_len(window_len);
 
         // Hann window without zero end points: the n-th of N + 2 points of a zero-ended one.
         let window: Vec<f64> = (1..=window_len)
@@ -492,6 +489,35 @@ impl FrameAnalyser {
     }
 }
 
+/// Odd parts `m` of the FFT lengths `m · 2^k` the autocorrelation may use: sizes rustfft runs at
+/// about the speed of a power of two per `n log n` (measured on this project's machine, f64 real
+/// forward and inverse: 2688 = 21 · 2^7 in 11.4 µs, 2880 = 45 · 2^6 in 12.4 µs, 3072 = 3 · 2^10 in
+/// 13.9 µs, 4096 in 16.1 µs; sizes with larger primes or several sevens, such as 2744 = 7^3 · 2^3,
+/// are slower per `n log n`).
+const FAST_ODD_PARTS: [usize; 7] = [1, 3, 5, 7, 9, 21, 45];
+
+/// The FFT length for the autocorrelation of a `window_len`-sample frame: the smallest
+/// `m · 2^k` (`m` in [`FAST_ODD_PARTS`]) of at least 1.5 `window_len`.
+///
+/// Zero-padded to `N` samples, the circular autocorrelation at lag `l` adds the linear one at lag
+/// `N − l`, which is zero while `N ≥ window_len + l`; lags up to `window_len / 2` are kept, so any
+/// `N ≥ 1.5 window_len` gives the same values up to rounding. Praat takes the next power of two,
+/// 4096 for the 1762-sample window at 44.1 kHz; 2688 does the same work in 70 % of the time.
+fn autocorrelation_fft_len(window_len: usize) -> usize {
+    let needed = window_len + window_len.div_ceil(2);
+    FAST_ODD_PARTS
+        .iter()
+        .map(|&m| {
+            let mut n = m;
+            while n < needed {
+                n *= 2;
+            }
+            n
+        })
+        .min()
+        .unwrap_or(needed)
+}
+
 /// The part of samples `start..end` (absolute, may run past either end) that lies inside a
 /// signal of `n` samples, read from `segment`, which holds the samples from `base` on.
 fn within(segment: &[f32], base: usize, n: usize, start: isize, end: isize) -> &[f32] {
@@ -508,4 +534,40 @@ pub(super) fn global_peak(x: &[f32]) -> f64 {
     let mean = x.iter().map(|&v| f64::from(v)).sum::<f64>() / x.len() as f64;
     x.iter()
         .fold(0.0f64, |m, &v| m.max((f64::from(v) - mean).abs()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fft_lengths_are_fast_sizes_long_enough_for_the_kept_lags() {
+        // 1762 samples: three periods of 75 Hz at 44.1 kHz; 640 at 16 kHz; 1918 at 48 kHz.
+        assert_eq!(autocorrelation_fft_len(1762), 2688);
+        assert_eq!(autocorrelation_fft_len(640), 1024);
+        assert_eq!(autocorrelation_fft_len(1918), 2880);
+        for w in (6..5000).step_by(2) {
+            let n = autocorrelation_fft_len(w);
+            assert!(n >= w + w / 2 && n <= 2 * (w + w / 2), "{w}: {n}");
+        }
+    }
+
+    #[test]
+    fn the_fft_autocorrelation_equals_the_direct_sum() {
+        let config = PitchConfig::default();
+        let mut analyser = FrameAnalyser::new(44_100.0, &config).expect("plans");
+        let w = analyser.window_len;
+        let x: Vec<f64> = (0..w)
+            .map(|i| ((0.013 * i as f64).sin() + 0.3 * (0.21 * i as f64).cos()) * 0.5)
+            .collect();
+        analyser.buffer[..w].copy_from_slice(&x);
+        analyser.autocorrelate_buffer().expect("transforms");
+        let scale = analyser.buffer.len() as f64; // the inverse transform is unnormalised
+        let mut worst: f64 = 0.0;
+        for lag in 0..=analyser.r_max_lag {
+            let direct: f64 = (0..w - lag).map(|i| x[i] * x[i + lag]).sum();
+            worst = worst.max((analyser.buffer[lag] / scale - direct).abs());
+        }
+        assert!(worst < 1e-9, "worst difference {worst:e}");
+    }
 }
