@@ -32,26 +32,30 @@ impl Biquad {
         }
     }
 
+    /// The terms from earlier samples are summed first, so the new sample (the output of the
+    /// biquad before, in a chain) is one multiply and one add from the output.
     #[inline]
     fn run(&mut self, x: f64) -> f64 {
-        let y = self.b[0] * x + self.b[1] * self.x[0] + self.b[2] * self.x[1]
+        let past = self.b[1] * self.x[0] + self.b[2] * self.x[1]
             - self.a[0] * self.y[0]
             - self.a[1] * self.y[1];
+        let y = self.b[0] * x + past;
         self.x = [x, self.x[0]];
         self.y = [y, self.y[0]];
         y
     }
 }
 
+/// Biquads in the 8th-order Butterworth high-pass.
+const SECTIONS: usize = 4;
+
 /// An 8th-order Butterworth high-pass as four biquads.
-fn butterworth_highpass(cutoff: f64, rate: f64) -> Vec<Biquad> {
-    const ORDER: usize = 8;
-    (1..=ORDER / 2)
-        .map(|k| {
-            let theta = std::f64::consts::PI * (2 * k - 1) as f64 / (2 * ORDER) as f64;
-            Biquad::highpass(cutoff, rate, 1.0 / (2.0 * theta.cos()))
-        })
-        .collect()
+fn butterworth_highpass(cutoff: f64, rate: f64) -> [Biquad; SECTIONS] {
+    std::array::from_fn(|i| {
+        let k = i + 1;
+        let theta = std::f64::consts::PI * (2 * k - 1) as f64 / (4 * SECTIONS) as f64;
+        Biquad::highpass(cutoff, rate, 1.0 / (2.0 * theta.cos()))
+    })
 }
 
 /// Deterministic white noise (xorshift64*, uniform in [-1, 1)), so results are reproducible.
@@ -110,7 +114,7 @@ impl Energy {
 pub(crate) struct BandFill {
     gain: f64,
     noise: Noise,
-    chain: Vec<Biquad>,
+    chain: [Biquad; SECTIONS],
 }
 
 impl BandFill {
@@ -131,12 +135,8 @@ impl BandFill {
             chain: butterworth_highpass(cutoff_hz, rate as f64),
         };
         // The filtered noise's RMS over the signal's length sets the gain.
-        let mut probe = fresh.clone();
         let mut noise_energy = 0.0;
-        for _ in 0..n {
-            let v = probe.next();
-            noise_energy += v * v;
-        }
+        fresh.clone().run(n, |v| noise_energy += v * v);
         let noise_rms = (noise_energy / n as f64).sqrt();
         if noise_rms == 0.0 {
             return None;
@@ -147,20 +147,31 @@ impl BandFill {
         })
     }
 
-    fn next(&mut self) -> f64 {
-        let mut v = self.noise.next();
-        for b in &mut self.chain {
-            v = b.run(v);
+    /// Hands the next `n` values of the filtered noise to `each`, in order.
+    #[inline]
+    fn run(&mut self, n: usize, mut each: impl FnMut(f64)) {
+        let mut noise = self.noise.clone();
+        let mut chain = self.chain.clone();
+        for _ in 0..n {
+            let mut v = noise.next();
+            for b in &mut chain {
+                v = b.run(v);
+            }
+            each(v);
         }
-        v
+        self.noise = noise;
+        self.chain = chain;
     }
 
     /// Adds the floor to the next samples.
     pub fn apply(&mut self, x: &mut [f32]) {
-        for s in x {
-            let v = self.next();
-            *s = (*s as f64 + self.gain * v) as f32;
-        }
+        let gain = self.gain;
+        let mut samples = x.iter_mut();
+        self.run(samples.len(), |v| {
+            if let Some(s) = samples.next() {
+                *s = (*s as f64 + gain * v) as f32;
+            }
+        });
     }
 }
 
