@@ -2,8 +2,12 @@
 256, 61-frame windows, 26 MFCC inputs), random weights: onnxruntime running the ONNX graph
 window by window (the issue's baseline) and on batches of 64 windows, one thread, against `gesture-cli generate --from-features --raw` (shared
 frame-wise work + our batched GRU kernel, one thread), on one minute of features. Prints the ratio.
+In the same run it measures this core's f32 FMA peak (`examples/fma_peak`, built here with
+`cargo build --release`, or the cargo profile in $GESTURE_PROFILE) and prints our time per frame against the floor that peak sets for the
+recurrence's 48 MFLOP per output frame.
 
-Run from the repository root after `cargo build --release -p gesture-cli`:
+Run from the repository root after `cargo build --release -p gesture-cli`, on an otherwise idle
+machine:
     .venv/bin/python benches/runtime_vs_onnxruntime.py
 """
 
@@ -11,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -28,6 +33,27 @@ from small_bundles import windows
 
 CLI = Path(os.environ.get("GESTURE_CLI", REPO / "target/release/gesture-cli"))
 D, H, C, K, FRAMES = 26, 256, 30, 384, 1200  # one minute at 20 fps
+# The recurrence's work per output frame: each frame's window runs both directions over its
+# 2C + 1 frames, each step a [3H, H] matrix times the state (the dense layers and the input
+# projections are computed once per frame, shared by the windows, and are 2 % of it).
+RECURRENT_FLOP = 2 * (2 * C + 1) * 3 * H * H * 2
+
+
+def fma_peak() -> float:
+    """This core's f32 FMA peak in FLOP/s, from `examples/fma_peak` (an optimised build)."""
+    profile = os.environ.get("GESTURE_PROFILE", "release")
+    subprocess.run(["cargo", "build", "-q", "--profile", profile, "-p", "gesture-core",
+                    "--example", "fma_peak"], cwd=REPO, check=True)
+    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target")) / profile
+    best = 0.0
+    for _ in range(3):
+        out = subprocess.run([str(target / "examples/fma_peak")], check=True,
+                             capture_output=True, text=True).stdout
+        match = re.search(r"peak: ([0-9.]+) GFLOP/s", out)
+        if match is None:
+            raise SystemExit(f"fma_peak printed no peak: {out!r}")
+        best = max(best, float(match.group(1)) * 1e9)
+    return best
 
 
 def paper_network(path: Path) -> None:
@@ -110,6 +136,7 @@ def main() -> int:
         t_ort1 = time.perf_counter() - t0
         cmd = [str(CLI), "generate", str(root / "feats.npy"), "--from-features", "--raw",
                "--model", str(root), "-o", str(root / "ours.npy"), "--format", "npy", "--force"]
+        cmd.append("--threads=1")
         env = dict(os.environ, RAYON_NUM_THREADS="1")
         subprocess.run(cmd, check=True, env=env)
         best = float("inf")
@@ -124,7 +151,7 @@ def main() -> int:
         np.save(root / "one.npy", feats[:1])
         one_cmd = [str(CLI), "generate", str(root / "one.npy"), "--from-features", "--raw",
                    "--model", str(root), "-o", str(root / "one-out.npy"), "--format", "npy",
-                   "--force"]
+                   "--force", "--threads=1"]
         load = float("inf")
         for _ in range(5):
             t0 = time.perf_counter()
@@ -143,6 +170,13 @@ def main() -> int:
     print(f"speed-up over batches of 64: {t_ort / best:.2f}x whole process, "
           f"{t_ort / compute:.2f}x without the load")
     print(f"max |ours - onnxruntime| = {diff:.2e}")
+    peak = fma_peak()
+    floor = RECURRENT_FLOP / peak
+    print(f"single-core f32 FMA peak (examples/fma_peak, same run): {peak / 1e9:.1f} GFLOP/s; "
+          f"floor for the recurrence's {RECURRENT_FLOP / 1e6:.1f} MFLOP per frame: "
+          f"{floor * 1e3:.3f} ms")
+    print(f"gesture-cli without the load against that floor: {compute / FRAMES / floor:.2f}x "
+          f"(target 1.25x)")
     return 0
 
 

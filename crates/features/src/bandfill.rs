@@ -6,6 +6,9 @@
 //! white noise high-passed above the old Nyquist at about −33 dB re the recording's RMS brings the
 //! motion much closer to what the full-band recording gives than plain resampling does.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
+
 use crate::error::Result;
 use crate::source::{SignalInfo, Sink, Source};
 
@@ -121,6 +124,18 @@ impl BandFill {
     /// Plans the floor; `None` when there is nothing to add (silent or empty signal, or a cutoff
     /// at or above Nyquist).
     pub fn new(rate: u32, cutoff_hz: f64, level_db: f64, energy: Energy) -> Option<Self> {
+        Self::probed(rate, cutoff_hz, level_db, energy, None)
+    }
+
+    /// [`BandFill::new`], with the noise's energy read from `probe` (made beside the pass that
+    /// measured `energy`, for the same rate and cutoff) as far as it reaches.
+    fn probed(
+        rate: u32,
+        cutoff_hz: f64,
+        level_db: f64,
+        energy: Energy,
+        probe: Option<Probe>,
+    ) -> Option<Self> {
         let n = energy.n;
         if n == 0 || cutoff_hz >= rate as f64 / 2.0 {
             return None;
@@ -129,15 +144,10 @@ impl BandFill {
         if rms == 0.0 {
             return None;
         }
-        let fresh = Self {
-            gain: 1.0,
-            noise: Noise(0x9e37_79b9_7f4a_7c15),
-            chain: butterworth_highpass(cutoff_hz, rate as f64),
-        };
+        let fresh = Self::fresh(rate, cutoff_hz);
         // The filtered noise's RMS over the signal's length sets the gain.
-        let mut noise_energy = 0.0;
-        fresh.clone().run(n, |v| noise_energy += v * v);
-        let noise_rms = (noise_energy / n as f64).sqrt();
+        let probe = probe.unwrap_or_else(|| Probe::start(fresh.clone()));
+        let noise_rms = (probe.energy_at(n) / n as f64).sqrt();
         if noise_rms == 0.0 {
             return None;
         }
@@ -145,6 +155,15 @@ impl BandFill {
             gain: rms * 10f64.powf(level_db / 20.0) / noise_rms,
             ..fresh
         })
+    }
+
+    /// The noise at its start, unscaled.
+    fn fresh(rate: u32, cutoff_hz: f64) -> Self {
+        Self {
+            gain: 1.0,
+            noise: Noise(0x9e37_79b9_7f4a_7c15),
+            chain: butterworth_highpass(cutoff_hz, rate as f64),
+        }
     }
 
     /// Hands the next `n` values of the filtered noise to `each`, in order.
@@ -172,6 +191,54 @@ impl BandFill {
                 *s = (*s as f64 + gain * v) as f32;
             }
         });
+    }
+}
+
+/// The filtered noise's energy (its sum of squares, in order) over its first samples, with the
+/// generator's state kept every [`PROBE_STEP`] samples, so that the energy over any length is
+/// read from the nearest step before it and the few samples after, as one sum from the start
+/// would give it.
+struct Probe {
+    /// `(samples, energy over them, the noise from there on)`, the first at 0.
+    steps: Vec<(usize, f64, BandFill)>,
+}
+
+/// Samples between the states a [`Probe`] keeps.
+const PROBE_STEP: usize = 1 << 14;
+
+/// The most samples a probe made before the signal's length is known runs ahead (an unlikely
+/// length hint does not set it off for long).
+const PROBE_AHEAD: usize = 1 << 26;
+
+impl Probe {
+    /// A probe of `fresh`'s noise over nothing yet.
+    fn start(fresh: BandFill) -> Self {
+        Self {
+            steps: vec![(0, 0.0, fresh)],
+        }
+    }
+
+    /// The probe made to at least `len` samples, or fewer once `enough` is below that.
+    fn made(fresh: BandFill, len: usize, enough: &AtomicUsize) -> Self {
+        let mut probe = Self::start(fresh);
+        let len = len.min(PROBE_AHEAD);
+        while let Some(&(at, energy, ref noise)) = probe.steps.last() {
+            if at >= len.min(enough.load(Ordering::Relaxed)) {
+                break;
+            }
+            let (mut noise, mut energy) = (noise.clone(), energy);
+            noise.run(PROBE_STEP, |v| energy += v * v);
+            probe.steps.push((at + PROBE_STEP, energy, noise));
+        }
+        probe
+    }
+
+    /// The energy over the first `n` samples.
+    fn energy_at(&self, n: usize) -> f64 {
+        let i = self.steps.partition_point(|&(at, ..)| at <= n) - 1;
+        let (at, mut energy, ref noise) = self.steps[i];
+        noise.clone().run(n - at, |v| energy += v * v);
+        energy
     }
 }
 
@@ -229,16 +296,33 @@ pub struct BandFilled<S> {
 
 impl<S: Source> BandFilled<S> {
     /// Plans the floor at `level_db` re the signal's RMS over one pass of `inner`.
+    ///
+    /// The noise's own RMS over the signal depends on nothing but the signal's length: it is
+    /// made on another thread of the pool in scope beside the measuring pass, from the length
+    /// the signal announces at its start, and finished here once the pass has counted it.
     pub fn new(mut inner: S, level_db: f64) -> Result<Self> {
+        let probe = OnceLock::new();
+        // The samples the probe need not go past: the signal's length once it is known.
+        let enough = AtomicUsize::new(usize::MAX);
         let mut m = Measure::default();
-        inner.pass(&mut m)?;
+        rayon::in_place_scope(|scope| {
+            let passed = inner.pass(&mut Measuring {
+                measure: &mut m,
+                scope,
+                probe: &probe,
+                enough: &enough,
+            });
+            enough.store(m.energy.n, Ordering::Relaxed);
+            passed
+        })?;
         let fill = m.info.and_then(|info| {
             (info.source_rate < info.sample_rate).then_some(())?;
-            BandFill::new(
+            BandFill::probed(
                 info.sample_rate,
                 info.source_rate as f64 / 2.0,
                 level_db,
                 m.energy,
+                probe.into_inner(),
             )
         });
         Ok(Self {
@@ -270,17 +354,36 @@ struct Measure {
     energy: Energy,
 }
 
-impl Sink for Measure {
+/// The planning pass's sink: measures the signal and, at its start, sets the noise's probe off.
+struct Measuring<'a, 'scope> {
+    measure: &'a mut Measure,
+    scope: &'a rayon::Scope<'scope>,
+    probe: &'scope OnceLock<Probe>,
+    enough: &'scope AtomicUsize,
+}
+
+impl Sink for Measuring<'_, '_> {
     fn begin(&mut self, info: SignalInfo) -> Result<()> {
-        self.info = Some(info);
+        self.measure.info = Some(info);
+        let cutoff = info.source_rate as f64 / 2.0;
+        if info.source_rate < info.sample_rate && self.probe.get().is_none() {
+            let fresh = BandFill::fresh(info.sample_rate, cutoff);
+            let (probe, enough) = (self.probe, self.enough);
+            self.scope.spawn(move |_| {
+                let _ = probe.set(Probe::made(fresh, info.frames_hint, enough));
+            });
+        }
         Ok(())
     }
 
     fn push(&mut self, samples: &[f32]) -> Result<()> {
-        self.energy.add(samples);
+        self.measure.energy.add(samples);
         Ok(())
     }
 }
+
+/// Samples [`FillSink`] fills and passes on at a time.
+const FILL_PIECE: usize = 1 << 16;
 
 struct FillSink<'a> {
     fill: Option<BandFill>,
@@ -297,10 +400,16 @@ impl Sink for FillSink<'_> {
         let Some(fill) = &mut self.fill else {
             return self.out.push(samples);
         };
-        self.buf.clear();
-        self.buf.extend_from_slice(samples);
-        fill.apply(&mut self.buf);
-        self.out.push(&self.buf)
+        // In pieces: a kept signal comes as one slice, and a copy of it all would be megabytes
+        // of fresh pages (on this project's machine the kernel zeroes a fresh page at about
+        // 3 ms per MiB), written once and read once.
+        for piece in samples.chunks(FILL_PIECE) {
+            self.buf.clear();
+            self.buf.extend_from_slice(piece);
+            fill.apply(&mut self.buf);
+            self.out.push(&self.buf)?;
+        }
+        Ok(())
     }
 }
 
@@ -345,6 +454,91 @@ mod tests {
         }
         assert_eq!(pieces, whole);
         assert_ne!(pieces, x);
+    }
+
+    #[test]
+    fn a_probe_reads_the_energy_one_sum_gives_for_any_length() {
+        let fresh = BandFill::fresh(44_100, 8000.0);
+        let direct = |n: usize| {
+            let mut e = 0.0;
+            fresh.clone().run(n, |v| e += v * v);
+            e
+        };
+        let unbounded = AtomicUsize::new(usize::MAX);
+        let short = Probe::made(fresh.clone(), 3 * PROBE_STEP + 5, &unbounded);
+        assert_eq!(short.steps.last().map(|s| s.0), Some(4 * PROBE_STEP));
+        let stopped = Probe::made(
+            fresh.clone(),
+            50 * PROBE_STEP,
+            &AtomicUsize::new(PROBE_STEP),
+        );
+        assert_eq!(
+            stopped.steps.len(),
+            2,
+            "a probe stops once the length is known"
+        );
+        for n in [
+            0,
+            1,
+            PROBE_STEP - 1,
+            PROBE_STEP,
+            2 * PROBE_STEP + 77,
+            9 * PROBE_STEP + 3,
+        ] {
+            // Bit for bit: the same sum in the same order.
+            assert_eq!(short.energy_at(n), direct(n), "{n}");
+            assert_eq!(stopped.energy_at(n), direct(n), "{n}");
+            assert_eq!(Probe::start(fresh.clone()).energy_at(n), direct(n), "{n}");
+        }
+    }
+
+    /// A 16 kHz recording already at 44.1 kHz, announcing `hint` samples at its start.
+    struct Upsampled {
+        samples: Vec<f32>,
+        hint: usize,
+    }
+
+    impl Source for Upsampled {
+        fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+            sink.begin(SignalInfo {
+                sample_rate: 44_100,
+                source_rate: 16_000,
+                source_channels: 1,
+                frames_hint: self.hint,
+            })?;
+            for piece in self.samples.chunks(10_007) {
+                sink.push(piece)?;
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_floor_planned_beside_its_pass_is_the_floor_of_the_whole_signal() {
+        let n = 5 * PROBE_STEP + 1234;
+        let x: Vec<f32> = (0..n).map(|i| ((i as f32) * 0.011).sin() * 0.25).collect();
+        let mut whole = x.clone();
+        fill_empty_band(&mut whole, 44_100, 8000.0, DEFAULT_LEVEL_DB);
+        // Hints short of, at and past the length; pools of one and of three threads.
+        for hint in [0, n / 3, n, 4 * n] {
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let got = pool.install(|| {
+                    let source = Upsampled {
+                        samples: x.clone(),
+                        hint,
+                    };
+                    let mut filled = BandFilled::new(source, DEFAULT_LEVEL_DB).unwrap();
+                    let mut out = crate::source::Collect::new();
+                    filled.pass(&mut out).unwrap();
+                    out.finish().expect("a signal").samples
+                });
+                assert_eq!(got, whole, "hint {hint}, {threads} threads");
+            }
+        }
     }
 
     #[test]
