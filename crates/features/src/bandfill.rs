@@ -7,7 +7,9 @@
 //! motion much closer to what the full-band recording gives than plain resampling does.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
+
+use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::source::{SignalInfo, Sink, Source};
@@ -111,62 +113,23 @@ impl Energy {
     }
 }
 
-/// The noise floor for one signal, planned from its [`Energy`]: [`BandFill::apply`] to its
-/// samples in order, in pieces or at once, adds what [`fill_empty_band`] adds.
+/// The filtered noise: the generator and the filters' states.
 #[derive(Clone)]
-pub(crate) struct BandFill {
-    gain: f64,
+struct Filtered {
     noise: Noise,
     chain: [Biquad; SECTIONS],
 }
 
-impl BandFill {
-    /// Plans the floor; `None` when there is nothing to add (silent or empty signal, or a cutoff
-    /// at or above Nyquist).
-    pub fn new(rate: u32, cutoff_hz: f64, level_db: f64, energy: Energy) -> Option<Self> {
-        Self::probed(rate, cutoff_hz, level_db, energy, None)
-    }
-
-    /// [`BandFill::new`], with the noise's energy read from `probe` (made beside the pass that
-    /// measured `energy`, for the same rate and cutoff) as far as it reaches.
-    fn probed(
-        rate: u32,
-        cutoff_hz: f64,
-        level_db: f64,
-        energy: Energy,
-        probe: Option<Probe>,
-    ) -> Option<Self> {
-        let n = energy.n;
-        if n == 0 || cutoff_hz >= rate as f64 / 2.0 {
-            return None;
-        }
-        let rms = energy.rms();
-        if rms == 0.0 {
-            return None;
-        }
-        let fresh = Self::fresh(rate, cutoff_hz);
-        // The filtered noise's RMS over the signal's length sets the gain.
-        let probe = probe.unwrap_or_else(|| Probe::start(fresh.clone()));
-        let noise_rms = (probe.energy_at(n) / n as f64).sqrt();
-        if noise_rms == 0.0 {
-            return None;
-        }
-        Some(Self {
-            gain: rms * 10f64.powf(level_db / 20.0) / noise_rms,
-            ..fresh
-        })
-    }
-
-    /// The noise at its start, unscaled.
-    fn fresh(rate: u32, cutoff_hz: f64) -> Self {
+impl Filtered {
+    /// The noise at its start.
+    fn new(rate: u32, cutoff_hz: f64) -> Self {
         Self {
-            gain: 1.0,
             noise: Noise(0x9e37_79b9_7f4a_7c15),
             chain: butterworth_highpass(cutoff_hz, rate as f64),
         }
     }
 
-    /// Hands the next `n` values of the filtered noise to `each`, in order.
+    /// Hands the next `n` values to `each`, in order.
     #[inline]
     fn run(&mut self, n: usize, mut each: impl FnMut(f64)) {
         let mut noise = self.noise.clone();
@@ -182,9 +145,8 @@ impl BandFill {
         self.chain = chain;
     }
 
-    /// Adds the floor to the next samples.
-    pub fn apply(&mut self, x: &mut [f32]) {
-        let gain = self.gain;
+    /// Adds the next values, times `gain`, to `x`.
+    fn add(&mut self, x: &mut [f32], gain: f64) {
         let mut samples = x.iter_mut();
         self.run(samples.len(), |v| {
             if let Some(s) = samples.next() {
@@ -194,13 +156,96 @@ impl BandFill {
     }
 }
 
+/// The noise floor for one signal, planned from its [`Energy`]: [`BandFill::apply`] to its
+/// samples in order, in pieces or at once, adds what [`fill_empty_band`] adds.
+#[derive(Clone)]
+pub(crate) struct BandFill {
+    gain: f64,
+    /// The noise from the next sample on.
+    noise: Filtered,
+    /// Samples of noise added so far.
+    at: usize,
+    /// The noise at every multiple of [`PROBE_STEP`] samples the planning probe passed, from
+    /// which pieces of the floor are made on several threads.
+    states: Arc<[Filtered]>,
+}
+
+impl BandFill {
+    /// Plans the floor; `None` when there is nothing to add (silent or empty signal, or a cutoff
+    /// at or above Nyquist).
+    pub fn new(rate: u32, cutoff_hz: f64, level_db: f64, energy: Energy) -> Option<Self> {
+        Self::probed(rate, cutoff_hz, level_db, energy, None)
+    }
+
+    /// [`BandFill::new`], going on with `probe` (made beside the pass that measured `energy`,
+    /// for the same rate and cutoff) where it got to.
+    fn probed(
+        rate: u32,
+        cutoff_hz: f64,
+        level_db: f64,
+        energy: Energy,
+        probe: Option<Probe>,
+    ) -> Option<Self> {
+        let n = energy.n;
+        if n == 0 || cutoff_hz >= rate as f64 / 2.0 {
+            return None;
+        }
+        let rms = energy.rms();
+        if rms == 0.0 {
+            return None;
+        }
+        let fresh = Filtered::new(rate, cutoff_hz);
+        // The filtered noise's RMS over the signal's length sets the gain.
+        let mut probe = probe.unwrap_or_else(|| Probe::start(fresh.clone()));
+        let noise_rms = (probe.energy_to(n) / n as f64).sqrt();
+        if noise_rms == 0.0 {
+            return None;
+        }
+        Some(Self {
+            gain: rms * 10f64.powf(level_db / 20.0) / noise_rms,
+            noise: fresh,
+            at: 0,
+            states: probe.steps.into_iter().map(|(.., state)| state).collect(),
+        })
+    }
+
+    /// Adds the floor to the next samples. The pieces that start at a kept state are made side
+    /// by side on the threads of the pool in scope, each value the one the noise made in order
+    /// gives.
+    pub fn apply(&mut self, x: &mut [f32]) {
+        let (start, gain) = (self.at, self.gain);
+        self.at += x.len();
+        let head = (start.next_multiple_of(PROBE_STEP) - start).min(x.len());
+        let (head, rest) = x.split_at_mut(head);
+        self.noise.add(head, gain);
+        let first = (start + head.len()) / PROBE_STEP;
+        let pieces = rest.len().div_ceil(PROBE_STEP);
+        match self.states.get(first..first + pieces) {
+            Some(states) if pieces > 1 && rayon::current_num_threads() > 1 => {
+                let ends: Vec<Filtered> = rest
+                    .par_chunks_mut(PROBE_STEP)
+                    .zip(states)
+                    .map(|(piece, state)| {
+                        let mut noise = state.clone();
+                        noise.add(piece, gain);
+                        noise
+                    })
+                    .collect();
+                if let Some(end) = ends.into_iter().last() {
+                    self.noise = end;
+                }
+            }
+            _ => self.noise.add(rest, gain),
+        }
+    }
+}
+
 /// The filtered noise's energy (its sum of squares, in order) over its first samples, with the
-/// generator's state kept every [`PROBE_STEP`] samples, so that the energy over any length is
-/// read from the nearest step before it and the few samples after, as one sum from the start
-/// would give it.
+/// noise's state kept every [`PROBE_STEP`] samples: the energy over any length is read from the
+/// nearest step before it and the samples after, as one sum from the start would give it.
 struct Probe {
     /// `(samples, energy over them, the noise from there on)`, the first at 0.
-    steps: Vec<(usize, f64, BandFill)>,
+    steps: Vec<(usize, f64, Filtered)>,
 }
 
 /// Samples between the states a [`Probe`] keeps.
@@ -211,30 +256,43 @@ const PROBE_STEP: usize = 1 << 14;
 const PROBE_AHEAD: usize = 1 << 26;
 
 impl Probe {
-    /// A probe of `fresh`'s noise over nothing yet.
-    fn start(fresh: BandFill) -> Self {
+    /// A probe of `fresh` over nothing yet.
+    fn start(fresh: Filtered) -> Self {
         Self {
             steps: vec![(0, 0.0, fresh)],
         }
     }
 
-    /// The probe made to at least `len` samples, or fewer once `enough` is below that.
-    fn made(fresh: BandFill, len: usize, enough: &AtomicUsize) -> Self {
+    /// The probe made past `len` samples (at most [`PROBE_AHEAD`]), or less far once `enough`
+    /// is below that.
+    fn made(fresh: Filtered, len: usize, enough: &AtomicUsize) -> Self {
         let mut probe = Self::start(fresh);
         let len = len.min(PROBE_AHEAD);
-        while let Some(&(at, energy, ref noise)) = probe.steps.last() {
-            if at >= len.min(enough.load(Ordering::Relaxed)) {
-                break;
-            }
-            let (mut noise, mut energy) = (noise.clone(), energy);
-            noise.run(PROBE_STEP, |v| energy += v * v);
-            probe.steps.push((at + PROBE_STEP, energy, noise));
+        while probe.reached() <= len.min(enough.load(Ordering::Relaxed)) {
+            probe.step();
         }
         probe
     }
 
-    /// The energy over the first `n` samples.
-    fn energy_at(&self, n: usize) -> f64 {
+    /// Samples the last kept state is at.
+    fn reached(&self) -> usize {
+        self.steps.last().map_or(0, |s| s.0)
+    }
+
+    /// Keeps the state one step further on.
+    fn step(&mut self) {
+        if let Some((at, energy, noise)) = self.steps.last() {
+            let (mut noise, mut energy) = (noise.clone(), *energy);
+            noise.run(PROBE_STEP, |v| energy += v * v);
+            self.steps.push((at + PROBE_STEP, energy, noise));
+        }
+    }
+
+    /// The energy over the first `n` samples, keeping the states up to past them.
+    fn energy_to(&mut self, n: usize) -> f64 {
+        while self.reached() <= n {
+            self.step();
+        }
         let i = self.steps.partition_point(|&(at, ..)| at <= n) - 1;
         let (at, mut energy, ref noise) = self.steps[i];
         noise.clone().run(n - at, |v| energy += v * v);
@@ -367,7 +425,7 @@ impl Sink for Measuring<'_, '_> {
         self.measure.info = Some(info);
         let cutoff = info.source_rate as f64 / 2.0;
         if info.source_rate < info.sample_rate && self.probe.get().is_none() {
-            let fresh = BandFill::fresh(info.sample_rate, cutoff);
+            let fresh = Filtered::new(info.sample_rate, cutoff);
             let (probe, enough) = (self.probe, self.enough);
             self.scope.spawn(move |_| {
                 let _ = probe.set(Probe::made(fresh, info.frames_hint, enough));
@@ -457,24 +515,59 @@ mod tests {
     }
 
     #[test]
+    fn the_floor_made_in_parallel_pieces_is_the_floor_made_in_order() {
+        let rate = 44_100;
+        let x: Vec<f32> = (0..200_000)
+            .map(|i| ((i as f32) * 0.003).sin() * 0.4)
+            .collect();
+        let pool = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+        };
+        let mut in_order = x.clone();
+        pool(1).install(|| fill_empty_band(&mut in_order, rate, 8000.0, -33.0));
+        let mut at_once = x.clone();
+        pool(3).install(|| fill_empty_band(&mut at_once, rate, 8000.0, -33.0));
+        assert_eq!(at_once, in_order);
+        // Uneven pieces, some spanning several kept states, on past the probe's states.
+        let mut energy = Energy::default();
+        energy.add(&x);
+        let mut fill = BandFill::new(rate, 8000.0, -33.0, energy).unwrap();
+        let mut pieces: Vec<f32> = x.iter().chain(&x[..50_000]).copied().collect();
+        pool(3).install(|| {
+            let mut rest = &mut pieces[..];
+            for len in [5, 40_000, 16_384, 70_001, 3, 100_000, 1] {
+                let (piece, after) = rest.split_at_mut(len.min(rest.len()));
+                fill.apply(piece);
+                rest = after;
+            }
+            fill.apply(rest);
+        });
+        assert_eq!(&pieces[..x.len()], &in_order[..]);
+        let mut longer: Vec<f32> = x.iter().chain(&x[..50_000]).copied().collect();
+        let mut in_order = BandFill::new(rate, 8000.0, -33.0, energy).unwrap();
+        pool(1).install(|| in_order.apply(&mut longer));
+        assert_eq!(pieces, longer);
+    }
+
+    #[test]
     fn a_probe_reads_the_energy_one_sum_gives_for_any_length() {
-        let fresh = BandFill::fresh(44_100, 8000.0);
+        let fresh = Filtered::new(44_100, 8000.0);
         let direct = |n: usize| {
             let mut e = 0.0;
             fresh.clone().run(n, |v| e += v * v);
             e
         };
         let unbounded = AtomicUsize::new(usize::MAX);
-        let short = Probe::made(fresh.clone(), 3 * PROBE_STEP + 5, &unbounded);
-        assert_eq!(short.steps.last().map(|s| s.0), Some(4 * PROBE_STEP));
-        let stopped = Probe::made(
-            fresh.clone(),
-            50 * PROBE_STEP,
-            &AtomicUsize::new(PROBE_STEP),
-        );
+        let mut short = Probe::made(fresh.clone(), 3 * PROBE_STEP + 5, &unbounded);
+        assert_eq!(short.reached(), 4 * PROBE_STEP);
+        let known = AtomicUsize::new(PROBE_STEP);
+        let mut stopped = Probe::made(fresh.clone(), 50 * PROBE_STEP, &known);
         assert_eq!(
-            stopped.steps.len(),
-            2,
+            stopped.reached(),
+            2 * PROBE_STEP,
             "a probe stops once the length is known"
         );
         for n in [
@@ -486,9 +579,9 @@ mod tests {
             9 * PROBE_STEP + 3,
         ] {
             // Bit for bit: the same sum in the same order.
-            assert_eq!(short.energy_at(n), direct(n), "{n}");
-            assert_eq!(stopped.energy_at(n), direct(n), "{n}");
-            assert_eq!(Probe::start(fresh.clone()).energy_at(n), direct(n), "{n}");
+            assert_eq!(short.energy_to(n), direct(n), "{n}");
+            assert_eq!(stopped.energy_to(n), direct(n), "{n}");
+            assert_eq!(Probe::start(fresh.clone()).energy_to(n), direct(n), "{n}");
         }
     }
 
