@@ -5,7 +5,7 @@ use super::read_prefix;
 use crate::error::Result;
 use crate::limits::AudioLimits;
 use crate::source::{SignalInfo, Sink};
-use std::io::BufReader;
+use std::io::{BufReader, Read};
 use std::path::Path;
 
 /// The format tag and sample rate of a WAV file's `fmt ` chunk, if it can be found in the
@@ -82,6 +82,32 @@ pub(super) fn decode_wav(
         e => malformed(e.to_string()),
     };
     match spec.sample_format {
+        hound::SampleFormat::Int if spec.bits_per_sample == 16 => {
+            // The common layout, read a block of bytes at a time: hound's reader takes each
+            // sample through a generic, checked path (perf, the 62 s BEAT recording: 18 ns a
+            // sample through hound, 3.5 ns this way, the same values). Decoding comes before
+            // anything else can start.
+            let declared = reader.len() as usize;
+            let mut data = reader.into_inner();
+            let mut block = vec![0u8; 1 << 16];
+            let mut left = declared;
+            while left > 0 {
+                let want = (2 * left).min(block.len());
+                let got = read_up_to(&mut data, &mut block[..want])
+                    .map_err(|e| map_err(hound::Error::IoError(e), mono.frames()))?;
+                for pair in block[..got & !1].chunks_exact(2) {
+                    mono.push(f64::from(i16::from_le_bytes([pair[0], pair[1]])) / 32_768.0)?;
+                }
+                left -= got / 2;
+                if got < want {
+                    let done = mono.frames();
+                    return Err(map_err(
+                        hound::Error::IoError(std::io::ErrorKind::UnexpectedEof.into()),
+                        done,
+                    ));
+                }
+            }
+        }
         hound::SampleFormat::Int => {
             let scale = 1.0 / (1u64 << (spec.bits_per_sample - 1)) as f64;
             for s in reader.into_samples::<i32>() {
@@ -102,4 +128,18 @@ pub(super) fn decode_wav(
         ));
     }
     mono.finish().map(Some)
+}
+
+/// Reads into `buf` until it is full or the input ends; the bytes read.
+fn read_up_to(input: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut filled = 0;
+    while filled < buf.len() {
+        match input.read(&mut buf[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
 }
