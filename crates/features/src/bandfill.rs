@@ -493,6 +493,13 @@ impl<S: Source> Source for BandFilled<S> {
 mod tests {
     use super::*;
 
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool")
+    }
+
     #[test]
     fn a_floor_added_in_pieces_is_the_floor_added_at_once() {
         let rate = 44_100;
@@ -520,12 +527,6 @@ mod tests {
         let x: Vec<f32> = (0..200_000)
             .map(|i| ((i as f32) * 0.003).sin() * 0.4)
             .collect();
-        let pool = |threads| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-        };
         let mut in_order = x.clone();
         pool(1).install(|| fill_empty_band(&mut in_order, rate, 8000.0, -33.0));
         let mut at_once = x.clone();
@@ -615,11 +616,7 @@ mod tests {
         // Hints short of, at and past the length; pools of one and of three threads.
         for hint in [0, n / 3, n, 4 * n] {
             for threads in [1, 3] {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap();
-                let got = pool.install(|| {
+                let got = pool(threads).install(|| {
                     let source = Upsampled {
                         samples: x.clone(),
                         hint,

@@ -33,8 +33,14 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 /// Hands freed memory back to the system at once rather than after mimalloc's default 10 ms:
 /// generation goes through stages (features, networks, BVH) that each free the last one's
 /// arrays, and delayed pages were still counted (an hour of speech: 282 → 219 MiB at peak,
-/// no slower; benches/peak_memory.sh).
+/// no slower; benches/peak_memory.sh). A `MIMALLOC_PURGE_DELAY` in the environment wins: the
+/// GEMM's packing buffers, freed and made again every step, fault their pages in again each
+/// time (the paper-size network: 69 500 page faults a minute of speech, 2 100 with a delay of
+/// 20 ms, for 37 MiB more at peak on an hour).
 fn purge_freed_memory_at_once() {
+    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_some() {
+        return; // the user's own setting, which mimalloc has read
+    }
     // SAFETY: sets a plain integer option; mimalloc allows it at any time.
     unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, 0) };
 }
