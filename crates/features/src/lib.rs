@@ -54,7 +54,7 @@ pub mod live;
 pub(crate) mod mel;
 mod metadata_check;
 pub mod mfcc;
-mod parallel;
+pub mod parallel;
 pub mod passes;
 pub mod pcm;
 pub mod pitch;

@@ -63,11 +63,10 @@ pub(crate) fn stacked_rows(
     concatenate(Axis(0), &views).expect("pieces of rows of one width")
 }
 
-/// `f(item)` for every item, on the pool's threads, results in order.
-pub(crate) fn map_each<I: Send, T: Send>(
-    items: Vec<I>,
-    f: impl Fn(I) -> T + Sync + Send,
-) -> Vec<T> {
+/// `f(item)` for every item, on the threads of the rayon pool in scope, results in order (in
+/// the calling thread alone when there is one item or one thread): the rule every parallel
+/// stage of this crate, and of the crates built on it, follows.
+pub fn map_each<I: Send, T: Send>(items: Vec<I>, f: impl Fn(I) -> T + Sync + Send) -> Vec<T> {
     if items.len() <= 1 || rayon::current_num_threads() <= 1 {
         return items.into_iter().map(f).collect();
     }

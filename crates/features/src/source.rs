@@ -104,11 +104,7 @@ impl<S: Source> Kept<S> {
 impl<S: Source> Source for Kept<S> {
     fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
         if let Some((info, samples)) = &self.kept {
-            sink.begin(*info)?;
-            for piece in samples.chunks(CHUNK) {
-                sink.push(piece)?;
-            }
-            return Ok(());
+            return hand_over(*info, samples, CHUNK, sink);
         }
         self.passes += 1;
         if self.passes > 1 || self.budget == 0 {
@@ -180,19 +176,20 @@ impl<'a> AudioSource<'a> {
 
 impl Source for AudioSource<'_> {
     fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
-        replay(self.audio, self.chunk, sink)
+        let info = SignalInfo {
+            sample_rate: self.audio.sample_rate,
+            source_rate: self.audio.sample_rate,
+            source_channels: self.audio.source_channels,
+            frames_hint: self.audio.samples.len(),
+        };
+        hand_over(info, &self.audio.samples, self.chunk, sink)
     }
 }
 
-/// Hands `audio` to `sink` in chunks of `chunk` samples.
-pub(crate) fn replay(audio: &Audio, chunk: usize, sink: &mut dyn Sink) -> Result<()> {
-    sink.begin(SignalInfo {
-        sample_rate: audio.sample_rate,
-        source_rate: audio.sample_rate,
-        source_channels: audio.source_channels,
-        frames_hint: audio.samples.len(),
-    })?;
-    for piece in audio.samples.chunks(chunk) {
+/// Hands `samples` to `sink` as one pass: `info`, then chunks of `chunk` samples.
+fn hand_over(info: SignalInfo, samples: &[f32], chunk: usize, sink: &mut dyn Sink) -> Result<()> {
+    sink.begin(info)?;
+    for piece in samples.chunks(chunk) {
         sink.push(piece)?;
     }
     Ok(())

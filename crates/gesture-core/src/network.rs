@@ -3,8 +3,8 @@
 
 use crate::onnx_split::{split, GruOutput, SplitError};
 use crate::recurrent::Gru;
+use gesture_features::parallel::map_each;
 use ndarray::{s, Array2, ArrayView2};
-use rayon::iter::{IntoParallelIterator, ParallelIterator};
 use std::sync::Arc;
 use tract_onnx::pb::ModelProto;
 use tract_onnx::prelude::*;
@@ -231,11 +231,7 @@ impl SpeechNet {
             ))
         };
         let starts: Vec<usize> = (0..n).step_by(CHUNK).collect();
-        let done: Vec<_> = if starts.len() > 1 && rayon::current_num_threads() > 1 {
-            starts.into_par_iter().map(chunk).collect()
-        } else {
-            starts.into_iter().map(chunk).collect()
-        };
+        let done = map_each(starts, chunk);
         for piece in done {
             let (start, y) = piece?;
             out.slice_mut(s![start..start + y.nrows(), ..]).assign(&y);

@@ -3,7 +3,7 @@
 use super::error::BvhError;
 use super::Bvh;
 use crate::skeleton::Skeleton;
-use rayon::iter::{IntoParallelIterator, ParallelIterator};
+use gesture_features::parallel::map_each;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -104,11 +104,7 @@ pub fn write_to(bvh: &Bvh, w: &mut dyn std::io::Write) -> Result<(), BvhError> {
             }
             out
         };
-        let texts: Vec<String> = if pieces.len() > 1 {
-            pieces.into_par_iter().map(text).collect()
-        } else {
-            pieces.into_iter().map(text).collect()
-        };
+        let texts: Vec<String> = map_each(pieces, text);
         for t in texts {
             w.write_all(t.as_bytes()).map_err(BvhError::Write)?;
         }
