@@ -7,6 +7,10 @@ use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView2, Axis};
 use rayon::prelude::*;
 use wide::f32x8;
 
+mod lanes;
+mod packed;
+use packed::Packed;
+
 /// A gate activation of the ONNX recurrent operators.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Activation {
@@ -54,7 +58,7 @@ impl Activation {
     /// Applies the activation to every value in place, eight at a time in SIMD lanes for the
     /// sigmoid and tanh (their exponentials were a third of the paper-size network's time).
     pub(crate) fn apply_slice(self, xs: &mut [f32]) {
-        let lanes = |xs: &mut [f32], f: fn(f32x8) -> f32x8| {
+        let in_wide = |xs: &mut [f32], f: fn(f32x8) -> f32x8| {
             let mut chunks = xs.chunks_exact_mut(8);
             for c in &mut chunks {
                 let v = f(f32x8::from(<[f32; 8]>::try_from(&*c).expect("eight")));
@@ -64,9 +68,11 @@ impl Activation {
                 *x = f(f32x8::splat(*x)).to_array()[0];
             }
         };
+        // Where the CPU has AVX2, eight lanes in one register, the same bits (see `lanes`).
         match self {
-            Activation::Sigmoid => lanes(xs, simd_sigmoid),
-            Activation::Tanh => lanes(xs, simd_tanh),
+            Activation::Sigmoid if !lanes::sigmoid(xs) => in_wide(xs, simd_sigmoid),
+            Activation::Tanh if !lanes::tanh(xs) => in_wide(xs, simd_tanh),
+            Activation::Sigmoid | Activation::Tanh => {}
             _ => xs.iter_mut().for_each(|x| *x = self.apply(*x)),
         }
     }
@@ -91,7 +97,7 @@ fn simd_tanh(x: f32x8) -> f32x8 {
 pub(crate) struct GruShapeError(String);
 
 /// The weights of one direction of a GRU, in ONNX's gate order z, r, h, with the transposed
-/// copies the batched products use. The fields are private and set only by
+/// and packed copies the batched products use. The fields are private and set only by
 /// [`GruDirection::new`], so the copies always match the weights.
 #[derive(Debug, Clone)]
 pub(crate) struct GruDirection {
@@ -109,12 +115,12 @@ pub(crate) struct GruDirection {
     g: Activation,
     /// Runs from the last step to the first.
     reverse: bool,
-    /// `R_zrᵀ` `[H, 2H]`: the recurrent weights of the z and r gates, transposed.
-    rzr_t: Array2<f32>,
-    /// `R_hᵀ` `[H, H]`: the candidate's recurrent weights, transposed.
-    rh_t: Array2<f32>,
     /// `Wᵀ` `[I, 3H]`.
     w_t: Array2<f32>,
+    /// `R_zrᵀ` `[H, 2H]`, the recurrent weights of the z and r gates transposed, packed.
+    rzr_p: Packed,
+    /// `R_hᵀ` `[H, H]`, the candidate's recurrent weights transposed, packed.
+    rh_p: Packed,
 }
 
 impl GruDirection {
@@ -146,8 +152,8 @@ impl GruDirection {
                 3 * h
             ));
         }
-        let rzr_t = r.slice(s![..2 * h, ..]).t().as_standard_layout().to_owned();
-        let rh_t = r.slice(s![2 * h.., ..]).t().as_standard_layout().to_owned();
+        let rzr_p = Packed::new(r.slice(s![..2 * h, ..]).t());
+        let rh_p = Packed::new(r.slice(s![2 * h.., ..]).t());
         let w_t = w.t().as_standard_layout().to_owned();
         Ok(Self {
             w,
@@ -157,9 +163,9 @@ impl GruDirection {
             f,
             g,
             reverse,
-            rzr_t,
-            rh_t,
             w_t,
+            rzr_p,
+            rh_p,
         })
     }
 
@@ -338,7 +344,7 @@ impl Gru {
         sc: &mut Scratch,
     ) {
         let hid = d.hidden();
-        mat_mul(&sc.h, &d.rzr_t, &mut sc.zr);
+        mat_mul(&sc.h, &d.rzr_p, &mut sc.zr);
         for (bi, &s0) in starts.iter().enumerate() {
             let x = gx.row(s0 + k);
             let mut zr = sc.zr.row_mut(bi);
@@ -348,7 +354,7 @@ impl Gru {
             d.f.apply_slice(zr.as_slice_mut().expect("rows are contiguous"));
         }
         if self.linear_before_reset {
-            mat_mul(&sc.h, &d.rh_t, &mut sc.hh);
+            mat_mul(&sc.h, &d.rh_p, &mut sc.hh);
         } else {
             // (r ⊙ h) · R_hᵀ
             for ((mut rh, h), zr) in sc
@@ -361,7 +367,7 @@ impl Gru {
                     rh[j] = zr[hid + j] * h[j];
                 }
             }
-            mat_mul(&sc.rh, &d.rh_t, &mut sc.hh);
+            mat_mul(&sc.rh, &d.rh_p, &mut sc.hh);
         }
         for (bi, &s0) in starts.iter().enumerate() {
             let x = gx.row(s0 + k);
@@ -386,66 +392,14 @@ impl Gru {
     }
 }
 
-/// Batches up to this many rows go through [`small_mat_mul`]: the GEMM packs the weights anew
-/// on every call, which costs as much as the product itself when a stream runs one or two
-/// windows at a time.
-const SMALL_BATCH: usize = 4;
-
-/// `out = a · b` (`[m, k] · [k, n]`, all standard layout).
-fn mat_mul(a: &Array2<f32>, b: &Array2<f32>, out: &mut Array2<f32>) {
-    if a.nrows() <= SMALL_BATCH {
-        small_mat_mul(a, b, out);
-    } else {
-        general_mat_mul(1.0, a, b, 0.0, out);
-    }
-}
-
-/// `out = a · b` for a few rows of `a`, reading `b` row by row where it lies (no packing).
-fn small_mat_mul(a: &Array2<f32>, b: &Array2<f32>, out: &mut Array2<f32>) {
-    let (m, k, n) = (a.nrows(), a.ncols(), b.ncols());
-    let (Some(a), Some(b), Some(o)) = (a.as_slice(), b.as_slice(), out.as_slice_mut()) else {
-        unreachable!("the GRU's buffers and weights are in standard layout");
+/// `out = a · b`, `b` packed (`[m, k] · [k, n]`, all standard layout). Every sum runs over `k`
+/// in order in fused multiply-adds, whatever the number of rows, so a stream's one or two
+/// windows at a time get the same bits as a recording's batch of hundreds.
+fn mat_mul(a: &Array2<f32>, b: &Packed, out: &mut Array2<f32>) {
+    let (Some(a), Some(o)) = (a.as_slice(), out.as_slice_mut()) else {
+        unreachable!("the GRU's buffers are in standard layout");
     };
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has the features the function is compiled for.
-        unsafe { small_mat_mul_fma(a, b, o, m, k, n) };
-        return;
-    }
-    small_mat_mul_plain(a, b, o, m, k, n);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn small_mat_mul_fma(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize) {
-    small_mat_mul_rows(a, b, out, m, k, n, f32::mul_add);
-}
-
-fn small_mat_mul_plain(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize) {
-    small_mat_mul_rows(a, b, out, m, k, n, |s, w, o| o + s * w);
-}
-
-/// The product row by row of `b`, each `o ← madd(a_ik, b_kj, o)`; inlined into its callers so
-/// that each is compiled for its own instruction set.
-#[inline(always)]
-fn small_mat_mul_rows(
-    a: &[f32],
-    b: &[f32],
-    out: &mut [f32],
-    m: usize,
-    k: usize,
-    n: usize,
-    madd: impl Fn(f32, f32, f32) -> f32,
-) {
-    out.fill(0.0);
-    for (kk, row) in b.chunks_exact(n).take(k).enumerate() {
-        for (i, o) in out.chunks_exact_mut(n).take(m).enumerate() {
-            let s = a[i * k + kk];
-            for (o, &w) in o.iter_mut().zip(row) {
-                *o = madd(s, w, *o);
-            }
-        }
-    }
+    b.product(a, o);
 }
 
 /// Per-batch buffers reused across steps.
@@ -560,11 +514,11 @@ mod tests {
                     );
                 }
             }
-            // A stream's few windows at a time take the unpacked product: the same states.
-            for few in [1, 2, 4] {
+            // A stream's few windows at a time give the very bits of the whole batch.
+            for few in [1, 2, 4, 7] {
                 let small = gru.final_states(&gx, &starts[..few], len);
                 for (a, b) in small.iter().zip(&got) {
-                    assert!((a - b).abs() < 1e-5, "{few} windows: {a} vs {b}");
+                    assert_eq!(a.to_bits(), b.to_bits(), "{few} windows: {a} vs {b}");
                 }
             }
             // The whole-sequence mode ends in the same state as one window over all frames.

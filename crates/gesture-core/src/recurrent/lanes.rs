@@ -1,0 +1,216 @@
+//! The GRU's sigmoid and tanh over slices, eight lanes in one AVX register, giving the bits of
+//! the `wide` versions ([`super::simd_sigmoid`], [`super::simd_tanh`]).
+//!
+//! Our builds target plain x86-64, so `wide::f32x8` runs as two SSE2 halves and its `round` as
+//! a convert there and back; perf put the gate activations at 15 % of the paper-size network.
+//! Here the same operations, in the same order, run on 256-bit registers when the CPU has AVX2:
+//! every multiply and add is rounded on its own as in the SSE2 path (no fused multiply-add), so
+//! the values are the same to the bit, which the tests check against `wide` itself.
+
+/// Applies `1 / (1 + e^−x)` in place, as [`super::simd_sigmoid`] does; false when the CPU has no
+/// AVX2 (nothing done).
+pub(super) fn sigmoid(xs: &mut [f32]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        unsafe { avx::each::<false>(xs) };
+        return true;
+    }
+    let _ = xs;
+    false
+}
+
+/// Applies `tanh x` in place, as [`super::simd_tanh`] does; false when the CPU has no AVX2.
+pub(super) fn tanh(xs: &mut [f32]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        unsafe { avx::each::<true>(xs) };
+        return true;
+    }
+    let _ = xs;
+    false
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps, _mm256_castps_si256,
+        _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32, _mm256_cvtepi32_ps,
+        _mm256_cvtps_epi32, _mm256_div_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps,
+        _mm256_mul_ps, _mm256_or_ps, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setzero_ps,
+        _mm256_slli_epi32, _mm256_storeu_ps, _mm256_sub_ps, _CMP_LT_OQ,
+    };
+
+    /// tanh (`TANH`) or the sigmoid on each full eight of `xs`, and on the rest through one
+    /// padded register.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn each<const TANH: bool>(xs: &mut [f32]) {
+        let f = |v| if TANH { tanh(v) } else { sigmoid(v) };
+        let mut chunks = xs.chunks_exact_mut(8);
+        for c in &mut chunks {
+            // SAFETY: eight values at `c`.
+            unsafe { _mm256_storeu_ps(c.as_mut_ptr(), f(_mm256_loadu_ps(c.as_ptr()))) };
+        }
+        let rest = chunks.into_remainder();
+        if !rest.is_empty() {
+            let mut pad = [0.0f32; 8];
+            pad[..rest.len()].copy_from_slice(rest);
+            // SAFETY: eight values in `pad`.
+            unsafe { _mm256_storeu_ps(pad.as_mut_ptr(), f(_mm256_loadu_ps(pad.as_ptr()))) };
+            rest.copy_from_slice(&pad[..rest.len()]);
+        }
+    }
+
+    /// `1 / (1 + e^−x)` with `x` clamped to ±80 (`max`/`min` as SSE's: a NaN gives the bound).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn sigmoid(x: __m256) -> __m256 {
+        let c = _mm256_min_ps(
+            _mm256_max_ps(x, _mm256_set1_ps(-80.0)),
+            _mm256_set1_ps(80.0),
+        );
+        let e = exp(_mm256_sub_ps(_mm256_setzero_ps(), c));
+        let one = _mm256_set1_ps(1.0);
+        _mm256_div_ps(one, _mm256_add_ps(one, e))
+    }
+
+    /// `1 − 2 / (e^{2x} + 1)` with `x` clamped to ±40.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn tanh(x: __m256) -> __m256 {
+        let c = _mm256_min_ps(
+            _mm256_max_ps(x, _mm256_set1_ps(-40.0)),
+            _mm256_set1_ps(40.0),
+        );
+        let e = exp(_mm256_mul_ps(c, _mm256_set1_ps(2.0)));
+        let one = _mm256_set1_ps(1.0);
+        _mm256_sub_ps(
+            one,
+            _mm256_div_ps(_mm256_set1_ps(2.0), _mm256_add_ps(e, one)),
+        )
+    }
+
+    /// `wide`'s `f32x8::exp` as its SSE2 halves compute it: `e^v = 2^r · e^x` with
+    /// `r = round(v·log2 e)` and `x = v − r·ln 2` in two parts, `e^x` by a degree-7 polynomial.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn exp(v: __m256) -> __m256 {
+        let mul = |a, b| _mm256_mul_ps(a, b);
+        let add = |a, b| _mm256_add_ps(a, b);
+        let c = |v: f32| _mm256_set1_ps(v);
+        // round(): a convert to integers and back, the value itself where it overflowed.
+        let t = mul(v, c(std::f32::consts::LOG2_E));
+        let ti = _mm256_cvtps_epi32(t);
+        let overflow = _mm256_castsi256_ps(_mm256_cmpeq_epi32(ti, _mm256_set1_epi32(i32::MIN)));
+        let r = blend(overflow, t, _mm256_cvtepi32_ps(ti));
+        let x = _mm256_sub_ps(v, mul(r, c(0.693_359_4)));
+        let x = _mm256_sub_ps(x, mul(r, c(-2.121_944_4e-4)));
+        // polynomial_5: c3·x + c2, then (c5·x + c4)·x⁴ + (c1·x + c0), then one times x² plus the
+        // other.
+        let x2 = mul(x, x);
+        let x4 = mul(x2, x2);
+        let p32 = add(mul(c(1.0 / 120.0), x), c(1.0 / 24.0));
+        let p54 = add(mul(c(1.0 / 5040.0), x), c(1.0 / 720.0));
+        let p10 = add(mul(c(1.0 / 6.0), x), c(1.0 / 2.0));
+        let z = add(mul(p32, x2), add(mul(p54, x4), p10));
+        let z = add(mul(z, x2), x);
+        // 2^r from the exponent bits.
+        let a = add(r, c(127.0 + 8_388_608.0));
+        let n2 = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(_mm256_castps_si256(a)));
+        let z = mul(add(z, c(1.0)), n2);
+        // In range: |v| < 87.3 and v finite.
+        let abs = _mm256_and_ps(v, _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX)));
+        let below = _mm256_cmp_ps::<_CMP_LT_OQ>(abs, c(87.3));
+        let exp_bits = _mm256_set1_epi32(0xFF00_0000_u32 as i32);
+        let shifted = _mm256_slli_epi32::<1>(_mm256_castps_si256(v));
+        let not_finite = _mm256_cmpeq_epi32(
+            _mm256_castps_si256(_mm256_and_ps(
+                _mm256_castsi256_ps(shifted),
+                _mm256_castsi256_ps(exp_bits),
+            )),
+            exp_bits,
+        );
+        let in_range = _mm256_andnot_ps(_mm256_castsi256_ps(not_finite), below);
+        blend(in_range, z, _mm256_setzero_ps())
+    }
+
+    /// `mask ? t : f`, bit by bit.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn blend(mask: __m256, t: __m256, f: __m256) -> __m256 {
+        _mm256_or_ps(_mm256_and_ps(mask, t), _mm256_andnot_ps(mask, f))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{simd_sigmoid, simd_tanh};
+    use wide::f32x8;
+
+    /// Values across the activations' whole range and beyond, with the special ones.
+    fn inputs() -> Vec<f32> {
+        let mut v: Vec<f32> = (-200_000..=200_000).map(|i| i as f32 * 1e-3).collect();
+        let mut s = 0x1234_5678_u32;
+        for _ in 0..200_000 {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            v.push(f32::from_bits(s)); // any bit pattern: NaNs, infinities, subnormals
+        }
+        v.extend([
+            0.0,
+            -0.0,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MIN_POSITIVE,
+            f32::MAX,
+            f32::MIN,
+            40.0,
+            -40.0,
+            80.0,
+            -80.0,
+            87.3,
+            -87.3,
+            1e-30,
+        ]);
+        v.push(0.5); // a remainder of length not a multiple of eight
+        v
+    }
+
+    fn by_wide(xs: &[f32], f: fn(f32x8) -> f32x8) -> Vec<f32> {
+        let mut out = xs.to_vec();
+        for c in out.chunks_mut(8) {
+            let mut pad = [0.0f32; 8];
+            pad[..c.len()].copy_from_slice(c);
+            let n = c.len();
+            c.copy_from_slice(&f(f32x8::from(pad)).to_array()[..n]);
+        }
+        out
+    }
+
+    #[test]
+    fn the_avx_lanes_give_the_bits_of_wide() {
+        let xs = inputs();
+        for (name, ours, theirs) in [
+            (
+                "sigmoid",
+                super::sigmoid as fn(&mut [f32]) -> bool,
+                simd_sigmoid as fn(_) -> _,
+            ),
+            ("tanh", super::tanh, simd_tanh),
+        ] {
+            let want = by_wide(&xs, theirs);
+            let mut got = xs.clone();
+            if !ours(&mut got) {
+                eprintln!("no AVX2 on this CPU: {name} takes the wide path");
+                continue;
+            }
+            for ((x, g), w) in xs.iter().zip(&got).zip(&want) {
+                assert_eq!(g.to_bits(), w.to_bits(), "{name}({x:e}): {g:e} vs {w:e}");
+            }
+        }
+    }
+}
