@@ -19,6 +19,34 @@ def cli_path() -> Path:
     return Path(os.environ.get("GESTURE_CLI", REPO / "target" / "debug" / "gesture-cli"))
 
 
+def example_exe(name: str) -> Path:
+    """The Rust example `name` as `cargo test --workspace` builds it, built if need be.
+
+    `cargo build -p <crate> --example <name>` would resolve the features of that crate alone and
+    build it and its dependencies a second time for them (18 minutes of one CI run); after
+    scripts/test.sh's `cargo test --workspace` this finds its build up to date in a second."""
+    proc = subprocess.run(
+        ["cargo", "test", "-q", "--workspace", "--no-run", "--message-format=json"],
+        cwd=REPO,
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=3000,
+    )
+    assert proc.returncode == 0, f"cargo test --no-run failed:\n{proc.stderr}"
+    for line in proc.stdout.splitlines():
+        msg = json.loads(line)
+        target = msg.get("target", {})
+        if (
+            msg.get("reason") == "compiler-artifact"
+            and target.get("kind") == ["example"]
+            and target.get("name") == name
+            and msg.get("executable")
+        ):
+            return Path(msg["executable"])
+    raise AssertionError(f"cargo test --workspace --no-run built no example {name!r}")
+
+
 def shared_dir() -> Path:
     """../shared beside the checkout (scripts/test.sh exports GESTURE_SHARED)."""
     return Path(os.environ.get("GESTURE_SHARED", REPO.parent / "shared"))

@@ -5,14 +5,13 @@ generate` writes, since both are the same library call."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 from gesture_train.trinity_features import trinity_demo_features
-from harness import REPO, data_dir, run_cli
+from harness import REPO, data_dir, example_exe, run_cli
 
 TRINITY = "speech/trinity/audio3_20sec.wav"  # 44.1 kHz, the model's rate
 ARCTIC = REPO / "examples" / "audio" / "arctic_a0007.wav"  # 16 kHz: resampled, band filled
@@ -20,15 +19,8 @@ ARCTIC = REPO / "examples" / "audio" / "arctic_a0007.wav"  # 16 kHz: resampled, 
 
 @pytest.fixture(scope="module")
 def example() -> Path:
-    """Builds the example as its doc comment says (debug profile here) and returns its path."""
-    subprocess.run(
-        ["cargo", "build", "-q", "-p", "gesture-core", "--example", "generate"],
-        cwd=REPO,
-        check=True,
-        timeout=3000,
-    )
-    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    exe = target / "debug" / "examples" / "generate"
+    """The example built (debug profile here), with the workspace's features."""
+    exe = example_exe("generate")
     assert exe.is_file(), f"cargo did not produce {exe}"
     return exe
 

@@ -22,6 +22,7 @@ import numpy as np
 import parselmouth
 import pytest
 import soundfile as sf
+from harness import example_exe
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = Path(os.environ.get("GESTURE_SHARED", ROOT.parent / "shared"))
@@ -50,13 +51,7 @@ def praat_tracks() -> Path:
     assert DATA.is_dir(), (
         f"{DATA} is missing: the parity tests run on the real recordings in it"
     )
-    subprocess.run(
-        ["cargo", "build", "-q", "-p", "gesture-features", "--example", "praat_tracks"],
-        cwd=ROOT,
-        check=True,
-    )
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    exe = target / "debug" / "examples" / "praat_tracks"
+    exe = example_exe("praat_tracks")
     assert exe.is_file(), f"cargo did not produce {exe}"
     return exe
 
