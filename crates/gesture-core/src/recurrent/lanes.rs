@@ -7,25 +7,13 @@
 //! every multiply and add is rounded on its own as in the SSE2 path (no fused multiply-add), so
 //! the values are the same to the bit, which the tests check against `wide` itself.
 
-/// Applies `1 / (1 + e^−x)` in place, as [`super::simd_sigmoid`] does; false when the CPU has no
-/// AVX2 (nothing done).
-pub(super) fn sigmoid(xs: &mut [f32]) -> bool {
+/// Applies tanh (`TANH`) or `1 / (1 + e^−x)` in place, as [`super::simd_tanh`] or
+/// [`super::simd_sigmoid`] does; false when the CPU has no AVX2 (nothing done).
+pub(super) fn apply<const TANH: bool>(xs: &mut [f32]) -> bool {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2.
-        unsafe { avx::each::<false>(xs) };
-        return true;
-    }
-    let _ = xs;
-    false
-}
-
-/// Applies `tanh x` in place, as [`super::simd_tanh`] does; false when the CPU has no AVX2.
-pub(super) fn tanh(xs: &mut [f32]) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2.
-        unsafe { avx::each::<true>(xs) };
+        unsafe { avx::each::<TANH>(xs) };
         return true;
     }
     let _ = xs;
@@ -197,10 +185,10 @@ mod tests {
         for (name, ours, theirs) in [
             (
                 "sigmoid",
-                super::sigmoid as fn(&mut [f32]) -> bool,
+                super::apply::<false> as fn(&mut [f32]) -> bool,
                 simd_sigmoid as fn(_) -> _,
             ),
-            ("tanh", super::tanh, simd_tanh),
+            ("tanh", super::apply::<true>, simd_tanh),
         ] {
             let want = by_wide(&xs, theirs);
             let mut got = xs.clone();
