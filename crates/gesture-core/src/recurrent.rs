@@ -3,7 +3,7 @@
 //! `linear_before_reset`, which tract 0.23 ignores (sonos/tract issue 2751), and lets the
 //! frame-wise input projection `W·x + Wb` be computed once per frame instead of once per window.
 
-use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView2, Axis};
+use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView2};
 use rayon::prelude::*;
 use wide::f32x8;
 
@@ -70,8 +70,8 @@ impl Activation {
         };
         // Where the CPU has AVX2, eight lanes in one register, the same bits (see `lanes`).
         match self {
-            Activation::Sigmoid if !lanes::sigmoid(xs) => in_wide(xs, simd_sigmoid),
-            Activation::Tanh if !lanes::tanh(xs) => in_wide(xs, simd_tanh),
+            Activation::Sigmoid if !lanes::apply::<false>(xs) => in_wide(xs, simd_sigmoid),
+            Activation::Tanh if !lanes::apply::<true>(xs) => in_wide(xs, simd_tanh),
             Activation::Sigmoid | Activation::Tanh => {}
             _ => xs.iter_mut().for_each(|x| *x = self.apply(*x)),
         }
@@ -138,6 +138,9 @@ impl GruDirection {
     ) -> Result<Self, GruShapeError> {
         let h = r.ncols();
         let bad = |what: String| Err(GruShapeError(what));
+        if h == 0 {
+            return bad("hidden size 0".into());
+        }
         if r.nrows() != 3 * h {
             return bad(format!("R is {:?}, expected [3H, H]", r.dim()));
         }
@@ -335,6 +338,9 @@ impl Gru {
     }
 
     /// One time step for every window of the batch.
+    ///
+    /// The element-wise work runs over plain slices (no per-value index checks of `ndarray`);
+    /// each value takes the same operations in the same order as the ONNX equations' terms.
     fn step(
         &self,
         d: &GruDirection,
@@ -344,49 +350,57 @@ impl Gru {
         sc: &mut Scratch,
     ) {
         let hid = d.hidden();
+        let contiguous = "the GRU's buffers are in standard layout";
+        let (rb_zr, rb_h) = d.rb.as_slice().expect(contiguous).split_at(2 * hid);
+        let x_row = |s0: usize| gx.row(s0 + k).to_slice().expect(contiguous);
         mat_mul(&sc.h, &d.rzr_p, &mut sc.zr);
-        for (bi, &s0) in starts.iter().enumerate() {
-            let x = gx.row(s0 + k);
-            let mut zr = sc.zr.row_mut(bi);
-            for j in 0..2 * hid {
-                zr[j] += x[j] + d.rb[j];
+        let zr_all = sc.zr.as_slice_mut().expect(contiguous);
+        for (zr, &s0) in zr_all.chunks_exact_mut(2 * hid).zip(starts) {
+            for ((v, &x), &b) in zr.iter_mut().zip(x_row(s0)).zip(rb_zr) {
+                *v += x + b;
             }
-            d.f.apply_slice(zr.as_slice_mut().expect("rows are contiguous"));
+            d.f.apply_slice(zr);
         }
         if self.linear_before_reset {
             mat_mul(&sc.h, &d.rh_p, &mut sc.hh);
         } else {
             // (r ⊙ h) · R_hᵀ
-            for ((mut rh, h), zr) in sc
-                .rh
-                .axis_iter_mut(Axis(0))
-                .zip(sc.h.axis_iter(Axis(0)))
-                .zip(sc.zr.axis_iter(Axis(0)))
+            let rh_all = sc.rh.as_slice_mut().expect(contiguous);
+            let h_all = sc.h.as_slice().expect(contiguous);
+            for ((rh, h), zr) in rh_all
+                .chunks_exact_mut(hid)
+                .zip(h_all.chunks_exact(hid))
+                .zip(zr_all.chunks_exact(2 * hid))
             {
-                for j in 0..hid {
-                    rh[j] = zr[hid + j] * h[j];
+                for ((v, &h), &r) in rh.iter_mut().zip(h).zip(&zr[hid..]) {
+                    *v = r * h;
                 }
             }
             mat_mul(&sc.rh, &d.rh_p, &mut sc.hh);
         }
-        for (bi, &s0) in starts.iter().enumerate() {
-            let x = gx.row(s0 + k);
-            let zr = sc.zr.row(bi);
-            let mut hh = sc.hh.row_mut(bi);
+        let hh_all = sc.hh.as_slice_mut().expect(contiguous);
+        let h_all = sc.h.as_slice_mut().expect(contiguous);
+        for (((hh, h), zr), &s0) in hh_all
+            .chunks_exact_mut(hid)
+            .zip(h_all.chunks_exact_mut(hid))
+            .zip(zr_all.chunks_exact(2 * hid))
+            .zip(starts)
+        {
+            let x = &x_row(s0)[2 * hid..];
+            let (z, r) = zr.split_at(hid);
             // The candidate's pre-activation replaces hh, then its activation, in place.
-            for j in 0..hid {
-                let rbh = d.rb[2 * hid + j];
-                hh[j] = if self.linear_before_reset {
-                    x[2 * hid + j] + zr[hid + j] * (hh[j] + rbh)
-                } else {
-                    x[2 * hid + j] + hh[j] + rbh
-                };
+            if self.linear_before_reset {
+                for (((v, &x), &r), &b) in hh.iter_mut().zip(x).zip(r).zip(rb_h) {
+                    *v = x + r * (*v + b);
+                }
+            } else {
+                for ((v, &x), &b) in hh.iter_mut().zip(x).zip(rb_h) {
+                    *v = x + *v + b;
+                }
             }
-            d.g.apply_slice(hh.as_slice_mut().expect("rows are contiguous"));
-            let mut h = sc.h.row_mut(bi);
-            for j in 0..hid {
-                let z = zr[j];
-                h[j] = (1.0 - z) * hh[j] + z * h[j];
+            d.g.apply_slice(hh);
+            for ((h, &c), &z) in h.iter_mut().zip(&*hh).zip(z) {
+                *h = (1.0 - z) * c + z * *h;
             }
         }
     }
@@ -402,10 +416,10 @@ fn mat_mul(a: &Array2<f32>, b: &Packed, out: &mut Array2<f32>) {
     b.product(a, o);
 }
 
-/// Per-batch buffers reused across steps.
 /// Windows in a batch from which the GRU's directions run on threads of their own.
 const PARALLEL_WINDOWS: usize = 32;
 
+/// Per-batch buffers reused across steps.
 struct Scratch {
     h: Array2<f32>,
     zr: Array2<f32>,
