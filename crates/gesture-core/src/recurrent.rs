@@ -607,6 +607,16 @@ mod tests {
         assert!(direction(pseudo(3 * hid + 1, inp, 21), r(), bias()).is_err());
         assert!(direction(w(), pseudo(3 * hid, hid + 1, 22), bias()).is_err());
         assert!(direction(w(), r(), Array1::zeros(2 * hid)).is_err());
+        let empty = GruDirection::new(
+            Array2::zeros((0, inp)),
+            Array2::zeros((0, 0)),
+            Array1::zeros(0),
+            Array1::zeros(0),
+            Activation::Sigmoid,
+            Activation::Tanh,
+            false,
+        );
+        assert!(empty.is_err_and(|e| e.to_string().contains("hidden size 0")));
         let d = direction(w(), r(), bias()).expect("fit");
         let other = direction(pseudo(3 * hid, inp + 1, 23), r(), bias()).expect("fit");
         assert!(Gru::new(vec![], false).is_err());
