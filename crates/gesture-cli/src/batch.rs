@@ -35,7 +35,7 @@ pub fn run(
                     break;
                 }
                 if let Err(e) = job(i) {
-                    let msg = format!("error: {e:#}");
+                    let msg = format!("error: {}", crate::usage::message(&e));
                     match &progress {
                         Some(p) => p.println(msg),
                         None => eprintln!("{msg}"),

@@ -82,7 +82,7 @@ fn single(r: anyhow::Result<()>) -> ExitCode {
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", usage::message(&e));
             ExitCode::from(usage::exit_code(&e))
         }
     }
@@ -102,7 +102,7 @@ fn main() -> ExitCode {
     let batch = |r: anyhow::Result<i32>| match r {
         Ok(code) => ExitCode::from(code as u8),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", usage::message(&e));
             ExitCode::from(2)
         }
     };
@@ -120,7 +120,7 @@ fn main() -> ExitCode {
             match eval_cmd::run(args) {
                 Ok(code) => ExitCode::from(code),
                 Err(e) => {
-                    eprintln!("error: {e:#}");
+                    eprintln!("error: {}", usage::message(&e));
                     ExitCode::from(eval_cmd::exit_code(&e))
                 }
             }

@@ -52,9 +52,41 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
     }
 }
 
+/// The error and its causes in one line, `outer: cause: …`, as `{:#}` prints them, except that a
+/// cause already written into an outer message (the libraries' `{path}: cannot read: {source}`)
+/// is not printed a second time.
+pub fn message(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.is_empty() {
+            out = text;
+        } else if !out.contains(&text) {
+            out.push_str(": ");
+            out.push_str(&text);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cause_in_the_outer_message_is_printed_once() {
+        let read = gesture_features::FeatureError::Io {
+            path: "talk.wav".into(),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
+        };
+        let e = anyhow::Error::new(read).context("1 of 1 inputs");
+        assert_eq!(
+            message(&e),
+            "1 of 1 inputs: talk.wav: cannot read: no such file"
+        );
+        let plain = anyhow::anyhow!("disk full").context("writing out.bvh");
+        assert_eq!(message(&plain), "writing out.bvh: disk full");
+    }
     use gesture_render::RenderError;
 
     #[test]
