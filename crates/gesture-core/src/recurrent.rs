@@ -267,26 +267,28 @@ impl Gru {
         // The directions are independent: each on a thread of the pool in scope, with its own
         // scratch memory, their states concatenated in order.
         let directions: Vec<_> = self.directions.iter().zip(gx).collect();
+        // The windows are independent too: a block of them at a time runs through every step,
+        // so its states and gates stay in the core's cache between the steps instead of
+        // passing through memory once per step (the sums are the same whatever the block).
         let run = |(d, gxd): (&GruDirection, &Array2<f32>)| {
-            let mut scratch = Scratch::new(b, hid);
-            for k in 0..len {
-                let step = if d.reverse { len - 1 - k } else { k };
-                self.step(d, gxd, starts, step, &mut scratch);
+            let mut h = Vec::with_capacity(b * hid);
+            for block in starts.chunks(BLOCK) {
+                let mut scratch = Scratch::new(block.len(), hid);
+                for k in 0..len {
+                    let step = if d.reverse { len - 1 - k } else { k };
+                    self.step(d, gxd, block, step, &mut scratch);
+                }
+                h.extend(scratch.h.iter());
             }
-            scratch.h
+            h
         };
         // A stream's few windows are not worth waking a thread for.
-        let states: Vec<Array2<f32>> = if b >= PARALLEL_WINDOWS && rayon::current_num_threads() > 1
-        {
+        let states: Vec<Vec<f32>> = if b >= PARALLEL_WINDOWS && rayon::current_num_threads() > 1 {
             directions.into_par_iter().map(run).collect()
         } else {
             directions.into_iter().map(run).collect()
         };
-        let mut out = Vec::with_capacity(self.directions.len() * b * hid);
-        for h in &states {
-            out.extend(h.iter());
-        }
-        out
+        states.concat()
     }
 
     /// All hidden states of one sequence (batch 1) over the projected frames: `[T, dirs·H]`,
@@ -419,6 +421,11 @@ fn mat_mul(a: &Array2<f32>, b: &Packed, out: &mut Array2<f32>) {
 /// Windows in a batch from which the GRU's directions run on threads of their own.
 const PARALLEL_WINDOWS: usize = 32;
 
+/// Windows run through all the steps together: 8 of the product's 6-row tiles. Their states
+/// and gates (48 × 5 × 256 values for H = 256, 240 KiB) stay in a core's 1 MiB L2 cache
+/// beside the packed recurrent weights (768 KiB).
+const BLOCK: usize = 48;
+
 /// Per-batch buffers reused across steps.
 struct Scratch {
     h: Array2<f32>,
@@ -489,7 +496,9 @@ mod tests {
 
     #[test]
     fn batched_windows_equal_the_equations_window_by_window() {
-        let (inp, hid, t, len) = (7, 5, 30, 9);
+        // 52 windows: one block of BLOCK and part of the next.
+        let (inp, hid, t, len) = (7, 5, 60, 9);
+        assert!((t - len + 1) > BLOCK);
         for (lbr, f, reverse) in [
             (
                 false,
