@@ -23,11 +23,10 @@ pub(super) fn apply<const TANH: bool>(xs: &mut [f32]) -> bool {
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use std::arch::x86_64::{
-        __m256, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps, _mm256_castps_si256,
-        _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpeq_epi32, _mm256_cvtepi32_ps,
+        __m256, _mm256_add_ps, _mm256_castps_si256, _mm256_castsi256_ps, _mm256_cvtepi32_ps,
         _mm256_cvtps_epi32, _mm256_div_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps,
-        _mm256_mul_ps, _mm256_or_ps, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setzero_ps,
-        _mm256_slli_epi32, _mm256_storeu_ps, _mm256_sub_ps, _CMP_LT_OQ,
+        _mm256_mul_ps, _mm256_set1_ps, _mm256_setzero_ps, _mm256_slli_epi32, _mm256_storeu_ps,
+        _mm256_sub_ps,
     };
 
     /// tanh (`TANH`) or the sigmoid on each full eight of `xs`, and on the rest through one
@@ -82,19 +81,21 @@ mod avx {
         )
     }
 
-    /// `wide`'s `f32x8::exp` as its SSE2 halves compute it: `e^v = 2^r · e^x` with
-    /// `r = round(v·log2 e)` and `x = v − r·ln 2` in two parts, `e^x` by a degree-7 polynomial.
+    /// `wide`'s `f32x8::exp` as its SSE2 halves compute it, for `v` within ±80 (both callers
+    /// clamp their argument there): `e^v = 2^r · e^x` with `r = round(v·log2 e)` and
+    /// `x = v − r·ln 2` in two parts, `e^x` by a degree-7 polynomial.
+    ///
+    /// In that range `wide`'s guards change nothing, so they are left out: its rounding (a
+    /// convert to integers and back, the value itself where the convert overflowed) cannot
+    /// overflow for |v·log2 e| < 116, and its result is kept unmasked, as it is for finite
+    /// |v| < 87.3. They were a third of the operations here.
     #[target_feature(enable = "avx2")]
     #[inline]
     fn exp(v: __m256) -> __m256 {
         let mul = |a, b| _mm256_mul_ps(a, b);
         let add = |a, b| _mm256_add_ps(a, b);
         let c = |v: f32| _mm256_set1_ps(v);
-        // round(): a convert to integers and back, the value itself where it overflowed.
-        let t = mul(v, c(std::f32::consts::LOG2_E));
-        let ti = _mm256_cvtps_epi32(t);
-        let overflow = _mm256_castsi256_ps(_mm256_cmpeq_epi32(ti, _mm256_set1_epi32(i32::MIN)));
-        let r = blend(overflow, t, _mm256_cvtepi32_ps(ti));
+        let r = _mm256_cvtepi32_ps(_mm256_cvtps_epi32(mul(v, c(std::f32::consts::LOG2_E))));
         let x = _mm256_sub_ps(v, mul(r, c(0.693_359_4)));
         let x = _mm256_sub_ps(x, mul(r, c(-2.121_944_4e-4)));
         // polynomial_5: c3·x + c2, then (c5·x + c4)·x⁴ + (c1·x + c0), then one times x² plus the
@@ -109,31 +110,9 @@ mod avx {
         // 2^r from the exponent bits.
         let a = add(r, c(127.0 + 8_388_608.0));
         let n2 = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(_mm256_castps_si256(a)));
-        let z = mul(add(z, c(1.0)), n2);
-        // In range: |v| < 87.3 and v finite.
-        let abs = _mm256_and_ps(v, _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX)));
-        let below = _mm256_cmp_ps::<_CMP_LT_OQ>(abs, c(87.3));
-        let exp_bits = _mm256_set1_epi32(0xFF00_0000_u32 as i32);
-        let shifted = _mm256_slli_epi32::<1>(_mm256_castps_si256(v));
-        let not_finite = _mm256_cmpeq_epi32(
-            _mm256_castps_si256(_mm256_and_ps(
-                _mm256_castsi256_ps(shifted),
-                _mm256_castsi256_ps(exp_bits),
-            )),
-            exp_bits,
-        );
-        let in_range = _mm256_andnot_ps(_mm256_castsi256_ps(not_finite), below);
-        blend(in_range, z, _mm256_setzero_ps())
-    }
-
-    /// `mask ? t : f`, bit by bit.
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn blend(mask: __m256, t: __m256, f: __m256) -> __m256 {
-        _mm256_or_ps(_mm256_and_ps(mask, t), _mm256_andnot_ps(mask, f))
+        mul(add(z, c(1.0)), n2)
     }
 }
-
 #[cfg(test)]
 mod tests {
     use super::super::{simd_sigmoid, simd_tanh};
