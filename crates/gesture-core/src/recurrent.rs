@@ -272,8 +272,14 @@ impl Gru {
         // passing through memory once per step (the sums are the same whatever the block).
         let run = |(d, gxd): (&GruDirection, &Array2<f32>)| {
             let mut h = Vec::with_capacity(b * hid);
+            let mut scratch = Scratch::new(0, hid);
             for block in starts.chunks(BLOCK) {
-                let mut scratch = Scratch::new(block.len(), hid);
+                // The same buffers for every full block (each step overwrites all but h).
+                if scratch.h.nrows() == block.len() {
+                    scratch.h.fill(0.0);
+                } else {
+                    scratch = Scratch::new(block.len(), hid);
+                }
                 for k in 0..len {
                     let step = if d.reverse { len - 1 - k } else { k };
                     self.step(d, gxd, block, step, &mut scratch);
