@@ -72,6 +72,7 @@ pub fn message(e: &anyhow::Error) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use gesture_render::RenderError;
 
     #[test]
     fn a_cause_in_the_outer_message_is_printed_once() {
@@ -87,7 +88,6 @@ mod tests {
         let plain = anyhow::anyhow!("disk full").context("writing out.bvh");
         assert_eq!(message(&plain), "writing out.bvh: disk full");
     }
-    use gesture_render::RenderError;
 
     #[test]
     fn drawing_errors_keep_their_exit_codes() {
