@@ -3,6 +3,7 @@
 
 use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
+use crate::parallel;
 use crate::source::{SignalInfo, Sink, Source};
 use rubato::{FftFixedInOut, Resampler};
 
@@ -18,7 +19,9 @@ pub fn resample(audio: &Audio, to: u32) -> Result<Audio> {
     if from == to {
         return Ok(audio.clone());
     }
-    let samples = StreamResampler::new(from, to)?.whole(&audio.samples)?;
+    let samples = StreamResampler::new(from, to)?
+        .batched()
+        .whole(&audio.samples)?;
     Ok(Audio {
         samples,
         sample_rate: to,
@@ -37,8 +40,14 @@ pub(crate) struct StreamResampler {
     from: u32,
     to: u32,
     r: FftFixedInOut<f64>,
+    /// Chunks staged before they are resampled: 1 hands output on as soon as a chunk is in,
+    /// more resample that many together, in pieces on the pool's threads ([`Self::batched`]).
+    batch: usize,
+    /// Resamplers of the pieces after the first, made when first needed.
+    helpers: Vec<FftFixedInOut<f64>>,
     staged: Vec<f64>,
-    outbuf: Vec<Vec<f64>>,
+    /// The output of the staged chunks, in order.
+    raw: Vec<f64>,
     out: Vec<f32>,
     /// Output samples still to drop for the filter's delay.
     delay_left: usize,
@@ -57,25 +66,34 @@ impl StreamResampler {
     /// to a multiple of the rates' ratio): output comes once a chunk has arrived. The output
     /// equals [`new`](Self::new)'s to rounding, not bit for bit.
     pub fn with_chunk(from: u32, to: u32, chunk: usize) -> Result<Self> {
-        let r = FftFixedInOut::<f64>::new(from as usize, to as usize, chunk, 1).map_err(|e| {
-            FeatureError::Resample {
-                from,
-                to,
-                reason: e.to_string(),
-            }
-        })?;
+        let r = new_fft(from, to, chunk)?;
         let delay = r.output_delay();
         Ok(Self {
             from,
             to,
+            batch: 1,
+            helpers: Vec::new(),
             staged: Vec::with_capacity(r.input_frames_max()),
-            outbuf: r.output_buffer_allocate(true),
+            raw: Vec::with_capacity(r.output_frames_max()),
             out: Vec::with_capacity(r.output_frames_max()),
             delay_left: delay,
             taken: 0,
             given: 0,
             r,
         })
+    }
+
+    /// Resamples [`BATCH_CHUNKS`] chunks at a time, cut into pieces that the threads of the pool
+    /// in scope resample side by side: for a whole recording, whose output is not awaited chunk
+    /// by chunk (a live stream keeps one chunk at a time). The output is the same, bit for bit.
+    ///
+    /// Each chunk's output is its own transform plus the tail of the previous chunk's, and
+    /// nothing older (rubato's `FftFixedInOut` keeps only that tail between chunks), so a piece
+    /// resampled by a fresh resampler that first takes the chunk before it, output unused,
+    /// gives what one resampler going through every chunk gives there.
+    pub fn batched(mut self) -> Self {
+        self.batch = BATCH_CHUNKS;
+        self
     }
 
     /// Seconds a sample can wait in the resampler before its output is handed on, at most: a
@@ -88,12 +106,13 @@ impl StreamResampler {
     /// Takes the next input samples, handing on to `out` whatever output is complete.
     pub fn push(&mut self, mut x: &[f32], out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
         self.taken += x.len();
+        let full = self.r.input_frames_next() * self.batch;
         while !x.is_empty() {
-            let need = self.r.input_frames_next() - self.staged.len();
+            let need = full - self.staged.len();
             let (now, rest) = x.split_at(need.min(x.len()));
             self.staged.extend(now.iter().map(|&s| s as f64));
             x = rest;
-            if self.staged.len() == self.r.input_frames_next() {
+            if self.staged.len() == full {
                 self.process(usize::MAX, out)?;
             }
         }
@@ -123,6 +142,7 @@ impl StreamResampler {
     fn reset(&mut self) {
         self.r.reset();
         self.staged.clear();
+        self.raw.clear();
         self.delay_left = self.r.output_delay();
         self.taken = 0;
         self.given = 0;
@@ -131,6 +151,16 @@ impl StreamResampler {
     /// [`finish`](Self::finish), leaving the resampler to be [`reset`](Self::reset).
     fn end(&mut self, out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
         let expected = output_len(self.taken, self.from, self.to);
+        // The whole chunks of a batch not yet full, as `push` resamples a full one.
+        let chunk = self.r.input_frames_next();
+        let whole = self.staged.len() / chunk * chunk;
+        if whole > 0 && whole < self.staged.len() {
+            let rest = self.staged.split_off(whole);
+            self.process(usize::MAX, out)?;
+            self.staged.extend_from_slice(&rest);
+        } else if whole > 0 {
+            self.process(usize::MAX, out)?;
+        }
         debug_assert!(self.given <= expected, "pieces gave more than the whole");
         // As resampling the whole: chunks until the filter's delay and `expected` samples are out.
         while self.given < expected + self.delay_left {
@@ -141,18 +171,75 @@ impl StreamResampler {
         Ok(())
     }
 
-    /// Resamples the staged chunk and hands on its output, at most up to `limit` samples given.
+    /// Resamples the staged chunks (a whole number of them) and hands on their output, at most
+    /// up to `limit` samples given.
     fn process(&mut self, limit: usize, out: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
-        let (_, written) = self
-            .r
-            .process_into_buffer(&[&self.staged[..]], &mut self.outbuf, None)
-            .map_err(|e| FeatureError::Resample {
-                from: self.from,
-                to: self.to,
-                reason: e.to_string(),
-            })?;
+        let (chunk_in, chunk_out) = (self.r.input_frames_next(), self.r.output_frames_next());
+        let chunks = self.staged.len() / chunk_in;
+        debug_assert_eq!(chunks * chunk_in, self.staged.len(), "whole chunks staged");
+        self.raw.resize(chunks * chunk_out, 0.0);
+        // Full batches only (a short recording's few chunks are not worth a second resampler),
+        // two chunks a piece at least: each piece after the first resamples one chunk more.
+        let pieces = if self.batch > 1 && chunks == self.batch {
+            rayon::current_num_threads().min(chunks / 2).max(1)
+        } else {
+            1
+        };
+        let (from, to) = (self.from, self.to);
+        let failed = |e: rubato::ResampleError| FeatureError::Resample {
+            from,
+            to,
+            reason: e.to_string(),
+        };
+        if pieces == 1 {
+            for (x, y) in self
+                .staged
+                .chunks_exact(chunk_in)
+                .zip(self.raw.chunks_exact_mut(chunk_out))
+            {
+                self.r
+                    .process_into_buffer(&[x], &mut [y], None)
+                    .map_err(failed)?;
+            }
+        } else {
+            while self.helpers.len() < pieces - 1 {
+                self.helpers.push(new_fft(from, to, chunk_in)?);
+            }
+            let per = chunks.div_ceil(pieces);
+            let staged = &self.staged;
+            let jobs: Vec<_> = std::iter::once(&mut self.r)
+                .chain(self.helpers.iter_mut())
+                .zip(staged.chunks(per * chunk_in))
+                .zip(self.raw.chunks_mut(per * chunk_out))
+                .enumerate()
+                .map(|(i, ((r, x), y))| {
+                    let before =
+                        (i > 0).then(|| &staged[i * per * chunk_in - chunk_in..][..chunk_in]);
+                    (r, before, x, y)
+                })
+                .collect();
+            let used = jobs.len();
+            let done = parallel::map_each(jobs, |(r, before, x, y)| {
+                if let Some(before) = before {
+                    // The tail of the chunk before; its output is overwritten below.
+                    r.reset();
+                    r.process_into_buffer(&[before], &mut [&mut y[..chunk_out]], None)?;
+                }
+                for (x, y) in x.chunks_exact(chunk_in).zip(y.chunks_exact_mut(chunk_out)) {
+                    r.process_into_buffer(&[x], &mut [y], None)?;
+                }
+                Ok(())
+            });
+            done.into_iter()
+                .collect::<std::result::Result<(), _>>()
+                .map_err(failed)?;
+            // The resampler of the last piece holds the tail of the batch's last chunk.
+            if used > 1 {
+                std::mem::swap(&mut self.r, &mut self.helpers[used - 2]);
+            }
+        }
         self.staged.clear();
-        let produced = &self.outbuf[0][..written];
+        let produced = &self.raw[..];
         let skip = self.delay_left.min(produced.len());
         self.delay_left -= skip;
         let room = limit.saturating_sub(self.given);
@@ -166,6 +253,21 @@ impl StreamResampler {
         }
         Ok(())
     }
+}
+
+/// Chunks a [batched](StreamResampler::batched) resampler resamples together: with two threads,
+/// two pieces of 12, one extra chunk for the second (4 %); 24 chunks from 16 kHz are 6.2 s.
+const BATCH_CHUNKS: usize = 24;
+
+/// rubato's FFT resampler from `from` to `to` Hz in chunks of about `chunk` input samples.
+fn new_fft(from: u32, to: u32, chunk: usize) -> Result<FftFixedInOut<f64>> {
+    FftFixedInOut::<f64>::new(from as usize, to as usize, chunk, 1).map_err(|e| {
+        FeatureError::Resample {
+            from,
+            to,
+            reason: e.to_string(),
+        }
+    })
 }
 
 /// A source read at another rate: every pass resamples `inner` to `to` Hz as it goes (a pass
@@ -198,7 +300,7 @@ impl Sink for ResampleSink<'_> {
         self.r = if info.sample_rate == self.to {
             None
         } else {
-            Some(StreamResampler::new(info.sample_rate, self.to)?)
+            Some(StreamResampler::new(info.sample_rate, self.to)?.batched())
         };
         self.out.begin(SignalInfo {
             sample_rate: self.to,
@@ -311,6 +413,39 @@ mod tests {
                     r.finish(&mut keep).unwrap();
                     assert_eq!(got, whole.samples, "{from}->{to}, {secs} s in {piece}s");
                 }
+            }
+        }
+    }
+
+    /// Batches cut into pieces on one to three threads, over several batches and part of one,
+    /// pushed whole or in pieces: the samples of one resampler going through every chunk.
+    #[test]
+    fn batches_on_threads_resample_exactly_as_one_resampler() {
+        for (from, to, secs) in [(16000, 44100, 14.1), (48000, 44100, 4.9)] {
+            let x = sine(440.0, from, secs);
+            let want = whole_at_once(&x, from, to);
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("a pool");
+                pool.install(|| {
+                    let whole = resample(&Audio::new(x.clone(), from), to).unwrap();
+                    assert_eq!(whole.samples, want, "{from}->{to} on {threads} threads");
+                    for piece in [999usize, 65_536] {
+                        let mut got = Vec::new();
+                        let mut r = StreamResampler::new(from, to).unwrap().batched();
+                        let mut keep = |y: &[f32]| {
+                            got.extend_from_slice(y);
+                            Ok(())
+                        };
+                        for p in x.chunks(piece) {
+                            r.push(p, &mut keep).unwrap();
+                        }
+                        r.finish(&mut keep).unwrap();
+                        assert_eq!(got, want, "{from}->{to}, {threads} threads, {piece}s");
+                    }
+                });
             }
         }
     }
