@@ -83,16 +83,17 @@ impl StreamResampler {
         })
     }
 
-    /// Resamples [`BATCH_CHUNKS`] chunks at a time, cut into pieces that the threads of the pool
-    /// in scope resample side by side: for a whole recording, whose output is not awaited chunk
-    /// by chunk (a live stream keeps one chunk at a time). The output is the same, bit for bit.
+    /// Resamples about [`BATCH_SAMPLES`] input samples at a time (a whole number of chunks, one
+    /// at least), cut into pieces that the threads of the pool in scope resample side by side:
+    /// for a whole recording, whose output is not awaited chunk by chunk (a live stream keeps
+    /// one chunk at a time). The output is the same, bit for bit.
     ///
     /// Each chunk's output is its own transform plus the tail of the previous chunk's, and
     /// nothing older (rubato's `FftFixedInOut` keeps only that tail between chunks), so a piece
     /// resampled by a fresh resampler that first takes the chunk before it, output unused,
     /// gives what one resampler going through every chunk gives there.
     pub fn batched(mut self) -> Self {
-        self.batch = BATCH_CHUNKS;
+        self.batch = (BATCH_SAMPLES / self.r.input_frames_next()).max(1);
         self
     }
 
@@ -255,9 +256,11 @@ impl StreamResampler {
     }
 }
 
-/// Chunks a [batched](StreamResampler::batched) resampler resamples together: with two threads,
-/// two pieces of 12, one extra chunk for the second (4 %); 24 chunks from 16 kHz are 6.2 s.
-const BATCH_CHUNKS: usize = 24;
+/// Input samples a [batched](StreamResampler::batched) resampler takes before it resamples
+/// them: 24 chunks from 16 or 48 kHz (6.2 s at 16 kHz), 22 from 44.1 kHz. With two threads the
+/// second piece resamples one chunk more (4 %). The batch's buffers are bounded by it whatever
+/// the rates (a rate pair with a long chunk gets fewer chunks a batch).
+const BATCH_SAMPLES: usize = 100_000;
 
 /// rubato's FFT resampler from `from` to `to` Hz in chunks of about `chunk` input samples.
 fn new_fft(from: u32, to: u32, chunk: usize) -> Result<FftFixedInOut<f64>> {
