@@ -187,11 +187,7 @@ impl StreamResampler {
             1
         };
         let (from, to) = (self.from, self.to);
-        let failed = |e: rubato::ResampleError| FeatureError::Resample {
-            from,
-            to,
-            reason: e.to_string(),
-        };
+        let failed = |e: rubato::ResampleError| failure(from, to, e);
         if pieces == 1 {
             for (x, y) in self
                 .staged
@@ -264,13 +260,17 @@ const BATCH_SAMPLES: usize = 100_000;
 
 /// rubato's FFT resampler from `from` to `to` Hz in chunks of about `chunk` input samples.
 fn new_fft(from: u32, to: u32, chunk: usize) -> Result<FftFixedInOut<f64>> {
-    FftFixedInOut::<f64>::new(from as usize, to as usize, chunk, 1).map_err(|e| {
-        FeatureError::Resample {
-            from,
-            to,
-            reason: e.to_string(),
-        }
-    })
+    FftFixedInOut::<f64>::new(from as usize, to as usize, chunk, 1)
+        .map_err(|e| failure(from, to, e))
+}
+
+/// What rubato said, from `from` to `to` Hz, as this crate's error.
+fn failure(from: u32, to: u32, reason: impl std::fmt::Display) -> FeatureError {
+    FeatureError::Resample {
+        from,
+        to,
+        reason: reason.to_string(),
+    }
 }
 
 /// A source read at another rate: every pass resamples `inner` to `to` Hz as it goes (a pass

@@ -113,6 +113,7 @@ mod avx {
         mul(add(z, c(1.0)), n2)
     }
 }
+
 #[cfg(test)]
 mod tests {
     use super::super::{simd_sigmoid, simd_tanh};
