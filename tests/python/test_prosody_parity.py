@@ -31,6 +31,10 @@ DATA = SHARED / "data"
 # Tolerances of the parity contract.
 MIN_AGREEMENT = 0.995  # fraction of frames / grid points
 F0_REL_TOL = 0.01  # relative F0 difference
+# The median frame's relative F0 difference: the candidates are refined to Praat's precision
+# (Brent's search stops where NUMminimize_brent stops), so the typical frame agrees to rounding
+# (~1e-12 measured; a search refined past Praat's stop gave ~2e-9).
+F0_MEDIAN_REL_TOL = 1e-10
 DB_TOL = 0.05  # dB
 TIME_TOL = 1e-9  # s
 # Praat's value for a frame whose weighted mean square is zero (digital silence).
@@ -105,16 +109,23 @@ def _frame_times(track: dict, n: int) -> np.ndarray:
 
 def _pitch_agreement(
     ref: np.ndarray, ours: np.ndarray
-) -> tuple[float, float, int, float]:
-    """Voicing agreement, fraction of both-voiced within F0_REL_TOL, count, worst error."""
+) -> tuple[float, float, int, float, float]:
+    """Voicing agreement, fraction of both-voiced within F0_REL_TOL, count, worst and median
+    relative error."""
     ref_voiced = np.isfinite(ref) & (ref > 0)
     our_voiced = np.isfinite(ours) & (ours > 0)
     voicing = float(np.mean(ref_voiced == our_voiced)) if len(ref) else 1.0
     both = ref_voiced & our_voiced
     if not both.any():
-        return voicing, 1.0, 0, 0.0
+        return voicing, 1.0, 0, 0.0, 0.0
     rel = np.abs(ours[both] - ref[both]) / ref[both]
-    return voicing, float(np.mean(rel <= F0_REL_TOL)), int(both.sum()), float(rel.max())
+    return (
+        voicing,
+        float(np.mean(rel <= F0_REL_TOL)),
+        int(both.sum()),
+        float(rel.max()),
+        float(np.median(rel)),
+    )
 
 
 @pytest.mark.parametrize("step", list(STEPS))
@@ -135,13 +146,14 @@ def test_prosody_matches_praat(
     assert len(our_f0) == len(ref_f0), f"{case.name}: pitch frame count"
     times = _frame_times(case.rust["pitch"], len(our_f0))
     np.testing.assert_allclose(times, case.pitch.xs(), rtol=0, atol=TIME_TOL)
-    voicing, within, n_both, worst = _pitch_agreement(ref_f0, our_f0)
+    voicing, within, n_both, worst, median = _pitch_agreement(ref_f0, our_f0)
     figures.update(
         pitch_frames=len(ref_f0),
         pitch_voicing_agree=voicing,
         pitch_f0_within_1pct=within,
         pitch_both_voiced=n_both,
         pitch_f0_worst_rel=worst,
+        pitch_f0_median_rel=median,
     )
 
     # --- Intensity frames: count, times, dB above the silence floor, the floor itself.
@@ -170,7 +182,7 @@ def test_prosody_matches_praat(
     np.testing.assert_allclose(our_grid, grid, rtol=0, atol=TIME_TOL)
     ref_pg = np.array([case.pitch.get_value_at_time(t) for t in grid])
     our_pg = _nan(case.rust["grid"]["pitch"])
-    g_voicing, g_within, _, g_worst = _pitch_agreement(ref_pg, our_pg)
+    g_voicing, g_within, _, g_worst, _ = _pitch_agreement(ref_pg, our_pg)
     ref_ig = np.array([case.intensity.get_value(t) for t in grid])
     our_ig = _nan(case.rust["grid"]["intensity"])
     assert np.array_equal(np.isnan(ref_ig), np.isnan(our_ig)), (
@@ -193,7 +205,7 @@ def test_prosody_matches_praat(
     print(
         f"\n{case.name}: pitch {figures['pitch_frames']} frames, voicing agree "
         f"{100 * voicing:.3f}%, F0 within 1% {100 * within:.3f}% of {n_both} "
-        f"(worst {worst:.2e}); intensity {figures['intensity_frames']} frames "
+        f"(worst {worst:.2e}, median {median:.1e}); intensity {figures['intensity_frames']} frames "
         f"({figures['intensity_silent_frames']} at {SILENCE_DB:g} dB), worst {worst_db:.2e} dB; "
         f"grid {len(grid)} points: pitch defined agree {100 * g_voicing:.3f}%, within 1% "
         f"{100 * g_within:.3f}% (worst {g_worst:.2e}), intensity worst {ig_worst:.2e} dB"
@@ -201,6 +213,9 @@ def test_prosody_matches_praat(
 
     assert voicing >= MIN_AGREEMENT, f"{case.name}: voicing agrees on {voicing:.4f}"
     assert within >= MIN_AGREEMENT, f"{case.name}: F0 within 1% on {within:.4f}"
+    assert median <= F0_MEDIAN_REL_TOL, (
+        f"{case.name}: median F0 difference {median:.2e}"
+    )
     assert worst_db <= DB_TOL, f"{case.name}: intensity off by {worst_db} dB"
     assert g_voicing >= MIN_AGREEMENT, (
         f"{case.name}: grid voicing agrees on {g_voicing:.4f}"
@@ -279,7 +294,7 @@ def test_short_audio_like_praat(
         )
         if kind == "pitch":
             ref_f0 = ref.selected_array["frequency"]
-            voicing, within, _, _ = _pitch_agreement(ref_f0, np.asarray(ours[key]))
+            voicing, within, _, _, _ = _pitch_agreement(ref_f0, np.asarray(ours[key]))
             assert voicing == 1.0 and within == 1.0
         else:
             np.testing.assert_allclose(ours[key], ref.values[0], rtol=0, atol=DB_TOL)

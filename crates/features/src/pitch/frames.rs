@@ -19,7 +19,8 @@ use crate::sums::lanes_sum;
 const FIRST_ESTIMATE_DEPTH: usize = 30;
 /// How far the sinc kernel reaches when a candidate is refined (Praat's "sinc70").
 const REFINE_DEPTH: usize = 70;
-/// Relative precision of the refined lag.
+/// The absolute part of the refined lag's precision, as Praat passes it to Brent's method
+/// (see [`sinc::maximise`]).
 const REFINE_TOLERANCE: f64 = 1e-10;
 
 /// One pitch hypothesis of a frame: frequency 0 is the unvoiced hypothesis.
@@ -473,16 +474,18 @@ impl FrameAnalyser {
         // Refine every voiced candidate on the sinc-interpolated autocorrelation.
         for c in slot.list[1..*slot.count].iter_mut() {
             let lag = self.sample_rate / c.frequency;
-            // Brent's bracket: one sample either side of the nearest whole lag.
-            let start = lag.round() + m as f64;
+            // Brent's bracket: one sample either side of the nearest whole lag, searched in
+            // Praat's coordinates (1-based positions in the autocorrelation, position 1 at
+            // index 0 of `r`), which set the search's precision.
+            let start = lag.round() + m as f64 + 1.0;
             let r = &self.r;
-            let (x, y) = sinc::maximise(
-                |x| sinc::interpolate(r, x, REFINE_DEPTH),
+            let (p, y) = sinc::maximise(
+                |p| sinc::interpolate(r, p - 1.0, REFINE_DEPTH),
                 start - 1.0,
                 start + 1.0,
                 REFINE_TOLERANCE,
             );
-            c.frequency = self.sample_rate / (x - m as f64);
+            c.frequency = self.sample_rate / (p - 1.0 - m as f64);
             c.strength = if y > 1.0 { 1.0 / y } else { y };
         }
         Ok(())

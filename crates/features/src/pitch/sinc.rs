@@ -146,8 +146,15 @@ fn small_sin_cos(theta: f64) -> (f64, f64) {
     (theta * s, c)
 }
 
-/// Maximises `f` on `[a, b]` with Brent's method (golden sections and parabolic steps) until the
-/// bracket is narrower than about `tol` relative to the abscissa. Returns `(x, f(x))`.
+/// √ε for ε = 2⁻⁵³, the unit roundoff of f64 (Praat's `NUMfpp -> eps`, LAPACK's "Epsilon").
+const SQRT_EPSILON: f64 = 1.053_671_212_772_350_9e-8;
+
+/// Maximises `f` on `[a, b]` with Brent's method (golden sections and parabolic steps). The
+/// search stops at Praat's precision (`NUMminimize_brent`): once the best point `x` lies within
+/// `2 t` of both ends of the bracket, `t = √ε |x| + tol / 3`, and no step is shorter than `t`.
+/// The relative part makes the precision depend on where the abscissa's zero lies: Praat
+/// measures a pitch candidate's lag in 1-based positions of the autocorrelation. Returns
+/// `(x, f(x))`.
 pub(super) fn maximise(f: impl Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64, f64) {
     const GOLDEN: f64 = 0.381_966_011_250_105_1; // (3 − √5) / 2
     const MAX_ITERATIONS: usize = 100;
@@ -161,7 +168,7 @@ pub(super) fn maximise(f: impl Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64
     let mut prev_step = 0.0f64; // the step before it
     for _ in 0..MAX_ITERATIONS {
         let mid = 0.5 * (lo + hi);
-        let tol1 = tol * x.abs() + 1e-14;
+        let tol1 = SQRT_EPSILON * x.abs() + tol / 3.0;
         let tol2 = 2.0 * tol1;
         if (x - mid).abs() <= tol2 - 0.5 * (hi - lo) {
             break;
