@@ -350,6 +350,9 @@ pub struct BandFilled<S> {
     inner: S,
     fill: Option<BandFill>,
     info: Option<SignalInfo>,
+    /// The floor was added to the samples `inner` holds ([`Source::held`]), once for every
+    /// pass that replays them.
+    in_place: bool,
 }
 
 impl<S: Source> BandFilled<S> {
@@ -383,11 +386,25 @@ impl<S: Source> BandFilled<S> {
                 probe.into_inner(),
             )
         });
+        // A signal the planning pass left in memory gets its floor there, once: every pass
+        // then replays it as it is, with no copy of it made.
+        let mut in_place = false;
+        if let (Some(fill), Some((_, samples))) = (&fill, inner.held()) {
+            fill.clone().apply(samples);
+            in_place = true;
+        }
         Ok(Self {
             inner,
             fill,
             info: m.info,
+            in_place,
         })
+    }
+
+    /// Whether the inner source holds the filled samples (or there is no floor to add), so that
+    /// a pass is the inner source's own.
+    fn passes_through(&mut self) -> bool {
+        self.fill.is_none() || (self.in_place && self.inner.held().is_some())
     }
 
     /// Whether a floor is added.
@@ -473,6 +490,11 @@ impl Sink for FillSink<'_> {
 
 impl<S: Source> Source for BandFilled<S> {
     fn pass(&mut self, sink: &mut dyn Sink) -> Result<()> {
+        if self.passes_through() {
+            return self.inner.pass(sink);
+        }
+        // Filled as the samples come: a long signal, or one the inner source let go of (it is
+        // computed afresh, without the floor, and the floor is made again from its start).
         self.inner.pass(&mut FillSink {
             fill: self.fill.clone(),
             buf: Vec::new(),
@@ -486,6 +508,14 @@ impl<S: Source> Source for BandFilled<S> {
 
     fn memory(&self) -> usize {
         self.inner.memory()
+    }
+
+    fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
+        if self.passes_through() {
+            self.inner.held()
+        } else {
+            None
+        }
     }
 }
 
@@ -629,6 +659,50 @@ mod tests {
                 assert_eq!(got, whole, "hint {hint}, {threads} threads");
             }
         }
+    }
+
+    use crate::source::Kept;
+
+    /// Every sample of one pass of `source`.
+    fn one_pass(source: &mut impl Source) -> Vec<f32> {
+        let mut out = crate::source::Collect::new();
+        source.pass(&mut out).unwrap();
+        out.finish().expect("a signal").samples
+    }
+
+    #[test]
+    fn a_kept_signal_gets_its_floor_in_place_and_every_pass_after_a_release_too() {
+        let n = 3 * PROBE_STEP + 555;
+        let x: Vec<f32> = (0..n).map(|i| ((i as f32) * 0.007).sin() * 0.3).collect();
+        let mut whole = x.clone();
+        fill_empty_band(&mut whole, 44_100, 8000.0, DEFAULT_LEVEL_DB);
+        let upsampled = Upsampled {
+            samples: x.clone(),
+            hint: n,
+        };
+        let mut filled = BandFilled::new(Kept::new(upsampled), DEFAULT_LEVEL_DB).unwrap();
+        // The planning pass left the signal in memory, and the floor was added there.
+        let (info, held) = filled.held().expect("the kept signal, filled");
+        assert_eq!((info.sample_rate, info.source_rate), (44_100, 16_000));
+        assert_eq!(held, &whole[..]);
+        assert_eq!(one_pass(&mut filled), whole);
+        assert_eq!(one_pass(&mut filled), whole);
+        // A stage keeping what it reads makes no copy of a held signal and replays it as is.
+        let mut kept = Kept::new(&mut filled);
+        assert_eq!(one_pass(&mut kept), whole);
+        assert_eq!(one_pass(&mut kept), whole);
+        assert_eq!(
+            kept.held().map(|(_, s)| s.as_ptr()),
+            Some(held_ptr(&mut filled))
+        );
+        // Let go of, the signal is read afresh and filled again as it comes.
+        filled.release();
+        assert!(filled.held().is_none());
+        assert_eq!(one_pass(&mut filled), whole);
+    }
+
+    fn held_ptr(source: &mut impl Source) -> *const f32 {
+        source.held().expect("a held signal").1.as_ptr()
     }
 
     #[test]

@@ -93,6 +93,10 @@ impl<T: Source + ?Sized> Source for &mut T {
     fn memory(&self) -> usize {
         (**self).memory()
     }
+
+    fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
+        (**self).held()
+    }
 }
 
 impl<T: Source + ?Sized> Source for Box<T> {
@@ -105,6 +109,10 @@ impl<T: Source + ?Sized> Source for Box<T> {
 
     fn memory(&self) -> usize {
         (**self).memory()
+    }
+
+    fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
+        (**self).held()
     }
 }
 

@@ -341,6 +341,12 @@ impl<S: Source> Source for Resampled<S> {
     fn memory(&self) -> usize {
         self.inner.memory()
     }
+
+    /// What `inner` holds when it is already at the rate asked for (a pass through).
+    fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
+        let to = self.to;
+        self.inner.held().filter(|(info, _)| info.sample_rate == to)
+    }
 }
 
 #[cfg(test)]

@@ -51,6 +51,15 @@ pub trait Source {
     fn memory(&self) -> usize {
         KEPT_SAMPLES
     }
+
+    /// The whole signal and what its passes begin with, when this source holds it in memory
+    /// and replays it (a [`Kept`] after its first pass): a stage reading it need not keep a
+    /// copy of its own, and the stage that owns it may change the samples in place, once, for
+    /// every later pass (the band floor is added so). `None` for a source that computes or
+    /// decodes its passes.
+    fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
+        None
+    }
 }
 
 /// A source whose first pass, when it gives at most [`Kept::with_memory`] samples, is kept and
@@ -107,6 +116,10 @@ impl<S: Source> Source for Kept<S> {
             return hand_over(*info, samples, CHUNK, sink);
         }
         self.passes += 1;
+        // A source that already holds its signal replays it: a copy here would only copy it.
+        if self.inner.held().is_some() {
+            return self.inner.pass(sink);
+        }
         if self.passes > 1 || self.budget == 0 {
             return self.inner.pass(sink);
         }
@@ -133,6 +146,13 @@ impl<S: Source> Source for Kept<S> {
 
     fn memory(&self) -> usize {
         self.budget
+    }
+
+    fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
+        match &mut self.kept {
+            Some((info, samples)) => Some((*info, samples)),
+            None => self.inner.held(),
+        }
     }
 }
 

@@ -16,7 +16,7 @@ use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
 use crate::limits::AudioLimits;
 use crate::metadata_check;
-use crate::source::{Collect, Kept, Sink, Source};
+use crate::source::{Collect, Kept, SignalInfo, Sink, Source};
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;
@@ -160,6 +160,10 @@ impl Source for FileSource {
 
     fn memory(&self) -> usize {
         self.kept.memory()
+    }
+
+    fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
+        self.kept.held()
     }
 }
 
