@@ -522,6 +522,7 @@ impl<S: Source> Source for BandFilled<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::source::Kept;
 
     fn pool(threads: usize) -> rayon::ThreadPool {
         rayon::ThreadPoolBuilder::new()
@@ -640,9 +641,7 @@ mod tests {
     #[test]
     fn the_floor_planned_beside_its_pass_is_the_floor_of_the_whole_signal() {
         let n = 5 * PROBE_STEP + 1234;
-        let x: Vec<f32> = (0..n).map(|i| ((i as f32) * 0.011).sin() * 0.25).collect();
-        let mut whole = x.clone();
-        fill_empty_band(&mut whole, 44_100, 8000.0, DEFAULT_LEVEL_DB);
+        let (x, whole) = upsampled_tone(n, 0.011, 0.25);
         // Hints short of, at and past the length; pools of one and of three threads.
         for hint in [0, n / 3, n, 4 * n] {
             for threads in [1, 3] {
@@ -651,17 +650,21 @@ mod tests {
                         samples: x.clone(),
                         hint,
                     };
-                    let mut filled = BandFilled::new(source, DEFAULT_LEVEL_DB).unwrap();
-                    let mut out = crate::source::Collect::new();
-                    filled.pass(&mut out).unwrap();
-                    out.finish().expect("a signal").samples
+                    one_pass(&mut BandFilled::new(source, DEFAULT_LEVEL_DB).unwrap())
                 });
                 assert_eq!(got, whole, "hint {hint}, {threads} threads");
             }
         }
     }
 
-    use crate::source::Kept;
+    /// `n` samples of a tone at 44.1 kHz (`step` radians a sample, amplitude `amp`), and the
+    /// same with the floor above 8 kHz added at once.
+    fn upsampled_tone(n: usize, step: f32, amp: f32) -> (Vec<f32>, Vec<f32>) {
+        let x: Vec<f32> = (0..n).map(|i| ((i as f32) * step).sin() * amp).collect();
+        let mut whole = x.clone();
+        fill_empty_band(&mut whole, 44_100, 8000.0, DEFAULT_LEVEL_DB);
+        (x, whole)
+    }
 
     /// Every sample of one pass of `source`.
     fn one_pass(source: &mut impl Source) -> Vec<f32> {
@@ -673,9 +676,7 @@ mod tests {
     #[test]
     fn a_kept_signal_gets_its_floor_in_place_and_every_pass_after_a_release_too() {
         let n = 3 * PROBE_STEP + 555;
-        let x: Vec<f32> = (0..n).map(|i| ((i as f32) * 0.007).sin() * 0.3).collect();
-        let mut whole = x.clone();
-        fill_empty_band(&mut whole, 44_100, 8000.0, DEFAULT_LEVEL_DB);
+        let (x, whole) = upsampled_tone(n, 0.007, 0.3);
         let upsampled = Upsampled {
             samples: x.clone(),
             hint: n,
