@@ -41,18 +41,21 @@ impl Default for IntensityConfig {
 /// An intensity contour in dB on a regular time grid, as Praat's Intensity object holds it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IntensityTrack {
-    /// Time of the first frame's centre in seconds.
+    /// Time of frame 0's centre in seconds: frame `i` of the grid is centred at `t1 + i dt`.
     pub t1: f64,
     /// Time step in seconds.
     pub dt: f64,
+    /// The grid frame `db[0]` is: 0 for a whole recording's track, more for a live track that
+    /// has let go of its first frames.
+    pub first: usize,
     /// Intensity per frame in dB (re 2·10⁻⁵); [`SILENCE_DB`] (−300) where the window is silent.
     pub db: Vec<f64>,
 }
 
 impl IntensityTrack {
-    /// Centre time of frame `i` in seconds.
+    /// Centre time of `db[i]`'s frame in seconds.
     pub fn time(&self, i: usize) -> f64 {
-        self.t1 + i as f64 * self.dt
+        self.t1 + (self.first + i) as f64 * self.dt
     }
 
     /// Intensity at time `t` with Praat's default interpolation for `Get value` (cubic),
@@ -66,12 +69,17 @@ impl IntensityTrack {
         if n == 0 || self.dt.is_nan() || self.dt <= 0.0 || !t.is_finite() {
             return None;
         }
-        let left_edge = self.t1 - 0.5 * self.dt;
+        let left_edge = self.t1 + (self.first as f64 - 0.5) * self.dt;
         let right_edge = left_edge + n as f64 * self.dt;
         if t < left_edge || t > right_edge {
             return None;
         }
-        Some(cubic_at(&self.db, (t - self.t1) / self.dt))
+        // The grid index less the frames let go of (an exact subtraction), so that the
+        // interpolation does not depend on how many were.
+        Some(cubic_at(
+            &self.db,
+            (t - self.t1) / self.dt - self.first as f64,
+        ))
     }
 }
 
@@ -344,6 +352,7 @@ impl IntensityPlan {
         IntensityTrack {
             t1: self.t1,
             dt: self.time_step,
+            first: 0,
             db,
         }
     }
@@ -442,6 +451,7 @@ mod tests {
         let track = IntensityTrack {
             t1: 0.1,
             dt: 0.01,
+            first: 0,
             db: vec![1.0, 2.0, 4.0, 8.0, 16.0],
         };
         assert_eq!(track.value_at(0.0949), None);
@@ -456,6 +466,7 @@ mod tests {
         let t = IntensityTrack {
             t1: 0.0,
             dt: 1.0,
+            first: 0,
             db: cubic,
         };
         assert!((t.value_at(2.5).unwrap() - 6.25).abs() < 1e-12);

@@ -6,6 +6,7 @@
 //! the cheapest path through them. [`PitchTrack::value_at`] is Praat's "Get value at time..."
 //! (linear interpolation in Hertz).
 
+mod autocorr;
 mod frames;
 mod live;
 mod path;
@@ -96,18 +97,21 @@ impl PitchConfig {
 /// A pitch contour on a regular time grid, as Praat's Pitch object holds it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PitchTrack {
-    /// Time of the first frame's centre in seconds.
+    /// Time of frame 0's centre in seconds: frame `i` of the grid is centred at `t1 + i dt`.
     pub t1: f64,
     /// Time step in seconds.
     pub dt: f64,
-    /// F0 per frame in Hz; 0 where unvoiced.
+    /// The grid frame `f0[0]` is: 0 for a whole recording's track, more for a live track that
+    /// has let go of its first frames.
+    pub first: usize,
+    /// F0 per frame in Hz from frame `first` on; 0 where unvoiced.
     pub f0: Vec<f64>,
 }
 
 impl PitchTrack {
-    /// Centre time of frame `i` in seconds.
+    /// Centre time of `f0[i]`'s frame in seconds.
     pub fn time(&self, i: usize) -> f64 {
-        self.t1 + i as f64 * self.dt
+        self.t1 + (self.first + i) as f64 * self.dt
     }
 
     /// F0 at time `t` as Praat's `Get value at time` (linear interpolation), `None` where unvoiced.
@@ -120,7 +124,9 @@ impl PitchTrack {
         if self.f0.is_empty() || self.dt.is_nan() || self.dt <= 0.0 || !t.is_finite() {
             return None;
         }
-        let index = (t - self.t1) / self.dt;
+        // The grid index less the frames let go of: an exact subtraction, so that the phase
+        // between two frames does not depend on how many were.
+        let index = (t - self.t1) / self.dt - self.first as f64;
         let left = index.floor();
         let mut phase = index - left;
         let (near, far) = if phase < 0.5 {
@@ -385,6 +391,7 @@ impl PitchPlan {
         PitchTrack {
             t1: self.t1,
             dt: self.time_step,
+            first: 0,
             f0,
         }
     }
@@ -408,6 +415,7 @@ fn grid(n: usize, sample_rate: f64, time_step: f64, config: &PitchConfig) -> Res
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::intensity::IntensityTrack;
 
     fn sine(freq: f64, rate: f64, seconds: f64, amplitude: f64) -> Vec<f32> {
         let n = (rate * seconds) as usize;
@@ -508,10 +516,57 @@ mod tests {
     }
 
     #[test]
+    fn a_track_that_let_go_of_its_first_frames_gives_the_same_bits() {
+        // A grid whose times are not exact in binary (1/180 s), as the live tracks have.
+        let (t1, dt) = (0.011_377, 0.005_555_555_6);
+        let f0: Vec<f64> = (0..400)
+            .map(|i| 100.0 + (i as f64 * 0.37).sin() * 30.0)
+            .collect();
+        let whole = PitchTrack {
+            t1,
+            dt,
+            first: 0,
+            f0: f0.clone(),
+        };
+        let db: Vec<f64> = f0.iter().map(|f| f * 0.5).collect();
+        let loud = IntensityTrack {
+            t1,
+            dt,
+            first: 0,
+            db: db.clone(),
+        };
+        for first in [1, 37, 200] {
+            let rest = PitchTrack {
+                t1,
+                dt,
+                first,
+                f0: f0[first..].to_vec(),
+            };
+            let quiet = IntensityTrack {
+                t1,
+                dt,
+                first,
+                db: db[first..].to_vec(),
+            };
+            for k in 0..2000 {
+                let t = t1 + (first + 2) as f64 * dt + k as f64 * 0.000_531;
+                if t > whole.time(397) {
+                    break;
+                }
+                let (a, b) = (whole.value_at(t).unwrap(), rest.value_at(t).unwrap());
+                assert_eq!(a.to_bits(), b.to_bits(), "pitch, first {first}, t {t}");
+                let (a, b) = (loud.value_at(t).unwrap(), quiet.value_at(t).unwrap());
+                assert_eq!(a.to_bits(), b.to_bits(), "intensity, first {first}, t {t}");
+            }
+        }
+    }
+
+    #[test]
     fn value_at_interpolates_like_praat() {
         let track = PitchTrack {
             t1: 0.02,
             dt: 0.01,
+            first: 0,
             f0: vec![100.0, 200.0, 0.0, 300.0],
         };
         // Before the first half step and after the last: undefined.

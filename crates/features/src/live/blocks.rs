@@ -391,8 +391,9 @@ impl Praat {
         }
         let pitch = self.pitch.as_mut().map(LivePitch::take_track);
         let intensity = self.intensity.as_mut().map(|i| IntensityTrack {
-            t1: i.plan.frame_time(i.from),
+            t1: i.plan.frame_time(0),
             dt: i.plan.time_step(),
+            first: i.from,
             db: std::mem::take(&mut i.db),
         });
         for k in self.next..upto {

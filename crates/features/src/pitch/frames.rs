@@ -5,11 +5,7 @@
 //! nothing; the signal's length and global peak are set per signal. [`Candidates`] stores every
 //! frame's candidate list back to back, in blocks.
 
-use std::sync::Arc;
-
-use realfft::num_complex::Complex;
-use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
-
+use super::autocorr::Autocorrelation;
 use super::sinc;
 use super::PitchConfig;
 use crate::error::{FeatureError, Result};
@@ -215,20 +211,11 @@ pub(super) struct FrameAnalyser {
     global_peak: f64,
     /// The local peak of the frame analysed last.
     local_peak: f64,
-    forward: Arc<dyn RealToComplex<f64>>,
-    inverse: Arc<dyn ComplexToReal<f64>>,
+    autocorrelation: Autocorrelation,
+    /// The frame, then its autocorrelation ([`Autocorrelation::compute`]).
     buffer: Vec<f64>,
-    spectrum: Vec<Complex<f64>>,
-    scratch_forward: Vec<Complex<f64>>,
-    scratch_inverse: Vec<Complex<f64>>,
     /// Normalised autocorrelation at lags `−r_max_lag..=r_max_lag` (index `lag + r_max_lag`).
     r: Vec<f64>,
-}
-
-fn fft_error(e: impl std::fmt::Display) -> FeatureError {
-    FeatureError::Internal {
-        reason: format!("pitch: FFT: {e}"),
-    }
 }
 
 impl FrameAnalyser {
@@ -265,9 +252,7 @@ impl FrameAnalyser {
             })
             .collect();
 
-        let mut planner = RealFftPlanner::<f64>::new();
-        let forward = planner.plan_fft_forward(fft_len);
-        let inverse = planner.plan_fft_inverse(fft_len);
+        let autocorrelation = Autocorrelation::new(fft_len);
         let mut analyser = Self {
             n: 0,
             sample_rate,
@@ -283,12 +268,8 @@ impl FrameAnalyser {
             inv_window_r: vec![0.0; r_max_lag + 1],
             global_peak: 0.0,
             local_peak: 0.0,
-            buffer: forward.make_input_vec(),
-            spectrum: forward.make_output_vec(),
-            scratch_forward: forward.make_scratch_vec(),
-            scratch_inverse: inverse.make_scratch_vec(),
-            forward,
-            inverse,
+            buffer: autocorrelation.make_buffer(),
+            autocorrelation,
             r: vec![0.0; 2 * r_max_lag + 1],
             window,
         };
@@ -318,27 +299,12 @@ impl FrameAnalyser {
         self.global_peak = global_peak;
     }
 
-    /// Replaces the first `window_len` samples of the buffer (the rest must be zero on entry and
-    /// is zeroed here) by their autocorrelation (unnormalised, lags 0, 1, …).
+    /// Replaces the first `window_len` samples of the buffer (the rest is zeroed here) by their
+    /// autocorrelation at lags `0..=r_max_lag` (unnormalised).
     fn autocorrelate_buffer(&mut self) -> Result<()> {
         self.buffer[self.window_len..].fill(0.0);
-        self.forward
-            .process_with_scratch(
-                &mut self.buffer,
-                &mut self.spectrum,
-                &mut self.scratch_forward,
-            )
-            .map_err(fft_error)?;
-        for c in self.spectrum.iter_mut() {
-            *c = Complex::new(c.norm_sqr(), 0.0);
-        }
-        self.inverse
-            .process_with_scratch(
-                &mut self.spectrum,
-                &mut self.buffer,
-                &mut self.scratch_inverse,
-            )
-            .map_err(fft_error)
+        self.autocorrelation
+            .compute(&mut self.buffer, self.r_max_lag)
     }
 
     /// The samples the frame centred at time `t` reads, as absolute indices.
@@ -500,7 +466,8 @@ impl FrameAnalyser {
 const FAST_ODD_PARTS: [usize; 7] = [1, 3, 5, 7, 9, 21, 45];
 
 /// The FFT length for the autocorrelation of a `window_len`-sample frame: the smallest
-/// `m · 2^k` (`m` in [`FAST_ODD_PARTS`]) of at least 1.5 `window_len`.
+/// `m · 2^k` (`m` in [`FAST_ODD_PARTS`], `k ≥ 2` for [`Autocorrelation`]) of at least
+/// 1.5 `window_len`.
 ///
 /// Zero-padded to `N` samples, the circular autocorrelation at lag `l` adds the linear one at lag
 /// `N − l`, which is zero while `N ≥ window_len + l`; lags up to `window_len / 2` are kept, so any
@@ -511,7 +478,7 @@ fn autocorrelation_fft_len(window_len: usize) -> usize {
     FAST_ODD_PARTS
         .iter()
         .map(|&m| {
-            let mut n = m;
+            let mut n = 4 * m;
             while n < needed {
                 n *= 2;
             }
@@ -551,7 +518,10 @@ mod tests {
         assert_eq!(autocorrelation_fft_len(1918), 2880);
         for w in (6..5000).step_by(2) {
             let n = autocorrelation_fft_len(w);
-            assert!(n >= w + w / 2 && n <= 2 * (w + w / 2), "{w}: {n}");
+            assert!(
+                n >= w + w / 2 && n <= 2 * (w + w / 2) && n.is_multiple_of(4),
+                "{w}: {n}"
+            );
         }
     }
 

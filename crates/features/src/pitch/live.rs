@@ -222,8 +222,9 @@ impl LivePitch {
     /// [`give_track`](Self::give_track) returns it.
     pub fn take_track(&mut self) -> PitchTrack {
         PitchTrack {
-            t1: self.time(self.f0_from),
+            t1: self.t1,
             dt: self.time_step,
+            first: self.f0_from,
             f0: std::mem::take(&mut self.f0),
         }
     }
