@@ -73,7 +73,8 @@ impl Noise {
         self.0 ^= self.0 << 25;
         self.0 ^= self.0 >> 27;
         let v = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
-        (v >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        // Below 2^53, so exact either way; from i64 it is one instruction.
+        ((v >> 11) as i64) as f64 / (1u64 << 52) as f64 - 1.0
     }
 }
 
@@ -130,16 +131,47 @@ impl Filtered {
     }
 
     /// Hands the next `n` values to `each`, in order.
+    ///
+    /// The sections are skewed: at step `i` section `k` filters sample `i - k`, so that the four
+    /// recurrences of a step do not wait on one another (in order, a sample went through the
+    /// four one after the other: about three times slower). Each section does the same
+    /// operations on the same samples as in order, so the values are the same, bit for bit.
     #[inline]
     fn run(&mut self, n: usize, mut each: impl FnMut(f64)) {
+        const LAST: usize = SECTIONS - 1;
         let mut noise = self.noise.clone();
         let mut chain = self.chain.clone();
-        for _ in 0..n {
-            let mut v = noise.next();
-            for b in &mut chain {
-                v = b.run(v);
+        // `pipe[k]`: section k's output at the step before.
+        let mut pipe = [0.0f64; SECTIONS];
+        // A step with only the sections that have a sample: `k <= i < n + k`.
+        let edge = |i: usize,
+                    noise: &mut Noise,
+                    chain: &mut [Biquad; SECTIONS],
+                    pipe: &mut [f64; SECTIONS]| {
+            for k in (0..SECTIONS).rev() {
+                if k <= i && i < n + k {
+                    let x = if k == 0 { noise.next() } else { pipe[k - 1] };
+                    pipe[k] = chain[k].run(x);
+                }
             }
-            each(v);
+        };
+        if n == 0 {
+            return;
+        }
+        for i in 0..LAST {
+            edge(i, &mut noise, &mut chain, &mut pipe);
+        }
+        for _ in LAST..n {
+            let fresh = noise.next();
+            for k in (1..SECTIONS).rev() {
+                pipe[k] = chain[k].run(pipe[k - 1]);
+            }
+            pipe[0] = chain[0].run(fresh);
+            each(pipe[LAST]);
+        }
+        for i in n.max(LAST)..n + LAST {
+            edge(i, &mut noise, &mut chain, &mut pipe);
+            each(pipe[LAST]);
         }
         self.noise = noise;
         self.chain = chain;
@@ -529,6 +561,33 @@ mod tests {
             .num_threads(threads)
             .build()
             .expect("a pool")
+    }
+
+    /// The noise through the four sections one sample at a time, as written down.
+    fn in_order(f: &mut Filtered, n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|_| {
+                let mut v = f.noise.next();
+                for b in &mut f.chain {
+                    v = b.run(v);
+                }
+                v
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_skewed_sections_give_the_noise_filtered_in_order() {
+        let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+        // Runs shorter than, as long as and longer than the sections, one after the other.
+        let lengths = [0, 1, 2, 3, 4, 5, 1000, 2, 7];
+        let mut skewed = Filtered::new(44_100, 8_000.0);
+        let mut plain = skewed.clone();
+        for n in lengths {
+            let mut got = Vec::new();
+            skewed.run(n, |v| got.push(v));
+            assert_eq!(bits(got), bits(in_order(&mut plain, n)), "a run of {n}");
+        }
     }
 
     #[test]
