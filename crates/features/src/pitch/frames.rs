@@ -382,10 +382,18 @@ impl FrameAnalyser {
         }
         let m = self.r_max_lag;
         let inv_ac0 = 1.0 / ac0;
-        for (lag, (&b, &inv_w)) in self.buffer[..=m].iter().zip(&self.inv_window_r).enumerate() {
-            let v = b * inv_ac0 * inv_w;
-            self.r[m + lag] = v;
-            self.r[m - lag] = v;
+        // Lags 0..=m, then their mirror images: two loops over slices, which vectorise, where
+        // one loop writing both ends went a value at a time.
+        let (negative, positive) = self.r.split_at_mut(m);
+        for ((v, &b), &inv_w) in positive
+            .iter_mut()
+            .zip(&self.buffer[..=m])
+            .zip(&self.inv_window_r)
+        {
+            *v = b * inv_ac0 * inv_w;
+        }
+        for (mirror, &v) in negative.iter_mut().rev().zip(&positive[1..]) {
+            *mirror = v;
         }
 
         let capacity = slot.list.len();
