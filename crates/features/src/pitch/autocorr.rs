@@ -30,7 +30,6 @@ pub(super) struct Autocorrelation {
     /// `|X_j|²`, `j = 0..=M`.
     power: Vec<f64>,
     folded: Vec<f64>,
-
     half_spectrum: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
 }
@@ -61,7 +60,6 @@ impl Autocorrelation {
             spectrum: forward.make_output_vec(),
             power: vec![0.0; m + 1],
             folded: half.make_input_vec(),
-
             half_spectrum: half.make_output_vec(),
             scratch: vec![Complex::default(); scratch],
             forward,
