@@ -37,9 +37,10 @@ pub(super) fn interpolate(y: &[f64], x: f64, depth: usize) -> f64 {
         1 => return y[ml] + (x - left_mid) * (y[mr] - y[ml]),
         _ => {}
     }
-    let f = x - left_mid; // distance to the left neighbour, in (0, 1)
-                          // Left samples y[ml − k] lie at distances f + k, right ones y[mr + k] at (1 − f) + k, and
-                          // the taper's half-length is one past the farthest sample on each side.
+    // The distance to the left neighbour, in (0, 1). Left samples y[ml − k] lie at distances
+    // f + k, right ones y[mr + k] at (1 − f) + k, and the taper's half-length is one past the
+    // farthest sample on each side.
+    let f = x - left_mid;
     let left = Taper::new(f, f + depth as f64);
     let right = Taper::new(1.0 - f, 1.0 - f + depth as f64);
     // sin(π d) alternates in sign from sample to sample and sin(π (1 − f)) = sin(π f), so one
@@ -54,38 +55,138 @@ pub(super) fn interpolate(y: &[f64], x: f64, depth: usize) -> f64 {
     let (rc2, rs2) = double(right.step);
     let (l1c, l1s) = left.rotated_once();
     let (r1c, r1s) = right.rotated_once();
-    let mut cos = f64x4::from([left.start.0, l1c, right.start.0, r1c]);
-    let mut sin = f64x4::from([left.start.1, l1s, right.start.1, r1s]);
-    let step_cos = f64x4::from([lc2, lc2, rc2, rc2]);
-    let step_sin = f64x4::from([ls2, ls2, rs2, rs2]);
-    let mut dist = f64x4::from([f, f + 1.0, 1.0 - f, 2.0 - f]);
-    let two = f64x4::splat(2.0);
-    let one = f64x4::splat(1.0);
-    let mut acc = f64x4::splat(0.0);
-
+    let lanes = Lanes {
+        cos: [left.start.0, l1c, right.start.0, r1c],
+        sin: [left.start.1, l1s, right.start.1, r1s],
+        step_cos: [lc2, lc2, rc2, rc2],
+        step_sin: [ls2, ls2, rs2, rs2],
+        dist: [f, f + 1.0, 1.0 - f, 2.0 - f],
+    };
     let lefts = &y[mr - depth..=ml]; // the farthest first
     let rights = &y[mr..mr + depth];
-    let left_pairs = lefts.rchunks_exact(2);
-    let right_pairs = rights.chunks_exact(2);
-    let (left_rest, right_rest) = (left_pairs.remainder(), right_pairs.remainder());
-    for (yl, yr) in left_pairs.zip(right_pairs) {
-        let samples = f64x4::from([yl[1], yl[0], yr[0], yr[1]]);
-        acc += samples * (one + cos) / dist;
-        (cos, sin) = (
-            cos * step_cos - sin * step_sin,
-            sin * step_cos + cos * step_sin,
-        );
-        dist += two;
-    }
-    let [even_l, odd_l, even_r, odd_r] = acc.to_array();
+    let sums = lanes.sum(lefts, rights);
+    let [even_l, odd_l, even_r, odd_r] = sums.acc;
     let mut total = (even_l - odd_l) + (even_r - odd_r);
-    if let (Some(&yl), Some(&yr)) = (left_rest.first(), right_rest.first()) {
+    if lefts.len() % 2 == 1 {
         // An odd depth leaves one even sample on each side.
-        let [cl, _, cr, _] = cos.to_array();
-        let [dl, _, dr, _] = dist.to_array();
-        total += yl * (1.0 + cl) / dl + yr * (1.0 + cr) / dr;
+        let ([cl, _, cr, _], [dl, _, dr, _]) = (sums.cos, sums.dist);
+        total += lefts[0] * (1.0 + cl) / dl + rights[depth - 1] * (1.0 + cr) / dr;
     }
     half_sin / PI * total
+}
+
+/// The kernel's four lanes at their first samples: the even and odd samples of the left side,
+/// then of the right, each lane stepping two samples at a time (so its taper rotates by twice
+/// its side's step).
+struct Lanes {
+    cos: [f64; 4],
+    sin: [f64; 4],
+    step_cos: [f64; 4],
+    step_sin: [f64; 4],
+    /// Each lane's distance from `x` to its sample.
+    dist: [f64; 4],
+}
+
+/// What [`Lanes::sum`] leaves: each lane's sum, and its taper and distance at the sample after
+/// its last.
+struct Sums {
+    acc: [f64; 4],
+    cos: [f64; 4],
+    dist: [f64; 4],
+}
+
+impl Lanes {
+    /// Sums `y · (1 + cos θ) / d` over the pairs of samples nearest `x`: `lefts` ends with the
+    /// nearest left sample, `rights` starts with the nearest right one; an odd last sample of
+    /// each is left out.
+    ///
+    /// Where the CPU has AVX, the four lanes run in one 256-bit register instead of two SSE2
+    /// halves (the divisions bound the kernel, and a core with 256-bit units divides four
+    /// values in the time of two); the operations and their order are the same, each rounded
+    /// on its own (no fused multiply-add), so are the bits.
+    fn sum(&self, lefts: &[f64], rights: &[f64]) -> Sums {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX.
+            return unsafe { avx::sum(self, lefts, rights) };
+        }
+        self.sum_wide(lefts, rights)
+    }
+
+    /// [`Lanes::sum`] in `wide`'s four lanes (two SSE2 registers on plain x86-64).
+    fn sum_wide(&self, lefts: &[f64], rights: &[f64]) -> Sums {
+        let mut cos = f64x4::from(self.cos);
+        let mut sin = f64x4::from(self.sin);
+        let step_cos = f64x4::from(self.step_cos);
+        let step_sin = f64x4::from(self.step_sin);
+        let mut dist = f64x4::from(self.dist);
+        let two = f64x4::splat(2.0);
+        let one = f64x4::splat(1.0);
+        let mut acc = f64x4::splat(0.0);
+        for (yl, yr) in lefts.rchunks_exact(2).zip(rights.chunks_exact(2)) {
+            let samples = f64x4::from([yl[1], yl[0], yr[0], yr[1]]);
+            acc += samples * (one + cos) / dist;
+            (cos, sin) = (
+                cos * step_cos - sin * step_sin,
+                sin * step_cos + cos * step_sin,
+            );
+            dist += two;
+        }
+        Sums {
+            acc: acc.to_array(),
+            cos: cos.to_array(),
+            dist: dist.to_array(),
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::{Lanes, Sums};
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_div_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd,
+        _mm256_set_pd, _mm256_setzero_pd, _mm256_storeu_pd, _mm256_sub_pd,
+    };
+
+    /// [`Lanes::sum`] in one 256-bit register, operation for operation as `sum_wide`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX.
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn sum(lanes: &Lanes, lefts: &[f64], rights: &[f64]) -> Sums {
+        // SAFETY: four values at `v`.
+        let load = |v: &[f64; 4]| unsafe { _mm256_loadu_pd(v.as_ptr()) };
+        let store = |v: __m256d| {
+            let mut out = [0.0; 4];
+            // SAFETY: four values at `out`.
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+            out
+        };
+        let mut cos = load(&lanes.cos);
+        let mut sin = load(&lanes.sin);
+        let step_cos = load(&lanes.step_cos);
+        let step_sin = load(&lanes.step_sin);
+        let mut dist = load(&lanes.dist);
+        let two = _mm256_set1_pd(2.0);
+        let one = _mm256_set1_pd(1.0);
+        let mut acc = _mm256_setzero_pd();
+        for (yl, yr) in lefts.rchunks_exact(2).zip(rights.chunks_exact(2)) {
+            // Lanes 0..4 as `wide`'s [yl[1], yl[0], yr[0], yr[1]] (`set` names the last first).
+            let samples = _mm256_set_pd(yr[1], yr[0], yl[0], yl[1]);
+            let term = _mm256_div_pd(_mm256_mul_pd(samples, _mm256_add_pd(one, cos)), dist);
+            acc = _mm256_add_pd(acc, term);
+            (cos, sin) = (
+                _mm256_sub_pd(_mm256_mul_pd(cos, step_cos), _mm256_mul_pd(sin, step_sin)),
+                _mm256_add_pd(_mm256_mul_pd(sin, step_cos), _mm256_mul_pd(cos, step_sin)),
+            );
+            dist = _mm256_add_pd(dist, two);
+        }
+        Sums {
+            acc: store(acc),
+            cos: store(cos),
+            dist: store(dist),
+        }
+    }
 }
 
 /// The raised-cosine taper along one side: angle `θ_k = π (d0 + k) / width` for the k-th sample.
@@ -289,6 +390,52 @@ mod tests {
         for theta in [0.001, 0.03, 0.06] {
             let (s, c) = small_sin_cos(theta);
             assert!((s - theta.sin()).abs() < 1e-17 && (c - theta.cos()).abs() < 1e-16);
+        }
+    }
+
+    #[test]
+    fn the_avx_lanes_give_the_bits_of_wide() {
+        // Kernels of the refinement's and the first estimate's depths (and odd, short and long
+        // ones) at many positions of an autocorrelation-like signal, every lane compared.
+        let y: Vec<f64> = (0..1500)
+            .map(|i| {
+                let t = i as f64;
+                (-t / 500.0).exp() * (0.07 * t).cos() + 0.03 * (2.3 * t).sin()
+            })
+            .collect();
+        let mut compared = 0;
+        for depth in [2, 3, 4, 7, 30, 31, 70, 71, 700] {
+            for k in 0..200 {
+                let x = 1.0 + k as f64 * 7.377_123 % 1497.0;
+                let (ml, f) = (x.floor() as usize, x.fract());
+                let depth = depth.min(ml + 1).min(y.len() - 2 - ml);
+                let lanes = Lanes {
+                    cos: [0.9, 0.8, -0.3, 0.99],
+                    sin: [0.1, 0.6, 0.95, -0.1],
+                    step_cos: [0.999, 0.999, 0.998, 0.998],
+                    step_sin: [0.04, 0.04, 0.06, 0.06],
+                    dist: [f, f + 1.0, 1.0 - f, 2.0 - f],
+                };
+                let (lefts, rights) = (&y[ml + 1 - depth..=ml], &y[ml + 1..ml + 1 + depth]);
+                let (got, want) = (lanes.sum(lefts, rights), lanes.sum_wide(lefts, rights));
+                for (g, w) in [
+                    (got.acc, want.acc),
+                    (got.cos, want.cos),
+                    (got.dist, want.dist),
+                ] {
+                    assert_eq!(
+                        g.map(f64::to_bits),
+                        w.map(f64::to_bits),
+                        "x {x}, depth {depth}"
+                    );
+                }
+                compared += 1;
+            }
+        }
+        assert!(compared > 1000);
+        #[cfg(target_arch = "x86_64")]
+        if !std::is_x86_feature_detected!("avx") {
+            eprintln!("no AVX on this CPU: both sums took the wide path");
         }
     }
 
