@@ -428,8 +428,10 @@ fn mat_mul(a: &Array2<f32>, b: &Packed, out: &mut Array2<f32>) {
 const PARALLEL_WINDOWS: usize = 32;
 
 /// Windows run through all the steps together: 8 of the product's 6-row tiles. Their states
-/// and gates (48 × 5 × 256 values for H = 256, 240 KiB) stay in a core's 1 MiB L2 cache
-/// beside the packed recurrent weights (768 KiB).
+/// and gates (48 × 5 × 256 values for H = 256, 240 KiB) stay in a core's L2 cache (512 KiB on
+/// the Zen cores measured); the packed recurrent weights (768 KiB a direction) stream from L3
+/// each step, which cost the product alone ≈ 2 % against weights that fit (a scratch timing
+/// of the step's shape at 96.7 against 98.7 GFLOP/s).
 const BLOCK: usize = 48;
 
 /// Per-batch buffers reused across steps.
