@@ -79,6 +79,7 @@ fn load_config(args: &FeaturesArgs) -> Result<FeatureConfig> {
 
 /// Runs the command; returns the process exit code (0 ok, 1 some inputs failed).
 pub fn run(args: FeaturesArgs) -> Result<i32> {
+    crate::memory::keep_briefly_for_short(&args.inputs);
     if args.list {
         let mut text = format!("{:<22} {:>4}  description\n", "preset", "dims");
         for (name, about) in PRESETS {

@@ -147,6 +147,7 @@ pub fn load_model(model: Option<&Path>, limits: &gesture_core::BundleLimits) -> 
 
 /// Runs the command; returns the exit code (0 ok, 1 some inputs failed).
 pub fn run(args: GenerateArgs) -> Result<i32> {
+    crate::memory::keep_briefly_for_short(&args.inputs);
     let bundle = load_model(args.model.as_deref(), &args.bundle_limits.limits())?;
     let (files, any_dir) = expand(&args.inputs, args.from_features)?;
     let format = args

@@ -8,6 +8,7 @@ mod eval_cmd;
 mod features_cmd;
 mod generate_cmd;
 mod limits;
+mod memory;
 mod motion_cmd;
 mod output;
 mod preview;
@@ -21,29 +22,6 @@ mod view_cmd;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
-
-/// mimalloc instead of the system allocator: eval and generate allocate many multi-megabyte
-/// arrays, which glibc maps fresh (and the kernel zero-fills) each time.
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-/// mimalloc's `mi_option_purge_delay` (position 15 of `mi_option_t` in its v2 and v3 headers).
-const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
-
-/// Hands freed memory back to the system at once rather than after mimalloc's default 10 ms:
-/// generation goes through stages (features, networks, BVH) that each free the last one's
-/// arrays, and delayed pages were still counted (an hour of speech: 282 → 219 MiB at peak,
-/// no slower; benches/peak_memory.sh). A `MIMALLOC_PURGE_DELAY` in the environment wins: the
-/// GEMM's packing buffers, freed and made again every step, fault their pages in again each
-/// time (the paper-size network: 69 500 page faults a minute of speech, 2 100 with a delay of
-/// 20 ms, for 37 MiB more at peak on an hour).
-fn purge_freed_memory_at_once() {
-    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_some() {
-        return; // the user's own setting, which mimalloc has read
-    }
-    // SAFETY: sets a plain integer option; mimalloc allows it at any time.
-    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, 0) };
-}
 
 /// Speech-driven 3D co-speech gesture generation (Aud2Repr2Pose and baselines) and its
 /// evaluation.
@@ -89,7 +67,7 @@ fn single(r: anyhow::Result<()>) -> ExitCode {
 }
 
 fn main() -> ExitCode {
-    purge_freed_memory_at_once();
+    memory::purge_at_once();
     gesture_features::decode::silence_caught_decoder_panics();
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
