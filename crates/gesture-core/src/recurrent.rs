@@ -264,35 +264,40 @@ impl Gru {
     ) -> Vec<f32> {
         let b = starts.len();
         let hid = self.hidden();
-        // The directions are independent: each on a thread of the pool in scope, with its own
-        // scratch memory, their states concatenated in order.
-        let directions: Vec<_> = self.directions.iter().zip(gx).collect();
-        // The windows are independent too: a block of them at a time runs through every step,
-        // so its states and gates stay in the core's cache between the steps instead of
-        // passing through memory once per step (the sums are the same whatever the block).
-        let run = |(d, gxd): (&GruDirection, &Array2<f32>)| {
-            let mut h = Vec::with_capacity(b * hid);
-            let mut scratch = Scratch::new(0, hid);
-            for block in starts.chunks(BLOCK) {
-                // The same buffers for every full block (each step overwrites all but h).
-                if scratch.h.nrows() == block.len() {
-                    scratch.h.fill(0.0);
-                } else {
-                    scratch = Scratch::new(block.len(), hid);
-                }
-                for k in 0..len {
-                    let step = if d.reverse { len - 1 - k } else { k };
-                    self.step(d, gxd, block, step, &mut scratch);
-                }
-                h.extend(scratch.h.iter());
+        // The windows are independent, and so are the directions: a block of windows at a time
+        // runs through every step, so its states and gates stay in the core's cache between the
+        // steps instead of passing through memory once per step (the sums are the same whatever
+        // the block). Each (direction, block) is a task for the pool in scope, with scratch
+        // memory reused by the tasks a thread runs; their states are concatenated in order.
+        let tasks: Vec<(&GruDirection, &Array2<f32>, &[usize])> = self
+            .directions
+            .iter()
+            .zip(gx)
+            .flat_map(|(d, gxd)| starts.chunks(BLOCK).map(move |block| (d, gxd, block)))
+            .collect();
+        let run = |scratch: &mut Scratch,
+                   (d, gxd, block): (&GruDirection, &Array2<f32>, &[usize])| {
+            // The same buffers for every full block (each step overwrites all but h).
+            if scratch.h.nrows() == block.len() {
+                scratch.h.fill(0.0);
+            } else {
+                *scratch = Scratch::new(block.len(), hid);
             }
-            h
+            for k in 0..len {
+                let step = if d.reverse { len - 1 - k } else { k };
+                self.step(d, gxd, block, step, scratch);
+            }
+            scratch.h.as_slice().expect("standard layout").to_vec()
         };
         // A stream's few windows are not worth waking a thread for.
         let states: Vec<Vec<f32>> = if b >= PARALLEL_WINDOWS && rayon::current_num_threads() > 1 {
-            directions.into_par_iter().map(run).collect()
+            tasks
+                .into_par_iter()
+                .map_init(|| Scratch::new(0, hid), run)
+                .collect()
         } else {
-            directions.into_iter().map(run).collect()
+            let mut scratch = Scratch::new(0, hid);
+            tasks.into_iter().map(|t| run(&mut scratch, t)).collect()
         };
         states.concat()
     }
@@ -424,7 +429,7 @@ fn mat_mul(a: &Array2<f32>, b: &Packed, out: &mut Array2<f32>) {
     b.product(a, o);
 }
 
-/// Windows in a batch from which the GRU's directions run on threads of their own.
+/// Windows in a batch from which the GRU's blocks run on threads of the pool.
 const PARALLEL_WINDOWS: usize = 32;
 
 /// Windows run through all the steps together: 8 of the product's 6-row tiles. Their states
