@@ -32,9 +32,11 @@ pub(crate) fn pieces(frames: Range<usize>, align: usize) -> Vec<Range<usize>> {
         .collect()
 }
 
-/// Runs `work` on every piece of `frames` ([`pieces`]) on the pool's threads; the results in the
-/// pieces' order.
-pub(crate) fn map_pieces<T: Send>(
+/// Runs `work` on every piece of `frames` on the pool's threads; the results in the pieces'
+/// order. The pieces are contiguous and in order, at least 48 frames each, a few per thread (one
+/// piece, in the calling thread, when the pool has one thread or there are too few frames), and
+/// every piece but the last has a multiple of `align` frames.
+pub fn map_pieces<T: Send>(
     frames: Range<usize>,
     align: usize,
     work: impl Fn(Range<usize>) -> T + Sync,

@@ -23,6 +23,7 @@
 
 use crate::motion::Joint;
 use crate::rotation::{self, add, sub, Vec3};
+use gesture_features::parallel::map_pieces;
 use ndarray::ArrayView2;
 
 /// A bone keeps its rest length when every frame's length is within this fraction of it (f32
@@ -109,33 +110,48 @@ fn initial_direction(
 }
 
 /// Generalised Procrustes for the children `kids` of joint `p`: `out[c]` starts as a guess of
-/// each child's rest offset and ends as the rigid layout nearest to all frames.
+/// each child's rest offset and ends as the rigid layout nearest to all frames. The frames'
+/// rotations are fitted in pieces on the pool's threads; their sums are taken in frame order, so
+/// the layout is the same to the bit for any number of threads.
 fn fit_layout(
     kids: &[usize],
     p: usize,
     frames: usize,
-    bone: &impl Fn(usize, usize, usize) -> Vec3,
+    bone: &(impl Fn(usize, usize, usize) -> Vec3 + Sync),
     out: &mut [[f64; 3]],
 ) {
-    let mut pairs: Vec<(Vec3, Vec3)> = Vec::with_capacity(kids.len());
     for _ in 0..LAYOUT_ROUNDS {
+        let guess: Vec<Vec3> = kids.iter().map(|&c| out[c]).collect();
+        // Per piece, each frame's children turned back into the joint's rest frame (Rᵀ v, R the
+        // frame's best rotation), `kids.len()` vectors a frame; a frame whose children do not
+        // fix a rotation (all in a line) says nothing and is left out.
+        let pieces = map_pieces(0..frames, 1, |range| {
+            let mut pairs: Vec<(Vec3, Vec3)> = Vec::with_capacity(kids.len());
+            let mut backs: Vec<Vec3> = Vec::with_capacity(range.len() * kids.len());
+            for t in range {
+                pairs.clear();
+                pairs.extend(guess.iter().zip(kids).map(|(g, &c)| (*g, bone(t, c, p))));
+                let Some(r) = rotation::best_fit(&pairs) else {
+                    continue;
+                };
+                backs.extend(pairs.iter().map(|(_, v)| {
+                    [
+                        r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
+                        r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
+                        r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
+                    ]
+                }));
+            }
+            backs
+        });
         let mut sums = vec![[0.0; 3]; kids.len()];
         let mut counted = 0usize;
-        for t in 0..frames {
-            pairs.clear();
-            pairs.extend(kids.iter().map(|&c| (out[c], bone(t, c, p))));
-            // A frame whose children do not fix a rotation (all in a line) says nothing.
-            let Some(r) = rotation::best_fit(&pairs) else {
-                continue;
-            };
-            for (s, (_, v)) in sums.iter_mut().zip(&pairs) {
-                // Rᵀ v: the child's offset in the joint's rest frame.
-                let back = [
-                    r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
-                    r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
-                    r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
-                ];
-                *s = add(s, &back);
+        for frame in pieces
+            .iter()
+            .flat_map(|backs| backs.chunks_exact(kids.len()))
+        {
+            for (s, back) in sums.iter_mut().zip(frame) {
+                *s = add(s, back);
             }
             counted += 1;
         }
@@ -221,6 +237,61 @@ mod tests {
         // frames: five 9s and four 11s give 9).
         assert_eq!(fitted[3], [9.0, 0.0, 0.0]);
         assert_eq!(fitted[0], [0.0; 3]);
+    }
+
+    /// Three children whose layout wobbles and whose lengths vary from frame to frame, with
+    /// frames where all three lie in a line (no rotation: left out of the sums).
+    fn wobbling(frames: usize) -> (Vec<Joint>, Array2<f64>) {
+        let joints = vec![
+            joint("root", None, [0.0; 3]),
+            joint("a", Some(0), [1.0, 0.0, 0.0]),
+            joint("b", Some(0), [0.0, 1.0, 0.0]),
+            joint("c", Some(0), [0.0, 0.0, 1.0]),
+        ];
+        let mut rows = Array2::zeros((frames, 12));
+        for t in 0..frames {
+            let w = (t as f64 * 0.37).sin();
+            let r = rotation::mul(
+                &rotation::axis_rotation(1, 7.0 * t as f64),
+                &rotation::axis_rotation(0, 3.0 * t as f64),
+            );
+            let kids = if t % 97 == 5 {
+                [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-3.0, 0.0, 0.0]]
+            } else {
+                [
+                    [4.0 + w, 0.1 * w, 0.0],
+                    [0.2, 3.0 - w, 0.5],
+                    [0.0, 0.3 * w, 2.0 + w],
+                ]
+            };
+            for (j, v) in kids.iter().enumerate() {
+                let v = rotation::apply(&r, v);
+                for k in 0..3 {
+                    rows[[t, 3 * (j + 1) + k]] = v[k];
+                }
+            }
+        }
+        (joints, rows)
+    }
+
+    #[test]
+    fn layouts_are_the_same_to_the_bit_on_any_number_of_threads() {
+        let (joints, rows) = wobbling(1000);
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a pool")
+                .install(|| fit_offsets(&joints, rows.view()).expect("lengths vary"))
+        };
+        let one = on(1);
+        assert!(one[1..].iter().all(|o| rotation::norm(o) > 1.0), "{one:?}");
+        for threads in [2, 3, 8] {
+            let bits = |o: &Vec<[f64; 3]>| -> Vec<u64> {
+                o.iter().flatten().map(|v| v.to_bits()).collect()
+            };
+            assert_eq!(bits(&on(threads)), bits(&one), "{threads} threads");
+        }
     }
 
     #[test]
