@@ -556,3 +556,47 @@ fn captured_motion_is_not_refitted_and_varying_bones_are() {
         }
     }
 }
+
+#[test]
+fn retargeting_is_the_same_to_the_bit_on_any_number_of_threads() {
+    // Long motions are retargeted on the pool's threads, the trunk first and the limbs side by
+    // side (gesture_core::retarget); the channels must not depend on how many there are. The
+    // captures' bones are stretched frame by frame, as a network's are, so that the two-bone
+    // reach and the several-children fit do real work.
+    for path in [
+        zeggs_path(),
+        shared().join("bvh/bandai/dataset-2_wave-both-hands_normal_001.bvh"),
+        shared().join("bvh/misc/mixamo_rig.bvh"),
+    ] {
+        let b = load(&path);
+        let mut p = forward_kinematics(&b).unwrap();
+        let (frames, cols) = p.rows().dim();
+        for f in 0..frames {
+            for c in 0..cols {
+                p.rows_mut()[[f, c]] += 0.4 * ((f * 31 + c * 17) as f64 * 0.1).sin();
+            }
+        }
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| positions_to_bvh(&b.skeleton, &p).unwrap())
+        };
+        let one = on(1);
+        let bits = |m: &Bvh| -> Vec<u64> { m.motion.iter().map(|v| v.to_bits()).collect() };
+        for threads in [2, 3, 8] {
+            let other = on(threads);
+            assert_eq!(other.skeleton, one.skeleton);
+            assert!(
+                bits(&other) == bits(&one),
+                "{}: the channels differ on {threads} threads",
+                path.display()
+            );
+        }
+        println!(
+            "{}: {frames} frames, the same on 1, 2, 3 and 8 threads",
+            path.file_name().unwrap().to_string_lossy()
+        );
+    }
+}

@@ -109,8 +109,9 @@ fn features_in_passes_over_the_file_equal_features_of_the_decoded_audio() {
 
 #[test]
 fn generation_does_not_depend_on_the_number_of_threads() {
-    // Frames, feature blocks, GRU directions, network windows and the BVH text are spread over
-    // the threads of the pool in scope; the motion and its text are the same for any number.
+    // Frames, feature blocks, GRU blocks, network windows, the skeleton's layout fit, the
+    // retargeting's limbs and the BVH text are spread over the threads of the pool in scope;
+    // the motion and its text are the same for any number.
     let gen = Generator::new(default_bundle());
     let options = GenerateOptions::default();
     for rel in [

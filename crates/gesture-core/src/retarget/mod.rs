@@ -28,6 +28,8 @@ use crate::skeleton::{Channel, Joint, Skeleton};
 use ndarray::Array2;
 use thiserror::Error;
 
+mod split;
+
 /// Errors of positions → BVH.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[non_exhaustive]
@@ -188,22 +190,19 @@ pub(crate) fn fit_rows(
         return Err(RetargetError::BadRate(fps));
     }
     let width = col.iter().flatten().map(|&c| c + 1).max().unwrap_or(0);
-    let mut rt = Retargeter::new(skeleton, col.to_vec(), aim)?;
+    let rt = Retargeter::new(skeleton, col.to_vec(), aim)?;
     let mut motion = Array2::<f64>::zeros((frames, rt.out_skel.channel_count()));
-    let mut row = vec![0.0; 3 * width];
-    let mut out = vec![0.0; motion.ncols()];
-    for f in 0..frames {
-        fill(f, &mut row);
-        if let Some(c) = row.iter().position(|v| !v.is_finite()) {
-            let j = col.iter().position(|&k| k == Some(c / 3)).unwrap_or(0);
-            return Err(RetargetError::NonFinite {
-                joint: skeleton.joints()[j].name.clone(),
-                frame: f,
-            });
-        }
-        rt.frame(&row, &mut out);
-        for (m, &v) in motion.row_mut(f).iter_mut().zip(&out) {
-            *m = v;
+    match split::Split::of(rt.joints, frames) {
+        Some(plan) => plan.run(&rt, width, &mut motion, fill)?,
+        None => {
+            let mut state = rt.state();
+            let mut row = vec![0.0; 3 * width];
+            for f in 0..frames {
+                fill(f, &mut row);
+                rt.check(&row, f)?;
+                let out = motion.row_mut(f).into_slice().expect("standard layout");
+                rt.frame(&mut state, 0..rt.joints.len(), &row, out);
+            }
         }
     }
     Ok(Bvh {
@@ -214,7 +213,8 @@ pub(crate) fn fit_rows(
 }
 
 /// The rotations of one skeleton from joint positions, frame after frame: each frame's
-/// rotations start from the last frame's (so bones turn the short way and angles unwrap).
+/// rotations start from the last frame's (so bones turn the short way and angles unwrap), kept
+/// in a [`State`].
 struct Retargeter<'a> {
     joints: &'a [Joint],
     col: Vec<Option<usize>>,
@@ -224,6 +224,13 @@ struct Retargeter<'a> {
     out_skel: Skeleton,
     first_col: Vec<usize>,
     drivers: Vec<Vec<usize>>,
+}
+
+/// Per joint, what a frame's rotations start from and leave for the next. A joint reads only
+/// its own entries of the frame before and its parent's of the same frame, so the joints of
+/// different subtrees can be run apart ([`split`]).
+#[derive(Clone)]
+struct State {
     prev_g: Vec<Mat3>,
     g: Vec<Mat3>,
     prev_angles: Vec<Option<[f64; 3]>>,
@@ -304,7 +311,6 @@ impl<'a> Retargeter<'a> {
             .zip(&held)
             .map(|(ds, &h)| if h { Vec::new() } else { ds })
             .collect();
-        let n = joints.len();
         Ok(Self {
             joints,
             col,
@@ -314,16 +320,46 @@ impl<'a> Retargeter<'a> {
             out_skel,
             first_col,
             drivers,
+        })
+    }
+
+    /// The state before the first frame: the rest pose.
+    fn state(&self) -> State {
+        let n = self.joints.len();
+        State {
             prev_g: vec![rotation::IDENTITY; n],
             g: vec![rotation::IDENTITY; n],
             prev_angles: vec![None; n],
             recon: vec![[0.0; 3]; n],
             pairs: Vec::new(),
-        })
+        }
     }
 
-    /// The next frame: `row` holds its positions, `motion` gets its channel values.
-    fn frame(&mut self, row: &[f64], motion: &mut [f64]) {
+    /// An error naming the joint of the first position of frame `frame` (`row`) that is not
+    /// finite.
+    fn check(&self, row: &[f64], frame: usize) -> Result<(), RetargetError> {
+        match row.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(c) => {
+                let j = self.col.iter().position(|&k| k == Some(c / 3)).unwrap_or(0);
+                Err(RetargetError::NonFinite {
+                    joint: self.joints[j].name.clone(),
+                    frame,
+                })
+            }
+        }
+    }
+
+    /// The next frame of joints `which` (parents before their children, each joint's parent
+    /// among them or already done for this frame in `state`): `row` holds the frame's positions,
+    /// `motion` gets the joints' channel values.
+    fn frame(
+        &self,
+        state: &mut State,
+        which: impl IntoIterator<Item = usize>,
+        row: &[f64],
+        motion: &mut [f64],
+    ) {
         let Self {
             joints,
             col,
@@ -332,13 +368,15 @@ impl<'a> Retargeter<'a> {
             translated,
             first_col,
             drivers,
+            ..
+        } = self;
+        let State {
             prev_g,
             g,
             prev_angles,
             recon,
             pairs,
-            ..
-        } = self;
+        } = state;
         // Joints without a position are only asked for as drivers' parents in `Directions`
         // mode, where they have one whenever a child has (see `crate::rig`).
         let pos = |j: usize| -> Vec3 {
@@ -347,7 +385,8 @@ impl<'a> Retargeter<'a> {
                 None => [0.0; 3],
             }
         };
-        for (j, joint) in joints.iter().enumerate() {
+        for j in which {
+            let joint = &joints[j];
             if joint.end_site {
                 g[j] = joint.parent.map_or(rotation::IDENTITY, |p| g[p]);
                 continue;
