@@ -11,19 +11,24 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-/// Runs `job(i)` for every input `i`, `jobs` at a time (at least one), in a pool of `threads`
-/// threads; returns the exit code.
-pub fn run(
-    inputs: &[PathBuf],
-    jobs: usize,
-    threads: usize,
-    job: impl Fn(usize) -> Result<()> + Sync,
-) -> Result<i32> {
-    let pool = rayon::ThreadPoolBuilder::new()
+/// The pool of `threads` threads (at least one) that a command's work runs on: its model load
+/// as well as its inputs.
+pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
         .thread_name(|i| format!("gesture-{i}"))
         .build()
-        .context("cannot start the worker threads")?;
+        .context("cannot start the worker threads")
+}
+
+/// Runs `job(i)` for every input `i`, `jobs` at a time (at least one), on `pool`; returns the
+/// exit code.
+pub fn run(
+    pool: &rayon::ThreadPool,
+    inputs: &[PathBuf],
+    jobs: usize,
+    job: impl Fn(usize) -> Result<()> + Sync,
+) -> Result<i32> {
     let failures = Mutex::new(Vec::<usize>::new());
     let progress = (inputs.len() > 1).then(|| crate::progress::bar(inputs.len() as u64));
     let next = AtomicUsize::new(0);

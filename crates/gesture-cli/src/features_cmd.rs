@@ -125,12 +125,10 @@ pub fn run(args: FeaturesArgs) -> Result<i32> {
             })
             .collect()
     };
-    crate::batch::run(
-        &args.inputs,
-        crate::batch::jobs(args.jobs),
-        crate::batch::jobs(args.threads.map(|n| n.get())),
-        |i| one(&args.inputs[i], &outputs[i], &config, &args),
-    )
+    let pool = crate::batch::pool(crate::batch::jobs(args.threads.map(|n| n.get())))?;
+    crate::batch::run(&pool, &args.inputs, crate::batch::jobs(args.jobs), |i| {
+        one(&args.inputs[i], &outputs[i], &config, &args)
+    })
 }
 
 fn one(input: &Path, output: &Path, config: &FeatureConfig, args: &FeaturesArgs) -> Result<()> {

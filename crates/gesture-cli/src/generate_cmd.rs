@@ -148,7 +148,11 @@ pub fn load_model(model: Option<&Path>, limits: &gesture_core::BundleLimits) -> 
 /// Runs the command; returns the exit code (0 ok, 1 some inputs failed).
 pub fn run(args: GenerateArgs) -> Result<i32> {
     crate::memory::keep_briefly_for_short(&args.inputs);
-    let bundle = load_model(args.model.as_deref(), &args.bundle_limits.limits())?;
+    // The model is loaded on the threads the inputs will use (its graphs are prepared side by
+    // side).
+    let pool = crate::batch::pool(crate::batch::jobs(args.threads.map(|n| n.get())))?;
+    let bundle =
+        pool.install(|| load_model(args.model.as_deref(), &args.bundle_limits.limits()))?;
     let (files, any_dir) = expand(&args.inputs, args.from_features)?;
     let format = args
         .format
@@ -192,8 +196,7 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
     }
     let generator = Generator::new(bundle);
     let jobs = crate::batch::jobs(args.jobs);
-    let threads = crate::batch::jobs(args.threads.map(|n| n.get()));
-    crate::batch::run(&files, jobs, threads, |i| {
+    crate::batch::run(&pool, &files, jobs, |i| {
         one(
             &generator,
             &files[i],

@@ -151,17 +151,23 @@ impl SpeechNet {
                 "GRU layout = 1 (batch first) is not supported".into(),
             ));
         }
-        let pre = if sg.pre.graph.as_ref().is_some_and(|g| g.node.is_empty()) {
-            None
-        } else {
-            Some(plan(&sg.pre, &[Some(1), None, Some(input)])?)
-        };
         let dirs = sg.gru.directions().len();
         let post_shape = match sg.post_input {
             GruOutput::Final => vec![Some(dirs), None, Some(sg.gru.hidden())],
             GruOutput::Sequence => vec![None, Some(dirs), Some(1), Some(sg.gru.hidden())],
         };
-        let post = plan(&sg.post, &post_shape)?;
+        // The two plans side by side on the pool in scope: each is a run of tract's optimiser.
+        let (pre, post) = rayon::join(
+            || {
+                if sg.pre.graph.as_ref().is_some_and(|g| g.node.is_empty()) {
+                    Ok(None)
+                } else {
+                    plan(&sg.pre, &[Some(1), None, Some(input)]).map(Some)
+                }
+            },
+            || plan(&sg.post, &post_shape),
+        );
+        let (pre, post) = (pre?, post?);
         Ok(Self {
             pre,
             input,

@@ -247,49 +247,26 @@ impl Bundle {
         let mpath = src.describe("bundle.json");
         let text = src.read("bundle.json", 64 << 20)?;
         let manifest = parse_manifest(&text, &mpath)?;
-        let speech_spec = &manifest.networks.speech;
-        let speech_proto = load_graph(&src, &mpath, speech_spec, limits)?;
-        let spath = src.describe(&speech_spec.file);
-        let d = manifest.features.dims();
-        let k_speech = last_fixed(&speech_spec.output_shape, &spath)?;
-        let speech =
-            SpeechNet::new(&speech_proto, d, k_speech).map_err(|source| BundleError::Network {
-                path: spath.clone(),
-                source,
-            })?;
-        let wants = match manifest.system {
-            System::Aud2motion => GruOutput::Sequence,
-            _ => GruOutput::Final,
-        };
-        if speech.reads() != wants {
-            return Err(BundleError::Mismatch {
-                path: spath,
-                reason: format!(
-                    "a {:?} network must read the GRU's {}",
-                    manifest.system,
-                    if wants == GruOutput::Final {
-                        "final state Y_h"
-                    } else {
-                        "sequence Y"
-                    }
-                ),
-            });
-        }
-        let decoder = match &manifest.networks.motion_decoder {
-            Some(spec) => {
-                let proto = load_graph(&src, &mpath, spec, limits)?;
-                let p = src.describe(&spec.file);
-                let (i, o) = (
-                    last_fixed(&spec.input_shape, &p)?,
-                    last_fixed(&spec.output_shape, &p)?,
-                );
-                Some(
+        // The two graphs are read, checked and prepared side by side on the pool in scope (most
+        // of a load is tract's optimiser); the speech network's errors are reported first.
+        let (speech, decoder) = rayon::join(
+            || speech_net(&src, &mpath, &manifest, limits),
+            || match &manifest.networks.motion_decoder {
+                Some(spec) => {
+                    let proto = load_graph(&src, &mpath, spec, limits)?;
+                    let p = src.describe(&spec.file);
+                    let (i, o) = (
+                        last_fixed(&spec.input_shape, &p)?,
+                        last_fixed(&spec.output_shape, &p)?,
+                    );
                     Dense::new(&proto, i, o)
-                        .map_err(|source| BundleError::Network { path: p, source })?,
-                )
-            }
-            None => None,
-        };
+                        .map(Some)
+                        .map_err(|source| BundleError::Network { path: p, source })
+                }
+                None => Ok(None),
+            },
+        );
+        let (speech, decoder) = (speech?, decoder?);
         Ok(Self {
             manifest,
             speech,
@@ -297,6 +274,44 @@ impl Bundle {
             origin,
         })
     }
+}
+
+/// The manifest's speech network, read from `src` and checked against the manifest.
+fn speech_net(
+    src: &Source,
+    mpath: &Path,
+    manifest: &Manifest,
+    limits: &BundleLimits,
+) -> Result<SpeechNet, BundleError> {
+    let speech_spec = &manifest.networks.speech;
+    let speech_proto = load_graph(src, mpath, speech_spec, limits)?;
+    let spath = src.describe(&speech_spec.file);
+    let d = manifest.features.dims();
+    let k_speech = last_fixed(&speech_spec.output_shape, &spath)?;
+    let speech =
+        SpeechNet::new(&speech_proto, d, k_speech).map_err(|source| BundleError::Network {
+            path: spath.clone(),
+            source,
+        })?;
+    let wants = match manifest.system {
+        System::Aud2motion => GruOutput::Sequence,
+        _ => GruOutput::Final,
+    };
+    if speech.reads() != wants {
+        return Err(BundleError::Mismatch {
+            path: spath,
+            reason: format!(
+                "a {:?} network must read the GRU's {}",
+                manifest.system,
+                if wants == GruOutput::Final {
+                    "final state Y_h"
+                } else {
+                    "sequence Y"
+                }
+            ),
+        });
+    }
+    Ok(speech)
 }
 
 fn last_fixed(shape: &[Dim], path: &Path) -> Result<usize, BundleError> {
