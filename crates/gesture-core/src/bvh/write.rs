@@ -10,6 +10,10 @@ use std::path::Path;
 /// Frames of text formatted by one thread at a time.
 const FRAMES_PER_PIECE: usize = 64;
 
+/// Pieces a thread formats, on average, between two writes: with one each, the thread that
+/// finished first waited for the other at every batch.
+const PIECES_PER_THREAD: usize = 4;
+
 /// Formats a value with at least 9 significant digits for |v| ≥ 1e-11 (fixed notation, which
 /// every BVH reader accepts), trailing zeros trimmed. Non-finite values give "0"; [`to_string`]
 /// rejects them before formatting.
@@ -86,7 +90,7 @@ pub fn write_to(bvh: &Bvh, w: &mut dyn std::io::Write) -> Result<(), BvhError> {
     // Frames are formatted in pieces on the pool's threads, a batch of pieces at a time, and
     // written in order: the text is the same, and only a batch is held.
     let frames = bvh.motion.nrows();
-    let batch = FRAMES_PER_PIECE * rayon::current_num_threads().max(1);
+    let batch = FRAMES_PER_PIECE * PIECES_PER_THREAD * rayon::current_num_threads().max(1);
     for first in (0..frames).step_by(batch) {
         let last = (first + batch).min(frames);
         let pieces: Vec<usize> = (first..last).step_by(FRAMES_PER_PIECE).collect();

@@ -7,6 +7,7 @@ pub use incremental::Incremental;
 
 use crate::motion::{self, MotionError};
 use ndarray::{Array2, ArrayViewMut1};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::str::FromStr;
 use thiserror::Error;
@@ -154,29 +155,41 @@ impl Smoothing {
         match *self {
             Smoothing::None => {}
             Smoothing::MovingAverage { window } => {
-                let mut scratch = Vec::new();
-                for col in data.columns_mut() {
-                    moving_average(col, window, &mut scratch);
-                }
+                each_column(data, |col, scratch| moving_average(col, window, scratch));
             }
-            Smoothing::OneEuro(p) => {
-                for col in data.columns_mut() {
-                    one_euro(col, &p);
-                }
-            }
+            Smoothing::OneEuro(p) => each_column(data, |col, _| one_euro(col, &p)),
             Smoothing::Savgol { window, order } => {
                 let n = data.nrows();
                 if window > n {
                     return Err(PostProcessError::TooShort { window, frames: n });
                 }
                 let hat = savgol_hat(window, order);
-                let mut scratch = Vec::new();
-                for col in data.columns_mut() {
-                    savgol(col, window, &hat, &mut scratch);
-                }
+                each_column(data, |col, scratch| savgol(col, window, &hat, scratch));
             }
         }
         Ok(())
+    }
+}
+
+/// Values from which the columns are smoothed on the pool's threads.
+const PARALLEL_VALUES: usize = 1 << 14;
+
+/// `smooth(column, scratch)` for every column of `data`, the columns shared out over the
+/// threads of the pool in scope: each column is smoothed alone, so the result is the same on any
+/// number of threads.
+fn each_column(data: &mut Array2<f64>, smooth: impl Fn(ArrayViewMut1<f64>, &mut Vec<f64>) + Sync) {
+    let values = data.len();
+    let columns: Vec<ArrayViewMut1<f64>> = data.columns_mut().into_iter().collect();
+    if values < PARALLEL_VALUES || rayon::current_num_threads() < 2 {
+        let mut scratch = Vec::new();
+        for col in columns {
+            smooth(col, &mut scratch);
+        }
+    } else {
+        columns
+            .into_par_iter()
+            .with_min_len(8)
+            .for_each_init(Vec::new, |scratch, col| smooth(col, scratch));
     }
 }
 
@@ -386,6 +399,40 @@ mod tests {
         .apply(&mut d)
         .unwrap();
         assert!(d.iter().zip(&orig).all(|(a, b)| (a - b).abs() < 1e-9));
+    }
+
+    #[test]
+    fn smoothing_is_the_same_to_the_bit_on_any_number_of_threads() {
+        // 400 frames of 138 columns (the default model's): over PARALLEL_VALUES, so the columns
+        // are shared out.
+        let data = Array2::from_shape_fn((400, 138), |(i, j)| {
+            ((i * 7 + j * 13) as f64 * 0.05).sin() * 10.0 + (i as f64 * j as f64 * 1e-3).cos()
+        });
+        assert!(data.len() >= PARALLEL_VALUES);
+        for smoothing in [
+            Smoothing::MovingAverage { window: 5 },
+            Smoothing::OneEuro(OneEuroParams::default()),
+            Smoothing::Savgol {
+                window: 9,
+                order: 3,
+            },
+        ] {
+            let on = |threads: usize| {
+                let mut d = data.clone();
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("a pool")
+                    .install(|| smoothing.apply(&mut d))
+                    .expect("valid");
+                d.iter().map(|v| v.to_bits()).collect::<Vec<u64>>()
+            };
+            let one = on(1);
+            assert_ne!(one, data.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+            for threads in [2, 5] {
+                assert!(on(threads) == one, "{smoothing:?} on {threads} threads");
+            }
+        }
     }
 
     #[test]
