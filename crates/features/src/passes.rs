@@ -132,10 +132,14 @@ impl Sink for Survey {
     }
 
     fn push(&mut self, samples: &[f32]) -> Result<()> {
-        if self.non_finite.is_none() {
-            if let Some(i) = samples.iter().position(|s| !s.is_finite()) {
-                self.non_finite = Some(self.n + i);
-            }
+        // A scan without an early exit per sample (it vectorises) finds whether a piece has a
+        // NaN or infinity; only then is it searched for the first.
+        let bad = |piece: &[f32]| piece.iter().fold(false, |bad, s| bad | !s.is_finite());
+        if self.non_finite.is_none() && samples.chunks(256).any(bad) {
+            self.non_finite = samples
+                .iter()
+                .position(|s| !s.is_finite())
+                .map(|i| self.n + i);
         }
         if let Some(p) = &mut self.peak {
             p.push(samples);
@@ -483,5 +487,36 @@ impl Sink for Frames {
         }
         self.buffer.extend_from_slice(samples);
         self.advance()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_survey_finds_the_first_non_finite_sample_across_pieces() {
+        for (bad, at) in [
+            (f32::NAN, 70_000),
+            (f32::INFINITY, 0),
+            (f32::NEG_INFINITY, 99_999),
+        ] {
+            let mut x: Vec<f32> = (0..100_000).map(|i| (i as f32 * 0.01).sin()).collect();
+            x[at] = bad;
+            // A second bad sample later on, and one in the same scan chunk.
+            x[(at + 3).min(99_999)] = f32::NAN;
+            if at + 5_000 < x.len() {
+                x[at + 5_000] = f32::NAN;
+            }
+            let mut survey = Survey::default();
+            for piece in x.chunks(4_093) {
+                survey.push(piece).expect("a survey takes every piece");
+            }
+            assert_eq!(survey.non_finite, Some(at), "{bad} at {at}");
+            assert_eq!(survey.n, x.len());
+        }
+        let mut clean = Survey::default();
+        clean.push(&[0.5; 1000]).expect("a piece");
+        assert_eq!(clean.non_finite, None);
     }
 }

@@ -232,15 +232,37 @@ pub struct PeakTracker {
 impl PeakTracker {
     /// Adds the next piece of the signal.
     pub fn push(&mut self, piece: &[f32]) {
+        let Some(&first) = piece.first() else {
+            return;
+        };
+        if self.count == 0 {
+            (self.min, self.max) = (f64::from(first), f64::from(first));
+        }
+        // The sum in order, one value after another (its bits depend on the order).
+        let mut sum = self.sum;
         for &v in piece {
-            let v = f64::from(v);
-            if self.count == 0 {
-                (self.min, self.max) = (v, v);
+            sum += f64::from(v);
+        }
+        self.sum = sum;
+        self.count += piece.len();
+        // The extremes in lanes, in any order: a minimum is exact and skips NaN whatever the
+        // order, and f32 → f64 keeps the order of values, so these are the values' own.
+        const LANES: usize = 8;
+        let (mut lo, mut hi) = ([first; LANES], [first; LANES]);
+        let mut chunks = piece.chunks_exact(LANES);
+        for chunk in &mut chunks {
+            for k in 0..LANES {
+                lo[k] = lo[k].min(chunk[k]);
+                hi[k] = hi[k].max(chunk[k]);
             }
-            self.sum += v;
-            self.count += 1;
-            self.min = self.min.min(v);
-            self.max = self.max.max(v);
+        }
+        for &v in chunks.remainder() {
+            lo[0] = lo[0].min(v);
+            hi[0] = hi[0].max(v);
+        }
+        for k in 0..LANES {
+            self.min = self.min.min(f64::from(lo[k]));
+            self.max = self.max.max(f64::from(hi[k]));
         }
     }
 
@@ -424,6 +446,44 @@ mod tests {
                 (amplitude * (2.0 * std::f64::consts::PI * freq * i as f64 / rate).sin()) as f32
             })
             .collect()
+    }
+
+    #[test]
+    fn the_peak_of_pieces_is_the_peak_of_the_whole_to_the_bit() {
+        // An off-centre signal with its extremes in lanes and remainders of every kind, whose
+        // f64 sum is rounded (values near 100 between values of 1e-10 and less: a sum of f32
+        // values of a few binary orders is exact in f64, in any order) and whose mean is as
+        // large as its peak, so that the peak's bits depend on the sum's.
+        let x: Vec<f32> = (0..50_000)
+            .map(|i| {
+                let t = i as f64;
+                let v = if i % 2 == 0 {
+                    100.0 + (t * 0.013).sin()
+                } else {
+                    1e-10 * (1.5 + (t * 0.7).sin()) * (-((i * 7919 % 41) as f64)).exp2()
+                };
+                v as f32
+            })
+            .collect();
+        let whole = frames::global_peak(&x);
+        for sizes in [&[1usize][..], &[7, 8, 9], &[4096], &[3, 1000, 17, 64, 1]] {
+            let mut peak = PeakTracker::default();
+            let mut at = 0;
+            for &n in sizes.iter().cycle() {
+                if at >= x.len() {
+                    break;
+                }
+                let end = (at + n).min(x.len());
+                peak.push(&x[at..end]);
+                at = end;
+            }
+            assert_eq!(
+                peak.peak().to_bits(),
+                whole.to_bits(),
+                "pieces of {sizes:?}"
+            );
+        }
+        assert_eq!(PeakTracker::default().peak(), 0.0);
     }
 
     #[test]
