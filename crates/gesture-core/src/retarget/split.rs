@@ -1,15 +1,16 @@
 //! The frames of a long motion retargeted on several threads, to the same bits as on one.
 //!
 //! A joint's rotation in a frame depends on its own rotation in the frame before and on its
-//! parent's in the same frame, nothing else ([`super::State`]). So the skeleton is cut into a
-//! trunk (the root and the joints down to where the body branches into limbs of about equal
-//! weight) and groups of whole subtrees hanging from it: the trunk runs first over a block of
-//! frames, then the groups run over the same block side by side on the pool's threads, each
+//! parent's in the same frame, nothing else ([`super::frame::State`]). So the skeleton is cut
+//! into a trunk (the root and the joints down to where the body branches into limbs of about
+//! equal weight) and groups of whole subtrees hanging from it: the trunk runs first over a block
+//! of frames, then the groups run over the same block side by side on the pool's threads, each
 //! from the trunk's rotations and positions of every frame and with a state of its own. Every
 //! joint takes the same operations on the same values as in one pass, so the channels are the
 //! same to the bit; only the order in which the joints are visited changes.
 
-use super::{RetargetError, Retargeter, State};
+use super::frame::{Retargeter, State};
+use super::RetargetError;
 use crate::rotation::{Mat3, Vec3};
 use crate::skeleton::Joint;
 use ndarray::{s, Array2};
