@@ -503,10 +503,11 @@ mod tests {
         ] {
             let mut x: Vec<f32> = (0..100_000).map(|i| (i as f32 * 0.01).sin()).collect();
             x[at] = bad;
-            // A second bad sample later on, and one in the same scan chunk.
-            x[(at + 3).min(99_999)] = f32::NAN;
-            if at + 5_000 < x.len() {
-                x[at + 5_000] = f32::NAN;
+            // More bad samples after the first: one in the same scan chunk, one further on.
+            for later in [at + 3, at + 5_000] {
+                if let Some(v) = x.get_mut(later) {
+                    *v = f32::NAN;
+                }
             }
             let mut survey = Survey::default();
             for piece in x.chunks(4_093) {
