@@ -5,6 +5,7 @@
 //! endings, `mixamorig:` names, 6 channels on every joint, any rotation order, End Sites) and
 //! reports each kind of damage as a typed error with the line number.
 
+mod decimal;
 mod error;
 mod read;
 mod write;

@@ -1,5 +1,6 @@
 //! BVH writer: tab-indented hierarchy, one frame per line, values with ≥ 9 significant digits.
 
+use super::decimal::push_value;
 use super::error::BvhError;
 use super::Bvh;
 use crate::skeleton::Skeleton;
@@ -18,32 +19,9 @@ const PIECES_PER_THREAD: usize = 4;
 /// every BVH reader accepts), trailing zeros trimmed. Non-finite values give "0"; [`to_string`]
 /// rejects them before formatting.
 pub fn format_value(v: f64) -> String {
-    let mut s = String::new();
+    let mut s = Vec::new();
     push_value(&mut s, v);
-    s
-}
-
-/// Appends [`format_value`]`(v)` to `out` without a string of its own.
-fn push_value(out: &mut String, v: f64) {
-    if v == 0.0 || !v.is_finite() {
-        out.push('0');
-        return;
-    }
-    let magnitude = v.abs().log10().floor() as i32;
-    let decimals = (8 - magnitude).clamp(6, 20) as usize;
-    let from = out.len();
-    let _ = write!(out, "{v:.decimals$}");
-    if out[from..].contains('.') {
-        let kept = out[from..]
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .len();
-        out.truncate(from + kept);
-    }
-    if &out[from..] == "-0" {
-        out.truncate(from);
-        out.push('0');
-    }
+    String::from_utf8_lossy(&s).into_owned()
 }
 
 /// The BVH text of `bvh`. End-site joints become `End Site` blocks (their names are dropped).
@@ -95,22 +73,22 @@ pub fn write_to(bvh: &Bvh, w: &mut dyn std::io::Write) -> Result<(), BvhError> {
         let last = (first + batch).min(frames);
         let pieces: Vec<usize> = (first..last).step_by(FRAMES_PER_PIECE).collect();
         let text = |start: usize| {
-            let mut out = String::new();
+            let mut out = Vec::new();
             for f in start..(start + FRAMES_PER_PIECE).min(last) {
                 let row = bvh.motion.row(f);
                 for (k, &c) in columns.iter().enumerate() {
                     if k > 0 {
-                        out.push(' ');
+                        out.push(b' ');
                     }
                     push_value(&mut out, row[c]);
                 }
-                out.push('\n');
+                out.push(b'\n');
             }
             out
         };
-        let texts: Vec<String> = map_each(pieces, text);
+        let texts: Vec<Vec<u8>> = map_each(pieces, text);
         for t in texts {
-            w.write_all(t.as_bytes()).map_err(BvhError::Write)?;
+            w.write_all(&t).map_err(BvhError::Write)?;
         }
     }
     Ok(())
