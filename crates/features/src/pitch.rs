@@ -10,6 +10,7 @@ mod autocorr;
 mod frames;
 mod live;
 mod path;
+mod real_fft;
 mod sinc;
 
 use crate::error::{FeatureError, Result};

@@ -11,9 +11,9 @@
 use std::sync::Arc;
 
 use realfft::num_complex::Complex;
-use realfft::{RealFftPlanner, RealToComplex};
 
-use crate::error::{FeatureError, Result};
+use super::real_fft::RealForward;
+use crate::error::Result;
 
 /// Plans and scratch memory for autocorrelations of `N`-point zero-padded frames. Cloned for each
 /// thread: the plans and tables are shared, the buffers its own.
@@ -21,9 +21,9 @@ use crate::error::{FeatureError, Result};
 pub(super) struct Autocorrelation {
     /// `N`, a multiple of 4.
     len: usize,
-    forward: Arc<dyn RealToComplex<f64>>,
+    forward: RealForward,
     /// The `M = N / 2`-point transform of the folded power spectrum.
-    half: Arc<dyn RealToComplex<f64>>,
+    half: RealForward,
     /// `2 sin(π j / M)` and `cos(π j / M)` for `j = 0..=M / 2`.
     weights: Arc<[(f64, f64)]>,
     spectrum: Vec<Complex<f64>>,
@@ -34,33 +34,27 @@ pub(super) struct Autocorrelation {
     scratch: Vec<Complex<f64>>,
 }
 
-fn fft_error(e: impl std::fmt::Display) -> FeatureError {
-    FeatureError::Internal {
-        reason: format!("pitch: FFT: {e}"),
-    }
-}
-
 impl Autocorrelation {
     /// Plans autocorrelations by `len`-point FFTs (`len` a multiple of 4).
     pub fn new(len: usize) -> Self {
         debug_assert!(len.is_multiple_of(4) && len > 0);
         let m = len / 2;
-        let mut planner = RealFftPlanner::<f64>::new();
-        let forward = planner.plan_fft_forward(len);
-        let half = planner.plan_fft_forward(m);
+        let mut planner = rustfft::FftPlanner::<f64>::new();
+        let forward = RealForward::new(len, &mut planner);
+        let half = RealForward::new(m, &mut planner);
         let weights = (0..=m / 2)
             .map(|j| {
                 let (s, c) = (std::f64::consts::PI * j as f64 / m as f64).sin_cos();
                 (2.0 * s, c)
             })
             .collect();
-        let scratch = forward.get_scratch_len().max(half.get_scratch_len());
+        let scratch = forward.scratch_len().max(half.scratch_len());
         Self {
             len,
-            spectrum: forward.make_output_vec(),
+            spectrum: forward.make_output(),
             power: vec![0.0; m + 1],
-            folded: half.make_input_vec(),
-            half_spectrum: half.make_output_vec(),
+            folded: vec![0.0; m],
+            half_spectrum: half.make_output(),
             scratch: vec![Complex::default(); scratch],
             forward,
             half,
@@ -81,8 +75,7 @@ impl Autocorrelation {
         let m = self.len / 2;
         debug_assert!(buffer.len() == self.len && lags < m);
         self.forward
-            .process_with_scratch(buffer, &mut self.spectrum, &mut self.scratch)
-            .map_err(fft_error)?;
+            .process(buffer, &mut self.spectrum, &mut self.scratch);
         // The power spectrum y_j, j = 0..=M, folded: z_j = (y_j + y_{M-j}) - 2 sin(πj/M)
         // (y_j - y_{M-j}), whose M-point transform has the even lags in its real parts and the
         // steps between odd lags in its imaginary parts. Lag 1 is summed directly:
@@ -132,8 +125,7 @@ impl Autocorrelation {
         self.folded[half] = 2.0 * ymid;
         let mut odd = (y0 - ym) + 2.0 * cosine_sum;
         self.half
-            .process_with_scratch(&mut self.folded, &mut self.half_spectrum, &mut self.scratch)
-            .map_err(fft_error)?;
+            .process(&mut self.folded, &mut self.half_spectrum, &mut self.scratch);
         // Lags 2k and 2k + 1 from the k-th output; the odd ones by the running sum.
         let (first, rest) = self.half_spectrum.split_at(1);
         buffer[0] = first[0].re;
@@ -150,6 +142,7 @@ impl Autocorrelation {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use realfft::RealFftPlanner;
 
     /// A frame of `w` samples of a decaying chirp with noise, deterministic.
     fn frame(w: usize) -> Vec<f64> {
