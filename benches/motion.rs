@@ -8,7 +8,7 @@
 //! 2-core VM with a CI build beside it: fk_zeggs_1min_75_joints 12.2 ms,
 //! resample_zeggs_1min_30_to_20fps 1.0 ms, resample_take_zeggs_1min_30_to_20fps_slerp 21.6 ms,
 //! positions_to_bvh_zeggs_1min 46.6 ms. 2026-12-25 (`--profile profiling`, busy host):
-//! bvh_text_zeggs_1min_one_thread 14.3-14.5 ms, std_format_zeggs_1min_values 40-45 ms.
+//! bvh_text_zeggs_1min_one_thread 14.5 ms (14.3-14.8), std_format_zeggs_1min_values 40-45 ms.
 use criterion::{criterion_group, criterion_main, Criterion};
 use gesture::core::{bvh, fk, resample, retarget};
 use std::path::Path;

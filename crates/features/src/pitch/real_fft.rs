@@ -2,7 +2,7 @@
 //!
 //! realfft computes an `N`-point real FFT as a complex FFT of `N / 2` points followed by a pass
 //! that untangles the two halves with twiddle factors, one complex value a step in SSE2
-//! registers: about 5 % of a one-thread `generate`'s CPU, nearly all of it in the pitch
+//! registers: about 5 % of a one-thread `generate`'s CPU, most of it in the pitch
 //! tracker's two transforms a frame. This runs the same complex FFT (planned by rustfft's
 //! planner, as realfft plans it) and then the same pass, value for value and operation for
 //! operation (each product and sum rounded on its own, no fused multiply-add), two pairs of

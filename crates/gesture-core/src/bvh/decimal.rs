@@ -9,7 +9,7 @@
 //! same; values of 2^52 and more, which no motion has, still go through the standard formatter.
 //! The magnitude that sets `d` is counted against powers of ten, and taken from `log10` as
 //! before only next to one, where `log10`'s rounding could decide it. The take of
-//! `benches/motion.rs` (410 400 values, one thread): 14.3–14.5 ms of text, against 40–45 ms for
+//! `benches/motion.rs` (410 400 values, one thread): 14.5 ms of text, against 40–45 ms for
 //! the standard formatter alone in the same run.
 
 use std::io::Write as _;
