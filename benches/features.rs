@@ -5,8 +5,13 @@
 //! Then the streaming case: the features of a 2.5 s stretch, as a stream recomputes them every
 //! 0.2 s, by `extract()` (planning everything per call) and by one reused `Extractor`, and what
 //! planning an `Extractor` costs alone.
+//!
+//! Last, the noise floor `generate` adds above 8 kHz to upsampled 16 kHz speech: the held-out BEAT
+//! recording at the model's 44.1 kHz (2.73 M samples), on one thread and on two.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use gesture::features::bandfill::{fill_empty_band, DEFAULT_LEVEL_DB};
+use gesture::features::resample::resample;
 use gesture::features::{decode_file, extract, preset, Audio, Extractor};
 use std::path::PathBuf;
 
@@ -47,6 +52,28 @@ fn bench(c: &mut Criterion) {
         let mut extractor = Extractor::new(&cfg, stretch.sample_rate).expect("a plan");
         g.bench_function(format!("{name}/extractor"), |b| {
             b.iter(|| extractor.extract(&stretch).expect("features"))
+        });
+    }
+    g.finish();
+
+    let beat = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/speech/beat/2_scott_0_103_103.wav");
+    let beat = decode_file(&beat).expect("the BEAT recording in ../shared/data");
+    let cutoff = beat.sample_rate as f64 / 2.0;
+    let upsampled = resample(&beat, 44_100).expect("resampled");
+    let mut g = c.benchmark_group("band_floor_beat_44k");
+    g.sample_size(10);
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool");
+        g.bench_function(format!("{threads}_threads"), |b| {
+            b.iter_batched_ref(
+                || upsampled.samples.clone(),
+                |x| pool.install(|| fill_empty_band(x, 44_100, cutoff, DEFAULT_LEVEL_DB)),
+                criterion::BatchSize::LargeInput,
+            )
         });
     }
     g.finish();

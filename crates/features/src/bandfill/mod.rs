@@ -14,69 +14,9 @@ use rayon::prelude::*;
 use crate::error::Result;
 use crate::source::{SignalInfo, Sink, Source};
 
-/// One RBJ high-pass biquad (direct form I).
-#[derive(Clone)]
-struct Biquad {
-    b: [f64; 3],
-    a: [f64; 2],
-    x: [f64; 2],
-    y: [f64; 2],
-}
+mod filter;
 
-impl Biquad {
-    fn highpass(cutoff: f64, rate: f64, q: f64) -> Self {
-        let w0 = 2.0 * std::f64::consts::PI * cutoff / rate;
-        let (s, c) = w0.sin_cos();
-        let alpha = s / (2.0 * q);
-        let a0 = 1.0 + alpha;
-        Self {
-            b: [(1.0 + c) / 2.0 / a0, -(1.0 + c) / a0, (1.0 + c) / 2.0 / a0],
-            a: [-2.0 * c / a0, (1.0 - alpha) / a0],
-            x: [0.0; 2],
-            y: [0.0; 2],
-        }
-    }
-
-    /// The terms from earlier samples are summed first, so the new sample (the output of the
-    /// biquad before, in a chain) is one multiply and one add from the output.
-    #[inline]
-    fn run(&mut self, x: f64) -> f64 {
-        let past = self.b[1] * self.x[0] + self.b[2] * self.x[1]
-            - self.a[0] * self.y[0]
-            - self.a[1] * self.y[1];
-        let y = self.b[0] * x + past;
-        self.x = [x, self.x[0]];
-        self.y = [y, self.y[0]];
-        y
-    }
-}
-
-/// Biquads in the 8th-order Butterworth high-pass.
-const SECTIONS: usize = 4;
-
-/// An 8th-order Butterworth high-pass as four biquads.
-fn butterworth_highpass(cutoff: f64, rate: f64) -> [Biquad; SECTIONS] {
-    std::array::from_fn(|i| {
-        let k = i + 1;
-        let theta = std::f64::consts::PI * (2 * k - 1) as f64 / (4 * SECTIONS) as f64;
-        Biquad::highpass(cutoff, rate, 1.0 / (2.0 * theta.cos()))
-    })
-}
-
-/// Deterministic white noise (xorshift64*, uniform in [-1, 1)), so results are reproducible.
-#[derive(Clone)]
-struct Noise(u64);
-
-impl Noise {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let v = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
-        // Below 2^53, so exact either way; from i64 it is one instruction.
-        ((v >> 11) as i64) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-}
+use filter::Filtered;
 
 /// Level of the floor relative to the recording's RMS, in dB.
 pub const DEFAULT_LEVEL_DB: f64 = -33.0;
@@ -111,80 +51,6 @@ impl Energy {
 
     fn rms(&self) -> f64 {
         (self.sum_squares / self.n as f64).sqrt()
-    }
-}
-
-/// The filtered noise: the generator and the filters' states.
-#[derive(Clone)]
-struct Filtered {
-    noise: Noise,
-    chain: [Biquad; SECTIONS],
-}
-
-impl Filtered {
-    /// The noise at its start.
-    fn new(rate: u32, cutoff_hz: f64) -> Self {
-        Self {
-            noise: Noise(0x9e37_79b9_7f4a_7c15),
-            chain: butterworth_highpass(cutoff_hz, rate as f64),
-        }
-    }
-
-    /// Hands the next `n` values to `each`, in order.
-    ///
-    /// The sections are skewed: at step `i` section `k` filters sample `i - k`, so that the four
-    /// recurrences of a step do not wait on one another (in order, a sample went through the
-    /// four one after the other: about three times slower). Each section does the same
-    /// operations on the same samples as in order, so the values are the same, bit for bit.
-    #[inline]
-    fn run(&mut self, n: usize, mut each: impl FnMut(f64)) {
-        const LAST: usize = SECTIONS - 1;
-        let mut noise = self.noise.clone();
-        let mut chain = self.chain.clone();
-        // `pipe[k]`: section k's output at the step before.
-        let mut pipe = [0.0f64; SECTIONS];
-        // A step with only the sections that have a sample: `k <= i < n + k`.
-        let edge = |i: usize,
-                    noise: &mut Noise,
-                    chain: &mut [Biquad; SECTIONS],
-                    pipe: &mut [f64; SECTIONS]| {
-            for k in (0..SECTIONS).rev() {
-                if k <= i && i < n + k {
-                    let x = if k == 0 { noise.next() } else { pipe[k - 1] };
-                    pipe[k] = chain[k].run(x);
-                }
-            }
-        };
-        if n == 0 {
-            return;
-        }
-        for i in 0..LAST {
-            edge(i, &mut noise, &mut chain, &mut pipe);
-        }
-        for _ in LAST..n {
-            let fresh = noise.next();
-            for k in (1..SECTIONS).rev() {
-                pipe[k] = chain[k].run(pipe[k - 1]);
-            }
-            pipe[0] = chain[0].run(fresh);
-            each(pipe[LAST]);
-        }
-        for i in n.max(LAST)..n + LAST {
-            edge(i, &mut noise, &mut chain, &mut pipe);
-            each(pipe[LAST]);
-        }
-        self.noise = noise;
-        self.chain = chain;
-    }
-
-    /// Adds the next values, times `gain`, to `x`.
-    fn add(&mut self, x: &mut [f32], gain: f64) {
-        let mut samples = x.iter_mut();
-        self.run(samples.len(), |v| {
-            if let Some(s) = samples.next() {
-                *s = (*s as f64 + gain * v) as f32;
-            }
-        });
     }
 }
 
@@ -561,33 +427,6 @@ mod tests {
             .num_threads(threads)
             .build()
             .expect("a pool")
-    }
-
-    /// The noise through the four sections one sample at a time, as written down.
-    fn in_order(f: &mut Filtered, n: usize) -> Vec<f64> {
-        (0..n)
-            .map(|_| {
-                let mut v = f.noise.next();
-                for b in &mut f.chain {
-                    v = b.run(v);
-                }
-                v
-            })
-            .collect()
-    }
-
-    #[test]
-    fn the_skewed_sections_give_the_noise_filtered_in_order() {
-        let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
-        // Runs shorter than, as long as and longer than the sections, one after the other.
-        let lengths = [0, 1, 2, 3, 4, 5, 1000, 2, 7];
-        let mut skewed = Filtered::new(44_100, 8_000.0);
-        let mut plain = skewed.clone();
-        for n in lengths {
-            let mut got = Vec::new();
-            skewed.run(n, |v| got.push(v));
-            assert_eq!(bits(got), bits(in_order(&mut plain, n)), "a run of {n}");
-        }
     }
 
     #[test]
