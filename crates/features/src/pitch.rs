@@ -7,6 +7,7 @@
 //! (linear interpolation in Hertz).
 
 mod autocorr;
+mod brent;
 mod frames;
 mod live;
 mod path;

@@ -6,6 +6,7 @@
 //! frame's candidate list back to back, in blocks.
 
 use super::autocorr::Autocorrelation;
+use super::brent::{self, Search};
 use super::sinc;
 use super::PitchConfig;
 use crate::error::{FeatureError, Result};
@@ -16,7 +17,7 @@ const FIRST_ESTIMATE_DEPTH: usize = 30;
 /// How far the sinc kernel reaches when a candidate is refined (Praat's "sinc70").
 const REFINE_DEPTH: usize = 70;
 /// The absolute part of the refined lag's precision, as Praat passes it to Brent's method
-/// (see [`sinc::maximise`]).
+/// (see [`Search`]).
 const REFINE_TOLERANCE: f64 = 1e-10;
 
 /// One pitch hypothesis of a frame: frequency 0 is the unvoiced hypothesis.
@@ -216,6 +217,8 @@ pub(super) struct FrameAnalyser {
     buffer: Vec<f64>,
     /// Normalised autocorrelation at lags `−r_max_lag..=r_max_lag` (index `lag + r_max_lag`).
     r: Vec<f64>,
+    /// The refinement's searches, a candidate each.
+    searches: Vec<Search>,
 }
 
 impl FrameAnalyser {
@@ -271,6 +274,7 @@ impl FrameAnalyser {
             buffer: autocorrelation.make_buffer(),
             autocorrelation,
             r: vec![0.0; 2 * r_max_lag + 1],
+            searches: Vec::with_capacity(config.max_candidates),
             window,
         };
         analyser.buffer[..window_len].copy_from_slice(&analyser.window);
@@ -445,21 +449,28 @@ impl FrameAnalyser {
             }
         }
 
-        // Refine every voiced candidate on the sinc-interpolated autocorrelation.
-        for c in slot.list[1..*slot.count].iter_mut() {
-            let lag = self.sample_rate / c.frequency;
+        // Refine every voiced candidate on the sinc-interpolated autocorrelation: a Brent search
+        // for each, two at a time, their points interpolated together.
+        let count = *slot.count;
+        let (sample_rate, m_lag) = (self.sample_rate, m as f64);
+        self.searches.clear();
+        self.searches.extend(slot.list[1..count].iter().map(|c| {
+            let lag = sample_rate / c.frequency;
             // Brent's bracket: one sample either side of the nearest whole lag, searched in
             // Praat's coordinates (1-based positions in the autocorrelation, position 1 at
             // index 0 of `r`), which set the search's precision.
-            let start = lag.round() + m as f64 + 1.0;
-            let r = &self.r;
-            let (p, y) = sinc::maximise(
-                |p| sinc::interpolate(r, p - 1.0, REFINE_DEPTH),
-                start - 1.0,
-                start + 1.0,
-                REFINE_TOLERANCE,
-            );
-            c.frequency = self.sample_rate / (p - 1.0 - m as f64);
+            let start = lag.round() + m_lag + 1.0;
+            Search::new(start - 1.0, start + 1.0, REFINE_TOLERANCE)
+        }));
+        let r = &self.r;
+        brent::run_in_pairs(
+            &mut self.searches,
+            |p| sinc::interpolate(r, p - 1.0, REFINE_DEPTH),
+            |p| sinc::interpolate_two(r, p.map(|p| p - 1.0), REFINE_DEPTH),
+        );
+        for (c, search) in slot.list[1..count].iter_mut().zip(&self.searches) {
+            let (p, y) = search.best();
+            c.frequency = sample_rate / (p - 1.0 - m_lag);
             c.strength = if y > 1.0 { 1.0 / y } else { y };
         }
         Ok(())

@@ -1,8 +1,9 @@
-//! Band-limited interpolation of a sampled function and the search for its maximum.
+//! Band-limited interpolation of a sampled function.
 //!
 //! The pitch candidates' lags and strengths are refined by interpolating the autocorrelation with
 //! a sinc kernel tapered by a raised cosine (Boersma 1993, eq. 22) and maximising it with Brent's
-//! method, which needs no derivative.
+//! method ([`super::brent`]), which needs no derivative. The searches of a frame's candidates are
+//! independent, so [`interpolate_two`] evaluates two positions at once.
 
 use std::f64::consts::PI;
 
@@ -15,64 +16,119 @@ use wide::f64x4;
 /// sample. The kernel at distance `d` is `sinc(π d) · ½ (1 + cos(π d / w))`, with `w` the distance
 /// from `x` to one past the farthest sample used on that side.
 pub(super) fn interpolate(y: &[f64], x: f64, depth: usize) -> f64 {
-    let n = y.len();
-    if n == 0 {
-        return f64::NAN;
-    }
-    if x >= (n - 1) as f64 {
-        return y[n - 1];
-    }
-    if x <= 0.0 {
-        return y[0];
-    }
-    let left_mid = x.floor();
-    let ml = left_mid as usize;
-    if x == left_mid {
-        return y[ml];
-    }
-    let mr = ml + 1;
-    let depth = depth.min(mr).min(n - 1 - ml);
-    match depth {
-        0 => return y[(x + 0.5).floor() as usize],
-        1 => return y[ml] + (x - left_mid) * (y[mr] - y[ml]),
-        _ => {}
-    }
-    // The distance to the left neighbour, in (0, 1). Left samples y[ml − k] lie at distances
-    // f + k, right ones y[mr + k] at (1 − f) + k, and the taper's half-length is one past the
-    // farthest sample on each side.
-    let f = x - left_mid;
-    let left = Taper::new(f, f + depth as f64);
-    let right = Taper::new(1.0 - f, 1.0 - f + depth as f64);
-    // sin(π d) alternates in sign from sample to sample and sin(π (1 − f)) = sin(π f), so one
-    // sine serves both sides: kernel_k = ½ sin(π f) (−1)^k (1 + cos θ_k) / (π d_k).
-    let half_sin = 0.5 * (PI * f).sin();
+    Point::at(y, x, depth).value()
+}
 
-    // Four lanes: the even and odd samples of the left side, then of the right. Each lane steps
-    // two samples at a time, so its taper rotates by twice the side's step; the lanes are
-    // independent and run side by side in SIMD registers.
-    let double = |(c, s): (f64, f64)| (c * c - s * s, 2.0 * s * c);
-    let (lc2, ls2) = double(left.step);
-    let (rc2, rs2) = double(right.step);
-    let (l1c, l1s) = left.rotated_once();
-    let (r1c, r1s) = right.rotated_once();
-    let lanes = Lanes {
-        cos: [left.start.0, l1c, right.start.0, r1c],
-        sin: [left.start.1, l1s, right.start.1, r1s],
-        step_cos: [lc2, lc2, rc2, rc2],
-        step_sin: [ls2, ls2, rs2, rs2],
-        dist: [f, f + 1.0, 1.0 - f, 2.0 - f],
-    };
-    let lefts = &y[mr - depth..=ml]; // the farthest first
-    let rights = &y[mr..mr + depth];
-    let sums = lanes.sum(lefts, rights);
-    let [even_l, odd_l, even_r, odd_r] = sums.acc;
-    let mut total = (even_l - odd_l) + (even_r - odd_r);
-    if lefts.len() % 2 == 1 {
-        // An odd depth leaves one even sample on each side.
-        let ([cl, _, cr, _], [dl, _, dr, _]) = (sums.cos, sums.dist);
-        total += lefts[0] * (1.0 + cl) / dl + rights[depth - 1] * (1.0 + cr) / dr;
+/// [`interpolate`] at two positions, the two kernels summed side by side where their lengths
+/// agree (each lane's operations are those of one [`interpolate`], so are the bits): one kernel's
+/// sum waits on its taper's rotation from step to step, and the other's fills those waits.
+pub(super) fn interpolate_two(y: &[f64], x: [f64; 2], depth: usize) -> [f64; 2] {
+    match (Point::at(y, x[0], depth), Point::at(y, x[1], depth)) {
+        (Point::Kernel(a), Point::Kernel(b)) if a.lefts.len() / 2 == b.lefts.len() / 2 => {
+            let [sa, sb] = Lanes::sum_two(&a, &b);
+            [a.value(sa), b.value(sb)]
+        }
+        (a, b) => [a.value(), b.value()],
     }
-    half_sin / PI * total
+}
+
+/// What [`interpolate`] does at one position: a value read off the samples, or a kernel to sum.
+enum Point<'a> {
+    Done(f64),
+    Kernel(Kernel<'a>),
+}
+
+/// A kernel's lanes at their first samples, the samples they weigh, and the factor common to
+/// all its terms.
+struct Kernel<'a> {
+    lanes: Lanes,
+    /// The left samples, the farthest first.
+    lefts: &'a [f64],
+    /// The right samples, the nearest first.
+    rights: &'a [f64],
+    /// ½ sin(π f).
+    half_sin: f64,
+}
+
+impl<'a> Point<'a> {
+    fn at(y: &'a [f64], x: f64, depth: usize) -> Self {
+        let n = y.len();
+        if n == 0 {
+            return Self::Done(f64::NAN);
+        }
+        if x >= (n - 1) as f64 {
+            return Self::Done(y[n - 1]);
+        }
+        if x <= 0.0 {
+            return Self::Done(y[0]);
+        }
+        let left_mid = x.floor();
+        let ml = left_mid as usize;
+        if x == left_mid {
+            return Self::Done(y[ml]);
+        }
+        let mr = ml + 1;
+        let depth = depth.min(mr).min(n - 1 - ml);
+        match depth {
+            0 => return Self::Done(y[(x + 0.5).floor() as usize]),
+            1 => return Self::Done(y[ml] + (x - left_mid) * (y[mr] - y[ml])),
+            _ => {}
+        }
+        // The distance to the left neighbour, in (0, 1). Left samples y[ml − k] lie at distances
+        // f + k, right ones y[mr + k] at (1 − f) + k, and the taper's half-length is one past the
+        // farthest sample on each side.
+        let f = x - left_mid;
+        let left = Taper::new(f, f + depth as f64);
+        let right = Taper::new(1.0 - f, 1.0 - f + depth as f64);
+        // sin(π d) alternates in sign from sample to sample and sin(π (1 − f)) = sin(π f), so one
+        // sine serves both sides: kernel_k = ½ sin(π f) (−1)^k (1 + cos θ_k) / (π d_k).
+        let half_sin = 0.5 * (PI * f).sin();
+
+        // Four lanes: the even and odd samples of the left side, then of the right. Each lane
+        // steps two samples at a time, so its taper rotates by twice the side's step; the lanes
+        // are independent and run side by side in SIMD registers.
+        let double = |(c, s): (f64, f64)| (c * c - s * s, 2.0 * s * c);
+        let (lc2, ls2) = double(left.step);
+        let (rc2, rs2) = double(right.step);
+        let (l1c, l1s) = left.rotated_once();
+        let (r1c, r1s) = right.rotated_once();
+        let lanes = Lanes {
+            cos: [left.start.0, l1c, right.start.0, r1c],
+            sin: [left.start.1, l1s, right.start.1, r1s],
+            step_cos: [lc2, lc2, rc2, rc2],
+            step_sin: [ls2, ls2, rs2, rs2],
+            dist: [f, f + 1.0, 1.0 - f, 2.0 - f],
+        };
+        Self::Kernel(Kernel {
+            lanes,
+            lefts: &y[mr - depth..=ml],
+            rights: &y[mr..mr + depth],
+            half_sin,
+        })
+    }
+
+    /// The interpolated value, the kernel summed alone.
+    fn value(self) -> f64 {
+        match self {
+            Self::Done(v) => v,
+            Self::Kernel(k) => k.value(k.lanes.sum(k.lefts, k.rights)),
+        }
+    }
+}
+
+impl Kernel<'_> {
+    /// The interpolated value from the lanes' sums.
+    fn value(&self, sums: Sums) -> f64 {
+        let [even_l, odd_l, even_r, odd_r] = sums.acc;
+        let mut total = (even_l - odd_l) + (even_r - odd_r);
+        if self.lefts.len() % 2 == 1 {
+            // An odd depth leaves one even sample on each side.
+            let ([cl, _, cr, _], [dl, _, dr, _]) = (sums.cos, sums.dist);
+            let last_right = self.rights[self.rights.len() - 1];
+            total += self.lefts[0] * (1.0 + cl) / dl + last_right * (1.0 + cr) / dr;
+        }
+        self.half_sin / PI * total
+    }
 }
 
 /// The kernel's four lanes at their first samples: the even and odd samples of the left side,
@@ -113,6 +169,21 @@ impl Lanes {
         self.sum_wide(lefts, rights)
     }
 
+    /// The sums of kernels `a` and `b` (of equal lengths), each what [`Lanes::sum`] gives, the
+    /// two computed side by side.
+    fn sum_two(a: &Kernel<'_>, b: &Kernel<'_>) -> [Sums; 2] {
+        debug_assert_eq!(a.lefts.len() / 2, b.lefts.len() / 2);
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX.
+            return unsafe { avx::sum_two(a, b) };
+        }
+        [
+            a.lanes.sum_wide(a.lefts, a.rights),
+            b.lanes.sum_wide(b.lefts, b.rights),
+        ]
+    }
+
     /// [`Lanes::sum`] in `wide`'s four lanes (two SSE2 registers on plain x86-64).
     fn sum_wide(&self, lefts: &[f64], rights: &[f64]) -> Sums {
         let mut cos = f64x4::from(self.cos);
@@ -142,11 +213,83 @@ impl Lanes {
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{Lanes, Sums};
+    use super::{Kernel, Lanes, Sums};
     use std::arch::x86_64::{
         __m256d, _mm256_add_pd, _mm256_div_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd,
         _mm256_set_pd, _mm256_setzero_pd, _mm256_storeu_pd, _mm256_sub_pd,
     };
+
+    /// One kernel's lanes in 256-bit registers.
+    struct Registers {
+        cos: __m256d,
+        sin: __m256d,
+        step_cos: __m256d,
+        step_sin: __m256d,
+        dist: __m256d,
+        acc: __m256d,
+    }
+
+    impl Registers {
+        /// # Safety
+        /// The CPU must have AVX.
+        #[target_feature(enable = "avx")]
+        #[inline]
+        unsafe fn load(lanes: &Lanes) -> Self {
+            // SAFETY: four values at `v`.
+            let load = |v: &[f64; 4]| unsafe { _mm256_loadu_pd(v.as_ptr()) };
+            Self {
+                cos: load(&lanes.cos),
+                sin: load(&lanes.sin),
+                step_cos: load(&lanes.step_cos),
+                step_sin: load(&lanes.step_sin),
+                dist: load(&lanes.dist),
+                acc: _mm256_setzero_pd(),
+            }
+        }
+
+        /// One step of `sum_wide`'s loop: the pair `yl` of left samples (the nearer second)
+        /// and the pair `yr` of right ones.
+        ///
+        /// # Safety
+        /// The CPU must have AVX.
+        #[target_feature(enable = "avx")]
+        #[inline]
+        unsafe fn step(&mut self, yl: &[f64], yr: &[f64]) {
+            let (one, two) = (_mm256_set1_pd(1.0), _mm256_set1_pd(2.0));
+            let (cos, sin) = (self.cos, self.sin);
+            // Lanes 0..4 as `wide`'s [yl[1], yl[0], yr[0], yr[1]] (`set` names the last first).
+            let samples = _mm256_set_pd(yr[1], yr[0], yl[0], yl[1]);
+            let term = _mm256_div_pd(_mm256_mul_pd(samples, _mm256_add_pd(one, cos)), self.dist);
+            self.acc = _mm256_add_pd(self.acc, term);
+            self.cos = _mm256_sub_pd(
+                _mm256_mul_pd(cos, self.step_cos),
+                _mm256_mul_pd(sin, self.step_sin),
+            );
+            self.sin = _mm256_add_pd(
+                _mm256_mul_pd(sin, self.step_cos),
+                _mm256_mul_pd(cos, self.step_sin),
+            );
+            self.dist = _mm256_add_pd(self.dist, two);
+        }
+
+        /// # Safety
+        /// The CPU must have AVX.
+        #[target_feature(enable = "avx")]
+        #[inline]
+        unsafe fn sums(&self) -> Sums {
+            let store = |v: __m256d| {
+                let mut out = [0.0; 4];
+                // SAFETY: four values at `out`.
+                unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+                out
+            };
+            Sums {
+                acc: store(self.acc),
+                cos: store(self.cos),
+                dist: store(self.dist),
+            }
+        }
+    }
 
     /// [`Lanes::sum`] in one 256-bit register, operation for operation as `sum_wide`.
     ///
@@ -154,38 +297,31 @@ mod avx {
     /// The CPU must have AVX.
     #[target_feature(enable = "avx")]
     pub(super) unsafe fn sum(lanes: &Lanes, lefts: &[f64], rights: &[f64]) -> Sums {
-        // SAFETY: four values at `v`.
-        let load = |v: &[f64; 4]| unsafe { _mm256_loadu_pd(v.as_ptr()) };
-        let store = |v: __m256d| {
-            let mut out = [0.0; 4];
-            // SAFETY: four values at `out`.
-            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
-            out
-        };
-        let mut cos = load(&lanes.cos);
-        let mut sin = load(&lanes.sin);
-        let step_cos = load(&lanes.step_cos);
-        let step_sin = load(&lanes.step_sin);
-        let mut dist = load(&lanes.dist);
-        let two = _mm256_set1_pd(2.0);
-        let one = _mm256_set1_pd(1.0);
-        let mut acc = _mm256_setzero_pd();
+        // SAFETY (each call): the CPU has AVX.
+        let mut r = unsafe { Registers::load(lanes) };
         for (yl, yr) in lefts.rchunks_exact(2).zip(rights.chunks_exact(2)) {
-            // Lanes 0..4 as `wide`'s [yl[1], yl[0], yr[0], yr[1]] (`set` names the last first).
-            let samples = _mm256_set_pd(yr[1], yr[0], yl[0], yl[1]);
-            let term = _mm256_div_pd(_mm256_mul_pd(samples, _mm256_add_pd(one, cos)), dist);
-            acc = _mm256_add_pd(acc, term);
-            (cos, sin) = (
-                _mm256_sub_pd(_mm256_mul_pd(cos, step_cos), _mm256_mul_pd(sin, step_sin)),
-                _mm256_add_pd(_mm256_mul_pd(sin, step_cos), _mm256_mul_pd(cos, step_sin)),
-            );
-            dist = _mm256_add_pd(dist, two);
+            unsafe { r.step(yl, yr) };
         }
-        Sums {
-            acc: store(acc),
-            cos: store(cos),
-            dist: store(dist),
+        unsafe { r.sums() }
+    }
+
+    /// [`Lanes::sum_two`]: both kernels' steps in one loop.
+    ///
+    /// # Safety
+    /// The CPU must have AVX.
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn sum_two(a: &Kernel<'_>, b: &Kernel<'_>) -> [Sums; 2] {
+        // SAFETY (each call): the CPU has AVX.
+        let (mut ra, mut rb) = unsafe { (Registers::load(&a.lanes), Registers::load(&b.lanes)) };
+        let a_pairs = a.lefts.rchunks_exact(2).zip(a.rights.chunks_exact(2));
+        let b_pairs = b.lefts.rchunks_exact(2).zip(b.rights.chunks_exact(2));
+        for ((yla, yra), (ylb, yrb)) in a_pairs.zip(b_pairs) {
+            unsafe {
+                ra.step(yla, yra);
+                rb.step(ylb, yrb);
+            }
         }
+        unsafe { [ra.sums(), rb.sums()] }
     }
 }
 
@@ -245,91 +381,6 @@ fn small_sin_cos(theta: f64) -> (f64, f64) {
         c = 1.0 - c * t2 * TAYLOR_RATIOS.1[i];
     }
     (theta * s, c)
-}
-
-/// √ε for ε = 2⁻⁵³, the unit roundoff of f64 (Praat's `NUMfpp -> eps`, LAPACK's "Epsilon").
-const SQRT_EPSILON: f64 = 1.053_671_212_772_350_9e-8;
-
-/// Maximises `f` on `[a, b]` with Brent's method (golden sections and parabolic steps). The
-/// search stops at Praat's precision (`NUMminimize_brent`): once the best point `x` lies within
-/// `2 t` of both ends of the bracket, `t = √ε |x| + tol / 3`, and no step is shorter than `t`.
-/// The relative part makes the precision depend on where the abscissa's zero lies: Praat
-/// measures a pitch candidate's lag in 1-based positions of the autocorrelation. Returns
-/// `(x, f(x))`.
-pub(super) fn maximise(f: impl Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> (f64, f64) {
-    const GOLDEN: f64 = 0.381_966_011_250_105_1; // (3 − √5) / 2
-    const MAX_ITERATIONS: usize = 100;
-    let g = |x: f64| -f(x);
-    let (mut lo, mut hi) = if a < b { (a, b) } else { (b, a) };
-    let mut x = lo + GOLDEN * (hi - lo);
-    let (mut w, mut v) = (x, x);
-    let mut gx = g(x);
-    let (mut gw, mut gv) = (gx, gx);
-    let mut step = 0.0f64; // the last step taken
-    let mut prev_step = 0.0f64; // the step before it
-    for _ in 0..MAX_ITERATIONS {
-        let mid = 0.5 * (lo + hi);
-        let tol1 = SQRT_EPSILON * x.abs() + tol / 3.0;
-        let tol2 = 2.0 * tol1;
-        if (x - mid).abs() <= tol2 - 0.5 * (hi - lo) {
-            break;
-        }
-        let mut golden = true;
-        if prev_step.abs() > tol1 {
-            // Parabola through (v, gv), (w, gw), (x, gx).
-            let r = (x - w) * (gx - gv);
-            let q0 = (x - v) * (gx - gw);
-            let mut p = (x - v) * q0 - (x - w) * r;
-            let mut q = 2.0 * (q0 - r);
-            if q > 0.0 {
-                p = -p;
-            }
-            q = q.abs();
-            let older = prev_step;
-            prev_step = step;
-            if p.abs() < (0.5 * q * older).abs() && p > q * (lo - x) && p < q * (hi - x) {
-                step = p / q;
-                let u = x + step;
-                if u - lo < tol2 || hi - u < tol2 {
-                    step = tol1.copysign(mid - x);
-                }
-                golden = false;
-            }
-        }
-        if golden {
-            prev_step = if x >= mid { lo - x } else { hi - x };
-            step = GOLDEN * prev_step;
-        }
-        let u = if step.abs() >= tol1 {
-            x + step
-        } else {
-            x + tol1.copysign(step)
-        };
-        let gu = g(u);
-        if gu <= gx {
-            if u >= x {
-                lo = x;
-            } else {
-                hi = x;
-            }
-            (v, gv) = (w, gw);
-            (w, gw) = (x, gx);
-            (x, gx) = (u, gu);
-        } else {
-            if u < x {
-                lo = u;
-            } else {
-                hi = u;
-            }
-            if gu <= gw || w == x {
-                (v, gv) = (w, gw);
-                (w, gw) = (u, gu);
-            } else if gu <= gv || v == x || v == w {
-                (v, gv) = (u, gu);
-            }
-        }
-    }
-    (x, -gx)
 }
 
 #[cfg(test)]
@@ -440,9 +491,40 @@ mod tests {
     }
 
     #[test]
-    fn brent_finds_a_parabola_top() {
-        let (x, fx) = maximise(|x| 3.0 - (x - 1.234_567).powi(2), 0.0, 2.0, 1e-10);
-        assert!((x - 1.234_567).abs() < 1e-7, "{x}");
-        assert!((fx - 3.0).abs() < 1e-12);
+    fn two_positions_at_once_give_the_bits_of_each_alone() {
+        let y: Vec<f64> = (0..900)
+            .map(|i| {
+                let t = i as f64;
+                (-t / 400.0).exp() * (0.11 * t).cos() + 0.02 * (1.9 * t).sin()
+            })
+            .collect();
+        let mut together = 0;
+        for depth in [2, 3, 30, 31, 70] {
+            for k in 0..300 {
+                // Pairs far inside (equal kernels), near either end (clamped, unequal), at a
+                // sample, outside, and a pair of one position.
+                let a = 0.37 + k as f64 * 2.993_1 % 899.5;
+                let b = match k % 5 {
+                    0 => a,
+                    1 => 898.0 - a * 0.01,
+                    2 => (a * 0.5).floor(),
+                    3 => -1.0 - a,
+                    _ => 450.0 + (a * 0.3) % 440.0,
+                };
+                let got = interpolate_two(&y, [a, b], depth);
+                let want = [interpolate(&y, a, depth), interpolate(&y, b, depth)];
+                assert_eq!(
+                    got.map(f64::to_bits),
+                    want.map(f64::to_bits),
+                    "{a} {b} depth {depth}"
+                );
+                if let (Point::Kernel(ka), Point::Kernel(kb)) =
+                    (Point::at(&y, a, depth), Point::at(&y, b, depth))
+                {
+                    together += usize::from(ka.lefts.len() / 2 == kb.lefts.len() / 2);
+                }
+            }
+        }
+        assert!(together > 500, "{together} pairs summed together");
     }
 }
