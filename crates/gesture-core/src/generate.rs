@@ -31,6 +31,10 @@ pub enum GenerateError {
     /// A network failed to run.
     #[error("model: {0}")]
     Network(#[from] NetworkError),
+    /// The built-in model's networks, prepared while its first input's features were
+    /// computed, could not be prepared (a damaged build).
+    #[error("model: {0}")]
+    Model(#[from] std::sync::Arc<crate::bundle::BundleError>),
     /// Post-processing failed (bad parameters, too few frames for the smoother).
     #[error(transparent)]
     PostProcess(#[from] PostProcessError),
@@ -401,7 +405,7 @@ impl Generator {
             System::Aud2pose | System::Aud2repr2pose => {
                 let code = self
                     .bundle
-                    .speech()
+                    .speech()?
                     .windows_naive(self.pad(&x).view(), 2 * m.context + 1)?;
                 self.decode(code)
             }
@@ -418,7 +422,7 @@ impl Generator {
         state: Option<&mut [f32]>,
     ) -> Result<Array2<f32>, GenerateError> {
         let m = &self.bundle.manifest();
-        let speech = &self.bundle.speech();
+        let speech = self.bundle.speech()?;
         match m.system {
             System::Aud2motion => Ok(match state {
                 Some(state) => speech.sequence_from(x, state)?,
@@ -434,20 +438,20 @@ impl Generator {
     /// The speech network's frame-wise part and GRU input projections of normalised feature
     /// rows (window systems), per direction: what a stream keeps per frame.
     pub(crate) fn project(&self, x: ArrayView2<f32>) -> Result<Vec<Array2<f32>>, GenerateError> {
-        Ok(self.bundle.speech().project(x)?)
+        Ok(self.bundle.speech()?.project(x)?)
     }
 
     /// [`run_networks`](Self::run_networks) of a window system on frames already
     /// [projected](Self::project), the `C` frames of context on each side included.
     pub(crate) fn run_projected(&self, gx: &[Array2<f32>]) -> Result<Array2<f32>, GenerateError> {
         let len = 2 * self.bundle.manifest().context + 1;
-        let code = self.bundle.speech().windows_of_projected(gx, len)?;
+        let code = self.bundle.speech()?.windows_of_projected(gx, len)?;
         self.decode(code)
     }
 
     /// The motion decoder on speech-encoder codes (Aud2Repr2Pose), or the codes themselves.
     fn decode(&self, code: Array2<f32>) -> Result<Array2<f32>, GenerateError> {
-        match self.bundle.decoder() {
+        match self.bundle.decoder()? {
             Some(dec) => Ok(dec.run(code.view())?),
             None => Ok(code),
         }

@@ -138,12 +138,30 @@ pub(crate) struct SpeechNet {
 /// are `chunk + 2C` frames × 3H per direction).
 const CHUNK: usize = 512;
 
+/// `a` and `b` side by side on the pool in scope when `side_by_side`, else one after the other:
+/// work done while other threads wait on it (a bundle's networks prepared in the background)
+/// must not take up other tasks, as a thread waiting in `rayon::join` does, since one of them
+/// may be a waiter.
+pub(crate) fn join_if<RA: Send, RB: Send>(
+    side_by_side: bool,
+    a: impl FnOnce() -> RA + Send,
+    b: impl FnOnce() -> RB + Send,
+) -> (RA, RB) {
+    if side_by_side {
+        rayon::join(a, b)
+    } else {
+        (a(), b())
+    }
+}
+
 impl SpeechNet {
-    /// Splits and prepares `proto` for `input` feature columns and `output` result columns.
+    /// Splits and prepares `proto` for `input` feature columns and `output` result columns; the
+    /// two plans side by side on the pool in scope when `side_by_side` (see [`join_if`]).
     pub(crate) fn new(
         proto: &ModelProto,
         input: usize,
         output: usize,
+        side_by_side: bool,
     ) -> Result<Self, NetworkError> {
         let sg = split(proto)?;
         if sg.batch_first {
@@ -156,8 +174,9 @@ impl SpeechNet {
             GruOutput::Final => vec![Some(dirs), None, Some(sg.gru.hidden())],
             GruOutput::Sequence => vec![None, Some(dirs), Some(1), Some(sg.gru.hidden())],
         };
-        // The two plans side by side on the pool in scope: each is a run of tract's optimiser.
-        let (pre, post) = rayon::join(
+        // Each plan is a run of tract's optimiser.
+        let (pre, post) = join_if(
+            side_by_side,
             || {
                 if sg.pre.graph.as_ref().is_some_and(|g| g.node.is_empty()) {
                     Ok(None)

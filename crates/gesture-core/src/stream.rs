@@ -122,7 +122,7 @@ impl<G: Borrow<Generator>> Stream<G> {
         let gen: &Generator = generator.borrow();
         let m = &gen.bundle().manifest();
         let state = match m.system {
-            System::Aud2motion => vec![0.0; gen.bundle().speech().state_len()],
+            System::Aud2motion => vec![0.0; gen.bundle().speech()?.state_len()],
             _ => Vec::new(),
         };
         let options = LiveOptions {

@@ -3,15 +3,18 @@
 //! into the binary (the default model).
 
 pub mod manifest;
+mod networks;
 mod sizes;
 
-use crate::network::{Dense, NetworkError, SpeechNet};
+use crate::network::{join_if, Dense, NetworkError, SpeechNet};
 use crate::onnx_split::{self, GruOutput};
 use manifest::join;
 pub use manifest::{
     parse_manifest, Affine, Dim, JointSpec, Manifest, MotionLayout, NetworkSpec, System,
 };
+use networks::{Networks, Prepared};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use tract_onnx::pb::{self, ModelProto};
 
 /// Largest ONNX file a bundle may hold by default (bytes); bigger files are refused before
@@ -119,6 +122,7 @@ pub enum BundleError {
 }
 
 /// Where bundle files come from.
+#[derive(Clone)]
 enum Source {
     Dir(PathBuf),
     Embedded(&'static [(&'static str, &'static [u8])]),
@@ -177,8 +181,7 @@ impl Source {
 /// threads.
 pub struct Bundle {
     manifest: Manifest,
-    speech: SpeechNet,
-    decoder: Option<Dense>,
+    networks: Prepared,
     origin: String,
 }
 
@@ -197,14 +200,21 @@ impl Bundle {
         &self.manifest
     }
 
-    /// The speech network (SpeechE, or the whole Aud2Pose / Aud2Motion network).
-    pub(crate) fn speech(&self) -> &SpeechNet {
-        &self.speech
+    /// The speech network (SpeechE, or the whole Aud2Pose / Aud2Motion network). The built-in
+    /// model's networks may still be in preparation on another thread: this waits for them.
+    pub(crate) fn speech(&self) -> Result<&SpeechNet, Arc<BundleError>> {
+        Ok(&self.networks.get()?.speech)
     }
 
-    /// The motion decoder MotionD (aud2repr2pose only).
-    pub(crate) fn decoder(&self) -> Option<&Dense> {
-        self.decoder.as_ref()
+    /// The motion decoder MotionD (aud2repr2pose only); waits as [`Bundle::speech`] does.
+    pub(crate) fn decoder(&self) -> Result<Option<&Dense>, Arc<BundleError>> {
+        Ok(self.networks.get()?.decoder.as_ref())
+    }
+
+    /// Whether the networks were handed to a thread of their own at load.
+    #[cfg(test)]
+    pub(crate) fn prepared_later(&self) -> bool {
+        matches!(self.networks, Prepared::Later { .. })
     }
 
     /// Where the bundle was loaded from: its directory, or `built-in model` (for messages).
@@ -229,14 +239,34 @@ impl Bundle {
     }
 
     /// Loads a bundle whose files are compiled into the program (name → bytes).
+    ///
+    /// Its manifest is read and checked here. Its networks, when it is called in a pool of more
+    /// than one thread, are prepared on a thread of their own while the caller goes on (to the
+    /// features of its first input, which do not need them); the first use of a network waits
+    /// for them. Compiled in, their graphs were checked when the program was built, so an error
+    /// there (met at that first use) means a damaged build. With one thread they are prepared
+    /// here.
     pub fn from_embedded(
         files: &'static [(&'static str, &'static [u8])],
     ) -> Result<Self, BundleError> {
-        Self::from_source(
-            Source::Embedded(files),
-            "built-in model".into(),
-            &BundleLimits::DEFAULT,
-        )
+        let src = Source::Embedded(files);
+        let (mpath, manifest) = read_manifest(&src)?;
+        let limits = BundleLimits::DEFAULT;
+        // Only in a pool of more than one thread (asked outside a pool, rayon would start its
+        // global one).
+        let in_a_pool = rayon::current_thread_index().is_some();
+        let networks = if in_a_pool && rayon::current_num_threads() > 1 {
+            let (manifest, path) = (manifest.clone(), mpath.clone());
+            let make = move || prepare(&src, &mpath, &manifest, &limits, false);
+            Prepared::on_a_thread(make, path)?
+        } else {
+            Prepared::ready(prepare(&src, &mpath, &manifest, &limits, true)?)
+        };
+        Ok(Self {
+            manifest,
+            networks,
+            origin: "built-in model".into(),
+        })
     }
 
     fn from_source(
@@ -244,36 +274,56 @@ impl Bundle {
         origin: String,
         limits: &BundleLimits,
     ) -> Result<Self, BundleError> {
-        let mpath = src.describe("bundle.json");
-        let text = src.read("bundle.json", 64 << 20)?;
-        let manifest = parse_manifest(&text, &mpath)?;
-        // The two graphs are read, checked and prepared side by side on the pool in scope (most
-        // of a load is tract's optimiser); the speech network's errors are reported first.
-        let (speech, decoder) = rayon::join(
-            || speech_net(&src, &mpath, &manifest, limits),
-            || match &manifest.networks.motion_decoder {
-                Some(spec) => {
-                    let proto = load_graph(&src, &mpath, spec, limits)?;
-                    let p = src.describe(&spec.file);
-                    let (i, o) = (
-                        last_fixed(&spec.input_shape, &p)?,
-                        last_fixed(&spec.output_shape, &p)?,
-                    );
-                    Dense::new(&proto, i, o)
-                        .map(Some)
-                        .map_err(|source| BundleError::Network { path: p, source })
-                }
-                None => Ok(None),
-            },
-        );
-        let (speech, decoder) = (speech?, decoder?);
+        let (mpath, manifest) = read_manifest(&src)?;
+        let networks = Prepared::ready(prepare(&src, &mpath, &manifest, limits, true)?);
         Ok(Self {
             manifest,
-            speech,
-            decoder,
+            networks,
             origin,
         })
     }
+}
+
+/// The bundle's manifest, read and checked, and its path (for messages).
+fn read_manifest(src: &Source) -> Result<(PathBuf, Manifest), BundleError> {
+    let mpath = src.describe("bundle.json");
+    let text = src.read("bundle.json", 64 << 20)?;
+    let manifest = parse_manifest(&text, &mpath)?;
+    Ok((mpath, manifest))
+}
+
+/// The manifest's networks, read from `src`, checked and prepared: the two graphs, and the
+/// speech network's two plans, side by side on the pool in scope when `side_by_side` (most of a
+/// load is tract's optimiser); the speech network's errors are reported first.
+fn prepare(
+    src: &Source,
+    mpath: &Path,
+    manifest: &Manifest,
+    limits: &BundleLimits,
+    side_by_side: bool,
+) -> Result<Networks, BundleError> {
+    let (speech, decoder) = join_if(
+        side_by_side,
+        || speech_net(src, mpath, manifest, limits, side_by_side),
+        || match &manifest.networks.motion_decoder {
+            Some(spec) => {
+                let proto = load_graph(src, mpath, spec, limits)?;
+                let p = src.describe(&spec.file);
+                let (i, o) = (
+                    last_fixed(&spec.input_shape, &p)?,
+                    last_fixed(&spec.output_shape, &p)?,
+                );
+                Dense::new(&proto, i, o)
+                    .map(Some)
+                    .map_err(|source| BundleError::Network { path: p, source })
+            }
+            None => Ok(None),
+        },
+    );
+    Ok(Networks {
+        speech: speech?,
+        decoder: decoder?,
+    })
 }
 
 /// The manifest's speech network, read from `src` and checked against the manifest.
@@ -282,17 +332,19 @@ fn speech_net(
     mpath: &Path,
     manifest: &Manifest,
     limits: &BundleLimits,
+    side_by_side: bool,
 ) -> Result<SpeechNet, BundleError> {
     let speech_spec = &manifest.networks.speech;
     let speech_proto = load_graph(src, mpath, speech_spec, limits)?;
     let spath = src.describe(&speech_spec.file);
     let d = manifest.features.dims();
     let k_speech = last_fixed(&speech_spec.output_shape, &spath)?;
-    let speech =
-        SpeechNet::new(&speech_proto, d, k_speech).map_err(|source| BundleError::Network {
+    let speech = SpeechNet::new(&speech_proto, d, k_speech, side_by_side).map_err(|source| {
+        BundleError::Network {
             path: spath.clone(),
             source,
-        })?;
+        }
+    })?;
     let wants = match manifest.system {
         System::Aud2motion => GruOutput::Sequence,
         _ => GruOutput::Final,
