@@ -244,8 +244,8 @@ impl Bundle {
     /// than one thread, are prepared on a thread of their own while the caller goes on (to the
     /// features of its first input, which do not need them); the first use of a network waits
     /// for them. Compiled in, their graphs were checked when the program was built, so an error
-    /// there (met at that first use) means a damaged build. With one thread they are prepared
-    /// here.
+    /// there (met at that first use) means a damaged build. With one thread, or outside a pool,
+    /// they are prepared here.
     pub fn from_embedded(
         files: &'static [(&'static str, &'static [u8])],
     ) -> Result<Self, BundleError> {
@@ -260,7 +260,7 @@ impl Bundle {
             let make = move || prepare(&src, &mpath, &manifest, &limits, false);
             Prepared::on_a_thread(make, path)?
         } else {
-            Prepared::ready(prepare(&src, &mpath, &manifest, &limits, true)?)
+            Prepared::Ready(prepare(&src, &mpath, &manifest, &limits, true)?)
         };
         Ok(Self {
             manifest,
@@ -275,7 +275,7 @@ impl Bundle {
         limits: &BundleLimits,
     ) -> Result<Self, BundleError> {
         let (mpath, manifest) = read_manifest(&src)?;
-        let networks = Prepared::ready(prepare(&src, &mpath, &manifest, limits, true)?);
+        let networks = Prepared::Ready(prepare(&src, &mpath, &manifest, limits, true)?);
         Ok(Self {
             manifest,
             networks,

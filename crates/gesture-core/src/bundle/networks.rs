@@ -28,11 +28,6 @@ pub(crate) enum Prepared {
 }
 
 impl Prepared {
-    /// Networks prepared already.
-    pub fn ready(networks: Networks) -> Self {
-        Self::Ready(networks)
-    }
-
     /// Networks `make` prepares on a new thread, so that the caller can go on (the first use
     /// waits for them); prepared here if no thread can be started. The thread is an operating
     /// system thread, not a task on the pool: a pool thread waiting for the networks in
