@@ -7,8 +7,10 @@ use ndarray::{linalg::general_mat_mul, s, Array1, Array2, ArrayView2};
 use rayon::prelude::*;
 use wide::f32x8;
 
+mod fused;
 mod lanes;
 mod packed;
+use fused::Fused;
 use packed::Packed;
 
 /// A gate activation of the ONNX recurrent operators.
@@ -121,6 +123,10 @@ pub(crate) struct GruDirection {
     rzr_p: Packed,
     /// `R_hᵀ` `[H, H]`, the candidate's recurrent weights transposed, packed.
     rh_p: Packed,
+    /// The one-pass element-wise step for these activations, where the CPU has it.
+    fused: Option<Fused>,
+    /// Whether every recurrent weight is finite, so that a zero state's products are zero.
+    finite: bool,
 }
 
 impl GruDirection {
@@ -158,6 +164,8 @@ impl GruDirection {
         let rzr_p = Packed::new(r.slice(s![..2 * h, ..]).t());
         let rh_p = Packed::new(r.slice(s![2 * h.., ..]).t());
         let w_t = w.t().as_standard_layout().to_owned();
+        let fused = Fused::of(f, g);
+        let finite = r.iter().all(|v| v.is_finite());
         Ok(Self {
             w,
             r,
@@ -169,6 +177,8 @@ impl GruDirection {
             w_t,
             rzr_p,
             rh_p,
+            fused,
+            finite,
         })
     }
 
@@ -285,7 +295,7 @@ impl Gru {
             }
             for k in 0..len {
                 let step = if d.reverse { len - 1 - k } else { k };
-                self.step(d, gxd, block, step, scratch);
+                self.step(d, gxd, block, step, k == 0, scratch);
             }
             scratch.h.as_slice().expect("standard layout").to_vec()
         };
@@ -339,7 +349,7 @@ impl Gru {
                 .assign(&ndarray::ArrayView1::from(&*h0));
             for k in 0..t {
                 let step = if d.reverse { t - 1 - k } else { k };
-                self.step(d, gxd, &[0], step, &mut scratch);
+                self.step(d, gxd, &[0], step, false, &mut scratch);
                 y.slice_mut(s![step, di * hid..(di + 1) * hid])
                     .assign(&scratch.h.row(0));
             }
@@ -350,45 +360,66 @@ impl Gru {
         y
     }
 
-    /// One time step for every window of the batch.
+    /// One time step for every window of the batch; `from_zero` when every window's state is
+    /// the zero it starts from (the first step of [`Gru::final_states`]).
     ///
-    /// The element-wise work runs over plain slices (no per-value index checks of `ndarray`);
-    /// each value takes the same operations in the same order as the ONNX equations' terms.
+    /// The element-wise work runs over plain slices (no per-value index checks of `ndarray`),
+    /// in one pass per window where the direction has [`Fused`] passes; each value takes the
+    /// same operations in the same order as the ONNX equations' terms either way.
     fn step(
         &self,
         d: &GruDirection,
         gx: &Array2<f32>,
         starts: &[usize],
         k: usize,
+        from_zero: bool,
         sc: &mut Scratch,
     ) {
         let hid = d.hidden();
         let contiguous = "the GRU's buffers are in standard layout";
         let (rb_zr, rb_h) = d.rb.as_slice().expect(contiguous).split_at(2 * hid);
         let x_row = |s0: usize| gx.row(s0 + k).to_slice().expect(contiguous);
-        mat_mul(&sc.h, &d.rzr_p, &mut sc.zr);
+        let lbr = self.linear_before_reset;
+        // A zero state's products with finite weights are +0 to the bit (every fused
+        // multiply-add adds ±0 to +0), so the first step skips them.
+        let zero = from_zero && d.finite;
+        if zero {
+            sc.zr.fill(0.0);
+        } else {
+            mat_mul(&sc.h, &d.rzr_p, &mut sc.zr);
+        }
         let zr_all = sc.zr.as_slice_mut().expect(contiguous);
-        for (zr, &s0) in zr_all.chunks_exact_mut(2 * hid).zip(starts) {
-            for ((v, &x), &b) in zr.iter_mut().zip(x_row(s0)).zip(rb_zr) {
+        let h_all = sc.h.as_slice_mut().expect(contiguous);
+        let rh_all = sc.rh.as_slice_mut().expect(contiguous);
+        let windows = zr_all
+            .chunks_exact_mut(2 * hid)
+            .zip(h_all.chunks_exact(hid))
+            .zip(rh_all.chunks_exact_mut(hid))
+            .zip(starts);
+        for (((zr, h), rh), &s0) in windows {
+            let x = &x_row(s0)[..2 * hid];
+            if let Some(fused) = d.fused {
+                fused.gates(zr, x, rb_zr, h, (!lbr).then_some(rh));
+                continue;
+            }
+            for ((v, &x), &b) in zr.iter_mut().zip(x).zip(rb_zr) {
                 *v += x + b;
             }
             d.f.apply_slice(zr);
-        }
-        if self.linear_before_reset {
-            mat_mul(&sc.h, &d.rh_p, &mut sc.hh);
-        } else {
-            // (r ⊙ h) · R_hᵀ
-            let rh_all = sc.rh.as_slice_mut().expect(contiguous);
-            let h_all = sc.h.as_slice().expect(contiguous);
-            for ((rh, h), zr) in rh_all
-                .chunks_exact_mut(hid)
-                .zip(h_all.chunks_exact(hid))
-                .zip(zr_all.chunks_exact(2 * hid))
-            {
+            if !lbr {
                 for ((v, &h), &r) in rh.iter_mut().zip(h).zip(&zr[hid..]) {
                     *v = r * h;
                 }
             }
+        }
+        // With linear_before_reset h · R_hᵀ, else (r ⊙ h) · R_hᵀ, which is a zero state's
+        // product as well when every r ⊙ h is zero (not where an r is infinite or NaN).
+        let rh_all = sc.rh.as_slice().expect(contiguous);
+        if zero && (lbr || rh_all.iter().all(|&v| v == 0.0)) {
+            sc.hh.fill(0.0);
+        } else if lbr {
+            mat_mul(&sc.h, &d.rh_p, &mut sc.hh);
+        } else {
             mat_mul(&sc.rh, &d.rh_p, &mut sc.hh);
         }
         let hh_all = sc.hh.as_slice_mut().expect(contiguous);
@@ -401,8 +432,12 @@ impl Gru {
         {
             let x = &x_row(s0)[2 * hid..];
             let (z, r) = zr.split_at(hid);
+            if let Some(fused) = d.fused {
+                fused.update(hh, x, rb_h, lbr.then_some(r), z, h);
+                continue;
+            }
             // The candidate's pre-activation replaces hh, then its activation, in place.
-            if self.linear_before_reset {
+            if lbr {
                 for (((v, &x), &r), &b) in hh.iter_mut().zip(x).zip(r).zip(rb_h) {
                     *v = x + r * (*v + b);
                 }
@@ -564,6 +599,104 @@ mod tests {
             for j in 0..hid {
                 assert!((y[[last, j]] - want[j]).abs() < 1e-5);
             }
+        }
+    }
+
+    /// Equal bits, or NaN both (a NaN's payload depends on the order the compiler gives an
+    /// addition's operands).
+    fn same(a: &[f32], b: &[f32]) -> bool {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()))
+    }
+
+    /// The one-pass element-wise step and the skipped products of the first step against the
+    /// plain step with every product computed: every activation pair, both reset modes and
+    /// directions, hidden sizes with and without a partial eight, inputs and weights with
+    /// values beyond the activations' clamps, infinities and NaNs.
+    #[test]
+    fn fused_passes_and_skipped_zero_products_give_the_plain_bits() {
+        let hard = Activation::HardSigmoid {
+            alpha: 0.2,
+            beta: 0.5,
+        };
+        let (inp, t, len) = (6, 70, 11);
+        let mut fused_runs = 0;
+        for hid in [5, 8, 13, 16] {
+            for (f, special) in [
+                (Activation::Sigmoid, false),
+                (hard, false),
+                (hard, true),
+                (Activation::Sigmoid, true),
+                (Activation::Relu, true),
+            ] {
+                // An infinite weight of a z gate, whose first products are NaN, not zero; a
+                // NaN bias of an r gate, whose r ⊙ h is NaN for a zero state too.
+                for (lbr, reverse, bad_weight, bad_bias) in [
+                    (false, false, false, false),
+                    (true, false, false, false),
+                    (false, true, true, false),
+                    (true, false, true, false),
+                    (false, false, false, true),
+                ] {
+                    let mut r = pseudo(3 * hid, hid, 32) * 1.5;
+                    if bad_weight {
+                        r[[1, 0]] = f32::INFINITY;
+                    }
+                    let mut rb = pseudo(1, 3 * hid, 34).row(0).to_owned();
+                    if bad_bias {
+                        rb[hid + 1] = f32::NAN;
+                    }
+                    let d = GruDirection::new(
+                        pseudo(3 * hid, inp, 31),
+                        r,
+                        pseudo(1, 3 * hid, 33).row(0).to_owned(),
+                        rb,
+                        f,
+                        Activation::Tanh,
+                        reverse,
+                    )
+                    .expect("shapes fit");
+                    assert_eq!(d.finite, !bad_weight);
+                    let mut plain = d.clone();
+                    plain.fused = None;
+                    plain.finite = false;
+                    fused_runs += usize::from(d.fused.is_some());
+                    let mut x = pseudo(t, inp, 35) * 2.0;
+                    if special {
+                        x[[3, 1]] = f32::NAN;
+                        x[[20, 2]] = f32::INFINITY;
+                        x[[40, 0]] = -1e30;
+                    }
+                    let fast = Gru::new(vec![d], lbr).expect("one direction");
+                    let slow = Gru::new(vec![plain], lbr).expect("one direction");
+                    let gx = fast.project(x.view());
+                    let starts: Vec<usize> = (0..=t - len).collect();
+                    let a = fast.final_states(&gx, &starts, len);
+                    let b = slow.final_states(&gx, &starts, len);
+                    let what = format!(
+                        "H {hid}, {f:?}, special {special}, lbr {lbr}, bad {bad_weight} {bad_bias}"
+                    );
+                    assert!(same(&a, &b), "{what}: {a:?} vs {b:?}");
+                    // As the equations say, 0 · ∞ is NaN, which the hard sigmoid passes on
+                    // to every state (the sigmoid's clamp gives its bound for a NaN).
+                    if bad_weight && f == hard {
+                        let first = naive(&fast.directions()[0], lbr, x.slice(s![0..len, ..]));
+                        assert!(first.iter().all(|v| v.is_nan()), "{what}: {first:?}");
+                        assert!(a.iter().all(|v| v.is_nan()), "{what}: {a:?}");
+                    }
+                    if !special && !bad_weight && !bad_bias {
+                        assert!(a.iter().all(|v| v.is_finite()), "{what}");
+                    }
+                    let (ya, yb) = (fast.sequence(&gx), slow.sequence(&gx));
+                    let (ya, yb) = (ya.as_slice().expect("std"), yb.as_slice().expect("std"));
+                    assert!(same(ya, yb), "{what}: whole sequence");
+                }
+            }
+        }
+        if fused_runs == 0 {
+            eprintln!("no AVX2 on this CPU: only the skipped products were compared");
         }
     }
 

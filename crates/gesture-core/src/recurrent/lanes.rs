@@ -21,7 +21,7 @@ pub(super) fn apply<const TANH: bool>(xs: &mut [f32]) -> bool {
 }
 
 #[cfg(target_arch = "x86_64")]
-mod avx {
+pub(super) mod avx {
     use std::arch::x86_64::{
         __m256, _mm256_add_ps, _mm256_castps_si256, _mm256_castsi256_ps, _mm256_cvtepi32_ps,
         _mm256_cvtps_epi32, _mm256_div_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps,
@@ -55,7 +55,7 @@ mod avx {
     /// `1 / (1 + e^−x)` with `x` clamped to ±80 (`max`/`min` as SSE's: a NaN gives the bound).
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn sigmoid(x: __m256) -> __m256 {
+    pub(in crate::recurrent) fn sigmoid(x: __m256) -> __m256 {
         let c = _mm256_min_ps(
             _mm256_max_ps(x, _mm256_set1_ps(-80.0)),
             _mm256_set1_ps(80.0),
@@ -68,7 +68,7 @@ mod avx {
     /// `1 − 2 / (e^{2x} + 1)` with `x` clamped to ±40.
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn tanh(x: __m256) -> __m256 {
+    pub(in crate::recurrent) fn tanh(x: __m256) -> __m256 {
         let c = _mm256_min_ps(
             _mm256_max_ps(x, _mm256_set1_ps(-40.0)),
             _mm256_set1_ps(40.0),
