@@ -5,7 +5,10 @@
 //! a convert there and back; perf put the gate activations at 15 % of the paper-size network.
 //! Here the same operations, in the same order, run on 256-bit registers when the CPU has AVX2:
 //! every multiply and add is rounded on its own as in the SSE2 path (no fused multiply-add), so
-//! the values are the same to the bit, which the tests check against `wide` itself.
+//! the values are the same to the bit, which the tests check against `wide` itself. Two steps
+//! take a shorter instruction with the same results (a negation by the sign bit, the rounding
+//! to an integer in one instruction: see `sigmoid` and `exp`), which shortens each value's
+//! chain of dependent steps: the loops are bound by that chain's latency, not by the ports.
 
 /// Applies tanh (`TANH`) or `1 / (1 + e^−x)` in place, as [`super::simd_tanh`] or
 /// [`super::simd_sigmoid`] does; false when the CPU has no AVX2 (nothing done).
@@ -23,10 +26,10 @@ pub(super) fn apply<const TANH: bool>(xs: &mut [f32]) -> bool {
 #[cfg(target_arch = "x86_64")]
 pub(super) mod avx {
     use std::arch::x86_64::{
-        __m256, _mm256_add_ps, _mm256_castps_si256, _mm256_castsi256_ps, _mm256_cvtepi32_ps,
-        _mm256_cvtps_epi32, _mm256_div_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps,
-        _mm256_mul_ps, _mm256_set1_ps, _mm256_setzero_ps, _mm256_slli_epi32, _mm256_storeu_ps,
-        _mm256_sub_ps,
+        __m256, _mm256_add_ps, _mm256_castps_si256, _mm256_castsi256_ps, _mm256_div_ps,
+        _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps, _mm256_mul_ps, _mm256_round_ps,
+        _mm256_set1_ps, _mm256_slli_epi32, _mm256_storeu_ps, _mm256_sub_ps, _mm256_xor_ps,
+        _MM_FROUND_NO_EXC, _MM_FROUND_TO_NEAREST_INT,
     };
 
     /// tanh (`TANH`) or the sigmoid on each full eight of `xs`, and on the rest through one
@@ -60,7 +63,9 @@ pub(super) mod avx {
             _mm256_max_ps(x, _mm256_set1_ps(-80.0)),
             _mm256_set1_ps(80.0),
         );
-        let e = exp(_mm256_sub_ps(_mm256_setzero_ps(), c));
+        // −c by its sign bit (one cycle) where `wide` takes 0 − c: they differ only for c = +0,
+        // whose e^−0 and e^+0 are both 1 (see `exp`: a zero `x` gives z = +0).
+        let e = exp(_mm256_xor_ps(c, _mm256_set1_ps(-0.0)));
         let one = _mm256_set1_ps(1.0);
         _mm256_div_ps(one, _mm256_add_ps(one, e))
     }
@@ -89,13 +94,23 @@ pub(super) mod avx {
     /// convert to integers and back, the value itself where the convert overflowed) cannot
     /// overflow for |v·log2 e| < 116, and its result is kept unmasked, as it is for finite
     /// |v| < 87.3. They were a third of the operations here.
+    ///
+    /// The convert and back is one rounding instruction here (to nearest, ties to even, as the
+    /// convert rounds by default): the same `r`, except −0 where the convert gives +0 (for
+    /// `v·log2 e` in (−0.5, −0]), which changes no result: `r·ln 2` is then ±0, so `x` is `v`
+    /// unless `v` is ±0, and then only the sign of a zero `x`, which the last `z·x² + x`
+    /// (`+0 + ±0`) drops; `2^r` is read from `r + 2²³ + 127`, the same for ±0. The tests
+    /// compare every result with `wide`'s.
     #[target_feature(enable = "avx2")]
     #[inline]
     fn exp(v: __m256) -> __m256 {
         let mul = |a, b| _mm256_mul_ps(a, b);
         let add = |a, b| _mm256_add_ps(a, b);
         let c = |v: f32| _mm256_set1_ps(v);
-        let r = _mm256_cvtepi32_ps(_mm256_cvtps_epi32(mul(v, c(std::f32::consts::LOG2_E))));
+        let r = _mm256_round_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(mul(
+            v,
+            c(std::f32::consts::LOG2_E),
+        ));
         let x = _mm256_sub_ps(v, mul(r, c(0.693_359_4)));
         let x = _mm256_sub_ps(x, mul(r, c(-2.121_944_4e-4)));
         // polynomial_5: c3·x + c2, then (c5·x + c4)·x⁴ + (c1·x + c0), then one times x² plus the
