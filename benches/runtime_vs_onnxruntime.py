@@ -37,6 +37,9 @@ D, H, C, K, FRAMES = 26, 256, 30, 384, 1200  # one minute at 20 fps
 # 2C + 1 frames, each step a [3H, H] matrix times the state (the dense layers and the input
 # projections are computed once per frame, shared by the windows, and are 2 % of it).
 RECURRENT_FLOP = 2 * (2 * C + 1) * 3 * H * H * 2
+# Runs of each timed command, the best kept: other work on a shared host only ever adds time,
+# and three runs of ours left 1.32-1.44x for one build within two minutes.
+RUNS = 7
 
 
 def fma_peak() -> float:
@@ -46,7 +49,7 @@ def fma_peak() -> float:
                     "--example", "fma_peak"], cwd=REPO, check=True)
     target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target")) / profile
     best = 0.0
-    for _ in range(3):
+    for _ in range(RUNS):
         out = subprocess.run([str(target / "examples/fma_peak")], check=True,
                              capture_output=True, text=True).stdout
         match = re.search(r"peak: ([0-9.]+) GFLOP/s", out)
@@ -140,7 +143,7 @@ def main() -> int:
         env = dict(os.environ, RAYON_NUM_THREADS="1")
         subprocess.run(cmd, check=True, env=env)
         best = float("inf")
-        for _ in range(3):
+        for _ in range(RUNS):
             t0 = time.perf_counter()
             subprocess.run(cmd, check=True, env=env)
             best = min(best, time.perf_counter() - t0)
@@ -153,12 +156,13 @@ def main() -> int:
                    "--model", str(root), "-o", str(root / "one-out.npy"), "--format", "npy",
                    "--force", "--threads=1"]
         load = float("inf")
-        for _ in range(5):
+        for _ in range(RUNS):
             t0 = time.perf_counter()
             subprocess.run(one_cmd, check=True, env=env)
             load = min(load, time.perf_counter() - t0)
     diff = float(max(np.abs(ours - ref).max(), np.abs(ours - one).max()))
-    print(f"paper-size network, {FRAMES} output frames (1 min at 20 fps), one thread")
+    print(f"paper-size network, {FRAMES} output frames (1 min at 20 fps), one thread; "
+          f"gesture-cli and the FMA peak best of {RUNS} runs")
     print(f"onnxruntime, window by window: {t_ort1 / FRAMES * 1e3:.3f} ms per frame")
     print(f"onnxruntime, all windows in batches of 64: {t_ort / FRAMES * 1e3:.3f} ms per frame")
     print(f"gesture-cli (whole process, load included): {best / FRAMES * 1e3:.3f} ms per frame")
