@@ -389,7 +389,7 @@ impl Gru {
             mat_mul(&sc.h, &d.rzr_p, &mut sc.zr);
         }
         let zr_all = sc.zr.as_slice_mut().expect(contiguous);
-        let h_all = sc.h.as_slice_mut().expect(contiguous);
+        let h_all = sc.h.as_slice().expect(contiguous);
         let rh_all = sc.rh.as_slice_mut().expect(contiguous);
         let windows = zr_all
             .chunks_exact_mut(2 * hid)
