@@ -75,16 +75,19 @@ pub fn map_each<I: Send, T: Send>(items: Vec<I>, f: impl Fn(I) -> T + Sync + Sen
     items.into_par_iter().map(f).collect()
 }
 
+/// A pool of `threads` threads, for the tests that compare results across thread counts.
+#[cfg(test)]
+pub(crate) fn test_pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a pool")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn pool(threads: usize) -> rayon::ThreadPool {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("a pool")
-    }
+    use test_pool as pool;
 
     #[test]
     fn pieces_cover_the_frames_in_order_and_keep_the_alignment() {

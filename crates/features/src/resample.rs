@@ -434,10 +434,7 @@ mod tests {
             let x = sine(440.0, from, secs);
             let want = whole_at_once(&x, from, to);
             for threads in [1, 2, 3] {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .expect("a pool");
+                let pool = crate::parallel::test_pool(threads);
                 pool.install(|| {
                     let whole = resample(&Audio::new(x.clone(), from), to).unwrap();
                     assert_eq!(whole.samples, want, "{from}->{to} on {threads} threads");

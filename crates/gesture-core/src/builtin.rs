@@ -38,16 +38,10 @@ impl Bundle {
 mod tests {
     use crate::bundle::Bundle;
     use crate::generate::{GenerateOptions, Generator, Speech};
+    use crate::test_pool as pool;
     use ndarray::Array2;
     use std::sync::mpsc;
     use std::time::Duration;
-
-    fn pool(threads: usize) -> rayon::ThreadPool {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("a pool")
-    }
 
     /// Feature rows of the model's width, varied so that the motion is not still.
     fn features(frames: usize) -> Array2<f32> {

@@ -278,10 +278,7 @@ mod tests {
     fn layouts_are_the_same_to_the_bit_on_any_number_of_threads() {
         let (joints, rows) = wobbling(1000);
         let on = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("a pool")
+            crate::test_pool(threads)
                 .install(|| fit_offsets(&joints, rows.view()).expect("lengths vary"))
         };
         let one = on(1);

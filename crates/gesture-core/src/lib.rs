@@ -55,6 +55,15 @@ pub mod rotation;
 pub mod skeleton;
 pub mod stream;
 
+/// A pool of `threads` threads, for the tests that compare results across thread counts.
+#[cfg(test)]
+pub(crate) fn test_pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a pool")
+}
+
 pub use bundle::{Bundle, BundleLimits};
 pub use generate::{GenerateError, GenerateOptions, Generator, Speech};
 pub use motion::{Format, Motion};

@@ -420,14 +420,8 @@ impl<S: Source> Source for BandFilled<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::parallel::test_pool as pool;
     use crate::source::Kept;
-
-    fn pool(threads: usize) -> rayon::ThreadPool {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("a pool")
-    }
 
     #[test]
     fn a_floor_added_in_pieces_is_the_floor_added_at_once() {

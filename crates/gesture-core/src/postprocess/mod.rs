@@ -419,10 +419,7 @@ mod tests {
         ] {
             let on = |threads: usize| {
                 let mut d = data.clone();
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .expect("a pool")
+                crate::test_pool(threads)
                     .install(|| smoothing.apply(&mut d))
                     .expect("valid");
                 d.iter().map(|v| v.to_bits()).collect::<Vec<u64>>()
