@@ -16,7 +16,7 @@ use crate::pitch::{PeakTracker, PitchPlan};
 use crate::pool::pooled_len;
 use crate::prosody::{self, ProsodyTracks};
 use crate::resample::Resampled;
-use crate::source::{Kept, SignalInfo, Sink, Source};
+use crate::source::{first_non_finite, Kept, SignalInfo, Sink, Source};
 use ndarray::Array2;
 use std::ops::Range;
 
@@ -132,14 +132,8 @@ impl Sink for Survey {
     }
 
     fn push(&mut self, samples: &[f32]) -> Result<()> {
-        // A scan without an early exit per sample (it vectorises) finds whether a piece has a
-        // NaN or infinity; only then is it searched for the first.
-        let bad = |piece: &[f32]| piece.iter().fold(false, |bad, s| bad | !s.is_finite());
-        if self.non_finite.is_none() && samples.chunks(256).any(bad) {
-            self.non_finite = samples
-                .iter()
-                .position(|s| !s.is_finite())
-                .map(|i| self.n + i);
+        if self.non_finite.is_none() {
+            self.non_finite = first_non_finite(samples).map(|i| self.n + i);
         }
         if let Some(p) = &mut self.peak {
             p.push(samples);

@@ -4,7 +4,7 @@
 use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
 use crate::parallel;
-use crate::source::{SignalInfo, Sink, Source};
+use crate::source::{first_non_finite, SignalInfo, Sink, Source};
 use rubato::{FftFixedInOut, Resampler};
 
 /// Input chunk size asked of the resampler (it rounds to a multiple of the rates' ratio).
@@ -315,7 +315,13 @@ impl Sink for ResampleSink<'_> {
     fn push(&mut self, samples: &[f32]) -> Result<()> {
         match &mut self.r {
             None => self.out.push(samples),
-            Some(r) => r.push(samples, &mut |y| self.out.push(y)),
+            Some(r) => {
+                // As `resample` refuses them (the FFT resampler would fail deep inside).
+                if let Some(i) = first_non_finite(samples) {
+                    return Err(FeatureError::NonFiniteSamples { index: r.taken + i });
+                }
+                r.push(samples, &mut |y| self.out.push(y))
+            }
         }
     }
 }
@@ -358,6 +364,14 @@ mod tests {
         let mut x = sine(200.0, 16_000, 0.5);
         x[1234] = f32::NAN;
         let err = resample(&Audio::new(x.clone(), 16_000), 44_100).unwrap_err();
+        assert!(
+            matches!(err, FeatureError::NonFiniteSamples { index: 1234 }),
+            "{err}"
+        );
+        // Read as a source, in pieces, likewise.
+        let audio = Audio::new(x.clone(), 16_000);
+        let mut src = Resampled::new(crate::source::AudioSource::with_chunk(&audio, 1000), 44_100);
+        let err = src.pass(&mut crate::source::Collect::new()).unwrap_err();
         assert!(
             matches!(err, FeatureError::NonFiniteSamples { index: 1234 }),
             "{err}"

@@ -27,6 +27,18 @@ pub struct SignalInfo {
     pub frames_hint: usize,
 }
 
+/// Index of the first NaN or infinite value of `x`. A scan without an early exit per value (it
+/// vectorises) finds whether a piece has one; only then is that piece searched.
+pub(crate) fn first_non_finite(x: &[f32]) -> Option<usize> {
+    const PIECE: usize = 256;
+    let bad = |piece: &[f32]| piece.iter().fold(false, |bad, s| bad | !s.is_finite());
+    let (k, piece) = x.chunks(PIECE).enumerate().find(|(_, p)| bad(p))?;
+    piece
+        .iter()
+        .position(|s| !s.is_finite())
+        .map(|i| k * PIECE + i)
+}
+
 /// Receives a mono signal chunk by chunk.
 pub trait Sink {
     /// Called once, before the first chunk.
