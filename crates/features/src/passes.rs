@@ -1,9 +1,12 @@
 //! Feature extraction in two passes over a [`Source`], holding only a short stretch of a long
-//! signal (a short one, up to [`crate::source::KEPT_SAMPLES`] samples, is kept from the first pass so
-//! that it is decoded and resampled once): the first pass finds its length and peak (Praat's pitch needs the global peak, and
-//! every analysis its frame grid, which depends on the length); the second keeps a window of
-//! samples and computes each frame as soon as the samples it reads have arrived. The features
-//! equal [`crate::extract()`]'s on the whole signal, bit for bit.
+//! signal (a short one, up to [`crate::source::KEPT_SAMPLES`] samples, is kept from the first
+//! pass so that it is decoded and resampled once): the first pass finds its length (every
+//! analysis's frame grid depends on it) and whether it has a non-finite sample; the second keeps
+//! a window of samples and computes each frame as soon as the samples it reads have arrived, and
+//! finds the global peak (which only scales Praat's pitch frames' local peaks for the path
+//! finder, at the end). A source that has counted its signal already (the band floor's planning
+//! pass) is read once. The features equal [`crate::extract()`]'s on the whole signal, bit for
+//! bit.
 
 use crate::config::{FeatureBlock, FeatureConfig, ProsodyConfig};
 use crate::config::{PoolMode, Pooling};
@@ -16,12 +19,13 @@ use crate::pitch::{PeakTracker, PitchPlan};
 use crate::pool::pooled_len;
 use crate::prosody::{self, ProsodyTracks};
 use crate::resample::Resampled;
-use crate::source::{first_non_finite, Kept, SignalInfo, Sink, Source};
+use crate::source::{first_non_finite, Kept, SignalInfo, Sink, Source, Surveyed};
 use ndarray::Array2;
 use std::ops::Range;
 
 /// Computes the features `config` describes on the signal `source` gives (resampled to the
-/// configuration's rate as it is read), reading it twice; also what the source said of itself.
+/// configuration's rate as it is read), reading it twice (once if it has
+/// [counted](Source::surveyed) its signal); also what the source said of itself.
 /// Memory holds a few analysis windows of samples, the features, and Praat's pitch candidates
 /// (and the signal itself when it has at most [`crate::source::KEPT_SAMPLES`] samples).
 pub fn extract_from(
@@ -39,29 +43,33 @@ pub fn extract_from(
         .blocks
         .iter()
         .any(|b| matches!(b, FeatureBlock::Prosody(_) | FeatureBlock::Pitch(_)));
-    let mut survey = Survey {
-        peak: needs_peak.then(PeakTracker::default),
-        ..Survey::default()
+    let praat = needs_peak
+        || config
+            .blocks
+            .iter()
+            .any(|b| matches!(b, FeatureBlock::Intensity(_)));
+    // A count a stage made already (the band floor's planning pass) spares the survey where it
+    // plans what the survey would: samples, none of them non-finite as counted (otherwise the
+    // survey finds what to report). A sample the floor made infinite is refused as it comes.
+    let counted = source
+        .surveyed()
+        .filter(|s| s.n > 0 && s.non_finite.is_none())
+        .and_then(|s| Some((s, plan(config, &s).ok()?)));
+    let (signal, blocks, check) = match counted {
+        Some((s, blocks)) => (s, blocks, praat),
+        None => {
+            let s = survey(&mut source)?;
+            (s, plan(config, &s)?, false)
+        }
     };
-    source.pass(&mut survey)?;
-    let info = survey
-        .info
-        .filter(|_| survey.n > 0)
-        .ok_or_else(|| FeatureError::TooShort {
-            reason: "the audio has no samples".into(),
-        })?;
-    let (n, rate) = (survey.n, info.sample_rate);
-    let peak = survey.peak.as_ref().map_or(0.0, PeakTracker::peak);
-    let blocks = config
-        .blocks
-        .iter()
-        .map(|b| BlockPass::plan(b, n, rate, peak, survey.non_finite))
-        .collect::<Result<Vec<_>>>()?;
+    let (info, n) = (signal.info, signal.n);
     let mut frames = Frames {
         n,
         buffer: Vec::new(),
         base: 0,
         blocks,
+        peak: needs_peak.then(PeakTracker::default),
+        check,
     };
     source.pass(&mut frames)?;
     if frames.base + frames.buffer.len() != n {
@@ -72,14 +80,42 @@ pub fn extract_from(
             ),
         });
     }
-    frames.advance()?;
-    let duration = n as f64 / f64::from(rate);
+    frames.advance(0)?;
+    let duration = n as f64 / f64::from(info.sample_rate);
+    let peak = frames.peak.as_ref().map_or(0.0, PeakTracker::peak);
     let natives = frames
         .blocks
         .into_iter()
-        .map(|b| b.finish(duration))
+        .map(|b| b.finish(duration, peak))
         .collect::<Vec<_>>();
     Ok((assemble(config, natives, duration)?, info))
+}
+
+/// The first pass: what begins it, the samples, the first non-finite one.
+fn survey(source: &mut dyn Source) -> Result<Surveyed> {
+    let mut survey = Survey::default();
+    source.pass(&mut survey)?;
+    let info = survey
+        .info
+        .filter(|_| survey.n > 0)
+        .ok_or_else(|| FeatureError::TooShort {
+            reason: "the audio has no samples".into(),
+        })?;
+    Ok(Surveyed {
+        info,
+        n: survey.n,
+        non_finite: survey.non_finite,
+    })
+}
+
+/// Every block's analysis of the signal `s` describes, with the errors [`crate::extract()`]
+/// gives.
+fn plan(config: &FeatureConfig, s: &Surveyed) -> Result<Vec<BlockPass>> {
+    config
+        .blocks
+        .iter()
+        .map(|b| BlockPass::plan(b, s.n, s.info.sample_rate, s.non_finite))
+        .collect()
 }
 
 impl<T: Source + ?Sized> Source for &mut T {
@@ -96,6 +132,10 @@ impl<T: Source + ?Sized> Source for &mut T {
 
     fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
         (**self).held()
+    }
+
+    fn surveyed(&self) -> Option<Surveyed> {
+        (**self).surveyed()
     }
 }
 
@@ -114,14 +154,17 @@ impl<T: Source + ?Sized> Source for Box<T> {
     fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
         (**self).held()
     }
+
+    fn surveyed(&self) -> Option<Surveyed> {
+        (**self).surveyed()
+    }
 }
 
-/// The first pass: length, peak, and the first non-finite sample.
+/// The first pass: length and the first non-finite sample.
 #[derive(Default)]
 struct Survey {
     info: Option<SignalInfo>,
     n: usize,
-    peak: Option<PeakTracker>,
     non_finite: Option<usize>,
 }
 
@@ -134,9 +177,6 @@ impl Sink for Survey {
     fn push(&mut self, samples: &[f32]) -> Result<()> {
         if self.non_finite.is_none() {
             self.non_finite = first_non_finite(samples).map(|i| self.n + i);
-        }
-        if let Some(p) = &mut self.peak {
-            p.push(samples);
         }
         self.n += samples.len();
         Ok(())
@@ -256,22 +296,16 @@ fn non_finite(index: Option<usize>) -> Result<()> {
 }
 
 impl BlockPass {
-    /// Plans `block` for `n` samples at `rate` whose global peak is `peak`, with the errors
-    /// [`crate::extract()`] gives.
-    fn plan(
-        block: &FeatureBlock,
-        n: usize,
-        rate: u32,
-        peak: f64,
-        bad: Option<usize>,
-    ) -> Result<Self> {
+    /// Plans `block` for `n` samples at `rate` whose first non-finite sample is `bad`, with the
+    /// errors [`crate::extract()`] gives.
+    fn plan(block: &FeatureBlock, n: usize, rate: u32, bad: Option<usize>) -> Result<Self> {
         let fs = f64::from(rate);
         let praat = |config: &ProsodyConfig, kind: PraatKind| -> Result<Self> {
             let pitch = match kind {
                 PraatKind::Intensity => None,
                 _ => {
                     non_finite(bad)?;
-                    let plan = PitchPlan::new(n, fs, config.time_step, &config.pitch, peak)?;
+                    let plan = PitchPlan::new(n, fs, config.time_step, &config.pitch)?;
                     Some((Box::new(plan), 0))
                 }
             };
@@ -386,8 +420,9 @@ impl BlockPass {
         Ok(())
     }
 
-    /// The block's frames, as [`crate::extract()`] computes them (native, or pooled already).
-    fn finish(self, duration: f64) -> Native {
+    /// The block's frames, as [`crate::extract()`] computes them (native, or pooled already),
+    /// for a signal whose global peak is `peak` ([`PeakTracker`]).
+    fn finish(self, duration: f64, peak: f64) -> Native {
         let frames = match self {
             Self::Mfcc { rows, .. } | Self::Mel { rows, .. } => return rows.finish(),
             Self::Praat {
@@ -396,7 +431,7 @@ impl BlockPass {
                 intensity,
                 kind,
             } => {
-                let pitch = pitch.map(|(p, _)| p.finish());
+                let pitch = pitch.map(|(p, _)| p.finish(peak));
                 let intensity = intensity.map(|(plan, db)| plan.track(db));
                 match (kind, pitch, intensity) {
                     (PraatKind::Prosody, Some(pitch), Some(intensity)) => {
@@ -433,22 +468,38 @@ fn ready(range: Range<usize>, arrived: impl Fn(usize) -> bool) -> Range<usize> {
     range.start..end
 }
 
-/// The second pass: a window of the signal, and the blocks computing frames from it.
+/// The second pass: a window of the signal, the blocks computing frames from it, and the
+/// global peak so far.
 struct Frames {
     n: usize,
     buffer: Vec<f32>,
     base: usize,
     blocks: Vec<BlockPass>,
+    peak: Option<PeakTracker>,
+    /// Whether a non-finite sample is refused here (no survey looked for one).
+    check: bool,
 }
 
 impl Frames {
-    fn advance(&mut self) -> Result<()> {
-        // The blocks side by side on the pool's threads (and their frames too).
+    /// Computes every frame the samples so far allow, and takes the last `fresh` of them into
+    /// the peak.
+    fn advance(&mut self, fresh: usize) -> Result<()> {
+        // The blocks side by side on the pool's threads (and their frames too), the peak's
+        // in-order sum beside them.
         let (buffer, base, n) = (&self.buffer[..], self.base, self.n);
-        let blocks: Vec<&mut BlockPass> = self.blocks.iter_mut().collect();
-        crate::parallel::map_each(blocks, |b| b.advance(buffer, base, n))
-            .into_iter()
-            .collect::<Result<()>>()?;
+        let mut jobs: Vec<Job<'_>> = self.blocks.iter_mut().map(Job::Block).collect();
+        if let Some(peak) = self.peak.as_mut().filter(|_| fresh > 0) {
+            jobs.push(Job::Peak(peak, &buffer[buffer.len() - fresh..]));
+        }
+        crate::parallel::map_each(jobs, |job| match job {
+            Job::Block(b) => b.advance(buffer, base, n),
+            Job::Peak(peak, samples) => {
+                peak.push(samples);
+                Ok(())
+            }
+        })
+        .into_iter()
+        .collect::<Result<()>>()?;
         // Let go of the samples no frame still needs, once there are enough to be worth moving.
         // A frame may start past what has arrived (a hop longer than the window): keep nothing.
         let end = self.base + self.buffer.len();
@@ -468,6 +519,13 @@ impl Frames {
     }
 }
 
+/// A piece of the work on the samples that have arrived.
+enum Job<'a> {
+    Block(&'a mut BlockPass),
+    /// The peak, and the samples new to it.
+    Peak(&'a mut PeakTracker, &'a [f32]),
+}
+
 impl Sink for Frames {
     fn begin(&mut self, _: SignalInfo) -> Result<()> {
         Ok(())
@@ -479,8 +537,15 @@ impl Sink for Frames {
                 reason: format!("more than the {} samples of the first pass", self.n),
             });
         }
+        if self.check {
+            if let Some(i) = first_non_finite(samples) {
+                return Err(FeatureError::NonFiniteSamples {
+                    index: self.base + self.buffer.len() + i,
+                });
+            }
+        }
         self.buffer.extend_from_slice(samples);
-        self.advance()
+        self.advance(samples.len())
     }
 }
 

@@ -210,19 +210,14 @@ pub fn pitch_track(
     check_input("pitch", samples, sample_rate, time_step)?;
     // The analysis reads the f32 samples directly (an f64 copy of an hour at 44.1 kHz would be
     // 1.3 GB); every sum and product is still done in f64.
-    let mut plan = PitchPlan::new(
-        samples.len(),
-        sample_rate,
-        time_step,
-        config,
-        global_peak(samples),
-    )?;
+    let mut plan = PitchPlan::new(samples.len(), sample_rate, time_step, config)?;
     plan.analyse_range(samples, 0, 0..plan.frames())?;
-    Ok(plan.finish())
+    Ok(plan.finish(global_peak(samples)))
 }
 
 /// Running sum, minimum and maximum of a signal read in pieces, for its global peak (the
-/// largest deviation from the mean, which sets Praat's voicing scale) before pitch is analysed.
+/// largest deviation from the mean, which sets Praat's voicing scale), for
+/// [`PitchPlan::finish`].
 #[derive(Debug, Clone, Default)]
 pub struct PeakTracker {
     sum: f64,
@@ -282,9 +277,11 @@ impl PeakTracker {
     }
 }
 
-/// The pitch analysis of a signal of known length and global peak, planned once: frames are
-/// analysed piece by piece from segments of the signal ([`PitchPlan::analyse_range`], in order),
-/// then [`PitchPlan::finish`] runs the path finder over all of them — the track
+/// The pitch analysis of a signal of known length, planned once: frames are analysed piece by
+/// piece from segments of the signal ([`PitchPlan::analyse_range`], in order), then
+/// [`PitchPlan::finish`] runs the path finder over all of them with the signal's global peak
+/// ([`PeakTracker`], which can be gathered beside the frames: they keep their local peaks) — the
+/// track
 /// [`pitch_track`] gives, bit for bit. Only the candidates of every frame are kept (≈ 90 MB for an
 /// hour at 5.6 ms steps), not the signal.
 pub struct PitchPlan {
@@ -297,20 +294,13 @@ pub struct PitchPlan {
 }
 
 impl PitchPlan {
-    /// Plans the analysis of `n` samples at `sample_rate` whose global peak is `global_peak`
-    /// ([`PeakTracker`]); errors as [`pitch_track`].
-    pub fn new(
-        n: usize,
-        sample_rate: f64,
-        time_step: f64,
-        config: &PitchConfig,
-        global_peak: f64,
-    ) -> Result<Self> {
+    /// Plans the analysis of `n` samples at `sample_rate`; errors as [`pitch_track`].
+    pub fn new(n: usize, sample_rate: f64, time_step: f64, config: &PitchConfig) -> Result<Self> {
         check_input("pitch", &[], sample_rate, time_step)?;
         config.validate()?;
         let (n_frames, t1) = grid(n, sample_rate, time_step, config)?;
         let mut analyser = FrameAnalyser::new(sample_rate, config)?;
-        analyser.set_signal(n, global_peak);
+        analyser.set_signal(n);
         Ok(Self {
             analyser,
             candidates: Candidates::new(n_frames, config.max_candidates),
@@ -342,11 +332,11 @@ impl PitchPlan {
         check_finite(samples)?;
         let n = samples.len();
         let (n_frames, t1) = grid(n, self.analyser.sample_rate(), self.time_step, &self.config)?;
-        self.analyser.set_signal(n, global_peak(samples));
+        self.analyser.set_signal(n);
         self.candidates.clear(n_frames);
         (self.n_frames, self.t1) = (n_frames, t1);
         self.analyse_range(samples, 0, 0..n_frames)?;
-        Ok(self.track())
+        Ok(self.track(global_peak(samples)))
     }
 
     /// Number of frames.
@@ -399,19 +389,20 @@ impl PitchPlan {
             let found = found?;
             for j in 0..found.len() {
                 self.candidates
-                    .push_copy(found.frame(j), found.intensity(j));
+                    .push_copy(found.frame(j), found.local_peak(j));
             }
         }
         Ok(())
     }
 
-    /// The track along the best path through every frame's candidates.
-    pub fn finish(self) -> PitchTrack {
-        self.track()
+    /// The track along the best path through every frame's candidates, for a signal whose
+    /// global peak is `global_peak` ([`PeakTracker::peak`]).
+    pub fn finish(self, global_peak: f64) -> PitchTrack {
+        self.track(global_peak)
     }
 
-    fn track(&self) -> PitchTrack {
-        let f0 = path::best_path(&self.candidates, self.time_step, &self.config);
+    fn track(&self, global_peak: f64) -> PitchTrack {
+        let f0 = path::best_path(&self.candidates, global_peak, self.time_step, &self.config);
         PitchTrack {
             t1: self.t1,
             dt: self.time_step,

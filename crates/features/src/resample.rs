@@ -4,7 +4,7 @@
 use crate::audio::Audio;
 use crate::error::{FeatureError, Result};
 use crate::parallel;
-use crate::source::{first_non_finite, SignalInfo, Sink, Source};
+use crate::source::{first_non_finite, SignalInfo, Sink, Source, Surveyed};
 use rubato::{FftFixedInOut, Resampler};
 
 /// Input chunk size asked of the resampler (it rounds to a multiple of the rates' ratio).
@@ -352,6 +352,13 @@ impl<S: Source> Source for Resampled<S> {
     fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
         let to = self.to;
         self.inner.held().filter(|(info, _)| info.sample_rate == to)
+    }
+
+    /// What `inner` counted when it is already at the rate asked for (a pass through).
+    fn surveyed(&self) -> Option<Surveyed> {
+        self.inner
+            .surveyed()
+            .filter(|s| s.info.sample_rate == self.to)
     }
 }
 

@@ -27,6 +27,17 @@ pub struct SignalInfo {
     pub frames_hint: usize,
 }
 
+/// What a pass that read a whole signal counted: a later reader need not count it again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Surveyed {
+    /// What the pass began with (every pass begins so).
+    pub info: SignalInfo,
+    /// Samples in the signal.
+    pub n: usize,
+    /// Index of the first NaN or infinite sample, if any.
+    pub non_finite: Option<usize>,
+}
+
 /// Index of the first NaN or infinite value of `x`. A scan without an early exit per value (it
 /// vectorises) finds whether a piece has one; only then is that piece searched.
 pub(crate) fn first_non_finite(x: &[f32]) -> Option<usize> {
@@ -70,6 +81,13 @@ pub trait Source {
     /// every later pass (the band floor is added so). `None` for a source that computes or
     /// decodes its passes.
     fn held(&mut self) -> Option<(SignalInfo, &mut [f32])> {
+        None
+    }
+
+    /// What a pass this source made of its own already counted of the signal its passes give
+    /// (the band floor's planning pass reads it whole), so that a reader can skip a pass that
+    /// would only count it. `None` for a source that has not read its signal through.
+    fn surveyed(&self) -> Option<Surveyed> {
         None
     }
 }
@@ -165,6 +183,10 @@ impl<S: Source> Source for Kept<S> {
             Some((info, samples)) => Some((*info, samples)),
             None => self.inner.held(),
         }
+    }
+
+    fn surveyed(&self) -> Option<Surveyed> {
+        self.inner.surveyed()
     }
 }
 

@@ -6,7 +6,8 @@ use gesture_features::bandfill::{fill_empty_band, BandFilled, DEFAULT_LEVEL_DB};
 use gesture_features::resample::{resample, Resampled};
 use gesture_features::source::{AudioSource, SignalInfo, Sink, Source};
 use gesture_features::{
-    decode_file, extract, extract_from, preset, Audio, AudioLimits, FeatureConfig, FileSource,
+    decode_file, extract, extract_from, preset, Audio, AudioLimits, FeatureConfig, Features,
+    FileSource,
 };
 use std::path::PathBuf;
 
@@ -145,7 +146,8 @@ fn band_filled_passes_equal_filling_the_whole_signal() {
     assert!(filled.fills());
     let (got, _) = extract_from(&mut filled, &config).unwrap();
     assert_eq!(got, whole);
-    assert_eq!(filled.inner().inner().decodes(), 3);
+    // The planning pass counted the signal: the features need one pass more, not two.
+    assert_eq!(filled.inner().inner().decodes(), 2);
     // At the model's rate already there is nothing to fill.
     let trinity = FileSource::new(
         data("speech/trinity/audio3_20sec.wav"),
@@ -153,6 +155,58 @@ fn band_filled_passes_equal_filling_the_whole_signal() {
     );
     let same = BandFilled::new(Resampled::new(trinity, 44_100), DEFAULT_LEVEL_DB).unwrap();
     assert!(!same.fills());
+}
+
+/// A signal already at 44.1 kHz from a 16 kHz recording, handed over in awkward chunks.
+struct Upsampled(Vec<f32>);
+
+impl Source for Upsampled {
+    fn pass(&mut self, sink: &mut dyn Sink) -> gesture_features::Result<()> {
+        sink.begin(SignalInfo {
+            sample_rate: 44_100,
+            source_rate: 16_000,
+            source_channels: 1,
+            frames_hint: self.0.len(),
+        })?;
+        for piece in self.0.chunks(10_007) {
+            sink.push(piece)?;
+        }
+        Ok(())
+    }
+
+    fn memory(&self) -> usize {
+        0
+    }
+}
+
+#[test]
+fn an_infinity_the_floor_makes_is_found_as_a_survey_would_find_it() {
+    // Speech with a stretch at the edge of f32's range: finite as it comes, but the floor added
+    // to it overflows to infinities, which the planning pass never saw.
+    let audio = decode_file(data("speech/arctic/arctic_a0007.wav")).unwrap();
+    let mut x = resample(&audio, 44_100).unwrap().samples;
+    for v in &mut x[60_000..60_500] {
+        *v = 0.999 * f32::MAX;
+    }
+    let mut whole = x.clone();
+    fill_empty_band(&mut whole, 44_100, 8000.0, DEFAULT_LEVEL_DB);
+    let first = whole.iter().position(|v| !v.is_finite());
+    assert!(first.is_some_and(|i| i >= 60_000), "{first:?}");
+    assert!(x.iter().all(|v| v.is_finite()));
+    let whole = Audio::new(whole, 44_100);
+    for name in ["trinity-demo", "prosody", "mfcc"] {
+        let config = preset(name).unwrap();
+        let mut filled = BandFilled::new(Upsampled(x.clone()), DEFAULT_LEVEL_DB).unwrap();
+        match (extract(&whole, &config), extract_from(&mut filled, &config)) {
+            (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{name}"),
+            // MFCCs take any sample: the same values, NaNs and all.
+            (Ok(a), Ok((b, _))) => {
+                let bits = |f: &Features| f.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "{name}");
+            }
+            (a, b) => panic!("{name}: {:?} against {:?}", a.err(), b.err()),
+        }
+    }
 }
 
 /// Gives a different signal on its second pass.

@@ -90,13 +90,9 @@ fn pitch_in_pieces_equals_pitch_of_the_whole() {
         let x = &audio.samples;
         let (fs, dt, config) = (f64::from(rate), 0.005, PitchConfig::default());
         let whole = pitch_track(x, fs, dt, &config).unwrap();
-        // Pass 1: the global peak from pieces of the signal.
-        let mut peak = PeakTracker::default();
-        for piece in x.chunks(10_007) {
-            peak.push(piece);
-        }
-        // Pass 2: frames from segments that hold just their support.
-        let mut plan = PitchPlan::new(x.len(), fs, dt, &config, peak.peak()).unwrap();
+        // Frames from segments that hold just their support; the global peak from other pieces
+        // of the signal, given at the end.
+        let mut plan = PitchPlan::new(x.len(), fs, dt, &config).unwrap();
         let mut f0 = 0;
         for len in [1usize, 17, 640, 3001].iter().cycle() {
             if f0 >= plan.frames() {
@@ -107,7 +103,11 @@ fn pitch_in_pieces_equals_pitch_of_the_whole() {
             plan.analyse_range(&x[lo..hi], lo, f0..f1).unwrap();
             f0 = f1;
         }
-        let pieces = plan.finish();
+        let mut peak = PeakTracker::default();
+        for piece in x.chunks(10_007) {
+            peak.push(piece);
+        }
+        let pieces = plan.finish(peak.peak());
         assert_eq!(pieces, whole, "{rate} Hz");
         let voiced = whole.f0.iter().filter(|&&f| f > 0.0).count();
         println!(

@@ -81,8 +81,8 @@ fn features_do_not_depend_on_the_number_of_threads() {
 
 #[test]
 fn a_kept_stage_runs_the_stages_before_it_once_for_a_short_file_and_every_pass_for_a_long_one() {
-    // The model's path: 16 kHz speech resampled to 44.1 kHz, its RMS measured on one pass and
-    // the floor added on the two passes of the analysis.
+    // The model's path: 16 kHz speech resampled to 44.1 kHz, its RMS measured (and its samples
+    // counted) on one pass and the floor added on the analysis's one pass after it.
     let file = data("speech/arctic/arctic_a0007.wav");
     let config = preset("trinity-demo").unwrap();
     let run = |memory: usize| {
@@ -107,7 +107,7 @@ fn a_kept_stage_runs_the_stages_before_it_once_for_a_short_file_and_every_pass_f
     let (long, resampled, decoded) = run(0);
     assert_eq!(
         (resampled, decoded),
-        (3, 3),
+        (2, 2),
         "a file not kept is read on every pass"
     );
     assert_eq!(short, long);

@@ -358,7 +358,8 @@ impl Generator {
         let cfg = &self.bundle.manifest().features;
         match cfg.sample_rate {
             Some(sr) if options.band_fill => {
-                // The floor is measured on one pass and added on the next two: resample once.
+                // The floor is measured on one pass (which counts the signal too) and added on the
+                // next: resample once.
                 let resampled = Kept::new(Resampled::new(source, sr));
                 let mut filled = BandFilled::new(resampled, DEFAULT_LEVEL_DB)?;
                 Ok(extract_from(&mut filled, cfg)?)

@@ -12,7 +12,7 @@ use std::sync::{Arc, OnceLock};
 use rayon::prelude::*;
 
 use crate::error::Result;
-use crate::source::{SignalInfo, Sink, Source};
+use crate::source::{first_non_finite, SignalInfo, Sink, Source, Surveyed};
 
 mod filter;
 
@@ -243,11 +243,15 @@ impl LiveBandFill {
 /// A source with the noise floor in the band above its recording's Nyquist frequency, when
 /// `inner` (e.g. [`crate::resample::Resampled`]) runs at a higher rate than its recording: what
 /// resampling and then [`fill_empty_band`] give, pass after pass. Planning it reads `inner`
-/// once, for its energy.
+/// once, for its energy, and counts the signal ([`Source::surveyed`]): the floor is finite, so
+/// the filled signal has the same length and, unless a sum overflows, the same non-finite
+/// samples.
 pub struct BandFilled<S> {
     inner: S,
     fill: Option<BandFill>,
     info: Option<SignalInfo>,
+    /// Samples the planning pass counted, and its first non-finite one.
+    counted: (usize, Option<usize>),
     /// The floor was added to the samples `inner` holds ([`Source::held`]), once for every
     /// pass that replays them.
     in_place: bool,
@@ -295,6 +299,7 @@ impl<S: Source> BandFilled<S> {
             inner,
             fill,
             info: m.info,
+            counted: (m.energy.n, m.non_finite),
             in_place,
         })
     }
@@ -325,6 +330,7 @@ impl<S: Source> BandFilled<S> {
 struct Measure {
     info: Option<SignalInfo>,
     energy: Energy,
+    non_finite: Option<usize>,
 }
 
 /// The planning pass's sink: measures the signal and, at its start, sets the noise's probe off.
@@ -350,7 +356,11 @@ impl Sink for Measuring<'_, '_> {
     }
 
     fn push(&mut self, samples: &[f32]) -> Result<()> {
-        self.measure.energy.add(samples);
+        let m = &mut *self.measure;
+        if m.non_finite.is_none() {
+            m.non_finite = first_non_finite(samples).map(|i| m.energy.n + i);
+        }
+        m.energy.add(samples);
         Ok(())
     }
 }
@@ -414,6 +424,18 @@ impl<S: Source> Source for BandFilled<S> {
         } else {
             None
         }
+    }
+
+    /// What the planning pass counted. An infinity a sum with the floor might make (a sample
+    /// within a few percent of the largest f32) is not among its non-finite samples: a reader
+    /// relying on it checks the samples it gets.
+    fn surveyed(&self) -> Option<Surveyed> {
+        let (n, non_finite) = self.counted;
+        self.info.map(|info| Surveyed {
+            info,
+            n,
+            non_finite,
+        })
     }
 }
 

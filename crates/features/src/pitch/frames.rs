@@ -2,8 +2,9 @@
 //!
 //! [`FrameAnalyser`] holds everything planned once per rate and configuration (the FFTs, the Hann
 //! window and its autocorrelation) and the scratch buffers, so analysing a frame allocates
-//! nothing; the signal's length and global peak are set per signal. [`Candidates`] stores every
-//! frame's candidate list back to back, in blocks.
+//! nothing; the signal's length is set per signal. [`Candidates`] stores every frame's candidate
+//! list back to back, in blocks, and its local peak: the signal's global peak, which scales the
+//! local peaks for the path finder, need not be known before the frames are analysed.
 
 use super::autocorr::Autocorrelation;
 use super::brent::{self, Search};
@@ -39,7 +40,7 @@ pub(super) struct Candidates {
     /// Frame `i`'s candidates start at slot `starts[i]` (block `starts[i] / BLOCK`).
     starts: Vec<usize>,
     counts: Vec<u16>,
-    intensities: Vec<f64>,
+    local_peaks: Vec<f64>,
     /// The frame being analysed, `capacity` slots.
     scratch: Vec<Candidate>,
     /// Slots the first block is made for (the frames expected times their capacity).
@@ -53,7 +54,7 @@ const BLOCK: usize = 1 << 16;
 pub(super) struct FrameSlot<'a> {
     list: &'a mut [Candidate],
     count: &'a mut usize,
-    intensity: &'a mut f64,
+    local_peak: &'a mut f64,
 }
 
 impl Candidates {
@@ -64,7 +65,7 @@ impl Candidates {
             blocks: Vec::new(),
             starts: Vec::with_capacity(n_frames),
             counts: Vec::with_capacity(n_frames),
-            intensities: Vec::with_capacity(n_frames),
+            local_peaks: Vec::with_capacity(n_frames),
             scratch: vec![Candidate::default(); capacity.min(BLOCK)],
             first_block: n_frames.saturating_mul(capacity),
         }
@@ -80,14 +81,14 @@ impl Candidates {
         self.starts.reserve(n_frames);
         self.counts.clear();
         self.counts.reserve(n_frames);
-        self.intensities.clear();
-        self.intensities.reserve(n_frames);
+        self.local_peaks.clear();
+        self.local_peaks.reserve(n_frames);
         self.first_block = n_frames.saturating_mul(self.capacity);
     }
 
     /// Frames stored.
     pub fn len(&self) -> usize {
-        self.intensities.len()
+        self.local_peaks.len()
     }
 
     /// Frame `i`'s candidates.
@@ -110,9 +111,9 @@ impl Candidates {
             .map_or(0, |b| (self.blocks.len() - 1) * BLOCK + b.len())
     }
 
-    /// Frame `i`'s intensity (its local peak relative to the global peak).
-    pub fn intensity(&self, i: usize) -> f64 {
-        self.intensities[i]
+    /// Frame `i`'s local peak (the largest absolute windowed value near its centre).
+    pub fn local_peak(&self, i: usize) -> f64 {
+        self.local_peaks[i]
     }
 
     /// The most candidates a frame has.
@@ -122,11 +123,11 @@ impl Candidates {
 
     /// Appends a frame filled by `fill`.
     pub fn push_frame(&mut self, fill: impl FnOnce(FrameSlot<'_>) -> Result<()>) -> Result<()> {
-        let (mut count, mut intensity) = (1, 0.0);
+        let (mut count, mut local_peak) = (1, 0.0);
         fill(FrameSlot {
             list: &mut self.scratch,
             count: &mut count,
-            intensity: &mut intensity,
+            local_peak: &mut local_peak,
         })?;
         if self.blocks.last().is_none_or(|b| b.len() + count > BLOCK) {
             // The first block is no larger than the frames expected need (a stream's window
@@ -144,17 +145,17 @@ impl Candidates {
         self.counts
             .push(u16::try_from(count).expect("at most BLOCK candidates"));
         last.extend_from_slice(&self.scratch[..count]);
-        self.intensities.push(intensity);
+        self.local_peaks.push(local_peak);
         Ok(())
     }
 
-    /// Appends a frame with the candidates `list` (the unvoiced one first) and `intensity`.
-    pub fn push_copy(&mut self, list: &[Candidate], intensity: f64) {
+    /// Appends a frame with the candidates `list` (the unvoiced one first) and `local_peak`.
+    pub fn push_copy(&mut self, list: &[Candidate], local_peak: f64) {
         let n = list.len().min(self.capacity);
         let copied = self.push_frame(|slot| {
             slot.list[..n].copy_from_slice(&list[..n]);
             *slot.count = n;
-            *slot.intensity = intensity;
+            *slot.local_peak = local_peak;
             Ok(())
         });
         debug_assert!(copied.is_ok(), "copying cannot fail");
@@ -162,12 +163,12 @@ impl Candidates {
 }
 
 impl<'a> FrameSlot<'a> {
-    /// A slot writing into `list` (room for the candidates), `count` and `intensity`.
-    pub fn new(list: &'a mut [Candidate], count: &'a mut usize, intensity: &'a mut f64) -> Self {
+    /// A slot writing into `list` (room for the candidates), `count` and `local_peak`.
+    pub fn new(list: &'a mut [Candidate], count: &'a mut usize, local_peak: &'a mut f64) -> Self {
         Self {
             list,
             count,
-            intensity,
+            local_peak,
         }
     }
 }
@@ -209,9 +210,6 @@ pub(super) struct FrameAnalyser {
     /// Reciprocal of the window's autocorrelation (normalised to 1 at lag 0), lags
     /// `0..=r_max_lag`.
     inv_window_r: Vec<f64>,
-    global_peak: f64,
-    /// The local peak of the frame analysed last.
-    local_peak: f64,
     autocorrelation: Autocorrelation,
     /// The frame, then its autocorrelation ([`Autocorrelation::compute`]).
     buffer: Vec<f64>,
@@ -269,8 +267,6 @@ impl FrameAnalyser {
             max_lag,
             r_max_lag,
             inv_window_r: vec![0.0; r_max_lag + 1],
-            global_peak: 0.0,
-            local_peak: 0.0,
             buffer: autocorrelation.make_buffer(),
             autocorrelation,
             r: vec![0.0; 2 * r_max_lag + 1],
@@ -291,16 +287,9 @@ impl FrameAnalyser {
         self.sample_rate
     }
 
-    /// The local peak (largest absolute windowed value near the centre) of the frame
-    /// [`analyse`](Self::analyse) saw last.
-    pub fn local_peak(&self) -> f64 {
-        self.local_peak
-    }
-
-    /// Frames to come are from a signal of `n` samples whose [`global_peak`] is `global_peak`.
-    pub fn set_signal(&mut self, n: usize, global_peak: f64) {
+    /// Frames to come are from a signal of `n` samples.
+    pub fn set_signal(&mut self, n: usize) {
         self.n = n;
-        self.global_peak = global_peak;
     }
 
     /// Replaces the first `window_len` samples of the buffer (the rest is zeroed here) by their
@@ -373,8 +362,7 @@ impl FrameAnalyser {
 
         slot.list[0] = Candidate::default();
         *slot.count = 1;
-        *slot.intensity = relative_peak(local_peak, self.global_peak);
-        self.local_peak = local_peak;
+        *slot.local_peak = local_peak;
         if local_peak == 0.0 {
             return Ok(());
         }

@@ -12,7 +12,7 @@
 //! search needs them. Where the frames become final depends only on the signal, never on the
 //! pieces it came in.
 
-use super::frames::{relative_peak, Candidate, Candidates, FrameAnalyser, FrameSlot};
+use super::frames::{Candidate, Candidates, FrameAnalyser, FrameSlot};
 use super::{path, PitchConfig, PitchTrack};
 use crate::error::Result;
 
@@ -67,7 +67,7 @@ impl LivePitch {
         config.validate()?;
         let mut analyser = FrameAnalyser::new(sample_rate, config)?;
         // Frames are analysed only once their samples have arrived: no end to clip at.
-        analyser.set_signal(usize::MAX / 4, 1.0);
+        analyser.set_signal(usize::MAX / 4);
         let capacity = config.max_candidates;
         Ok(Self {
             analyser,
@@ -131,7 +131,7 @@ impl LivePitch {
     /// frames left (samples past the end read as zeros, as offline), searches the path through
     /// them and makes every frame final.
     pub fn finish(&mut self, segment: &[f32], base: usize, n: usize) -> Result<()> {
-        self.analyser.set_signal(n, 1.0);
+        self.analyser.set_signal(n);
         let frames = self.frames_in(n)?;
         while self.analysed < frames {
             self.analyse_next(segment, base)?;
@@ -143,19 +143,19 @@ impl LivePitch {
 
     fn analyse_next(&mut self, segment: &[f32], base: usize) -> Result<()> {
         let t = self.time(self.analysed);
-        let (mut count, mut ratio) = (1, 0.0);
+        let (mut count, mut local_peak) = (1, 0.0);
         self.analyser.analyse(
             segment,
             base,
             t,
-            FrameSlot::new(&mut self.scratch, &mut count, &mut ratio),
+            FrameSlot::new(&mut self.scratch, &mut count, &mut local_peak),
         )?;
         let stride = self.scratch.len();
         self.candidates.extend_from_slice(&self.scratch[..count]);
         let padded = self.candidates.len() + stride - count;
         self.candidates.resize(padded, Candidate::default());
         self.counts.push(count);
-        self.local_peaks.push(self.analyser.local_peak());
+        self.local_peaks.push(local_peak);
         self.analysed += 1;
         if self.analysed - self.searched >= self.settling.hop {
             // The peak of exactly the samples the frames so far read, whatever the pieces.
@@ -192,10 +192,9 @@ impl LivePitch {
         for i in from..self.analysed {
             let k = i - self.kept_from;
             let list = &self.candidates[k * stride..k * stride + self.counts[k]];
-            self.window
-                .push_copy(list, relative_peak(self.local_peaks[k], global));
+            self.window.push_copy(list, self.local_peaks[k]);
         }
-        let f0 = path::best_path(&self.window, self.time_step, &self.config);
+        let f0 = path::best_path(&self.window, global, self.time_step, &self.config);
         self.f0
             .extend_from_slice(&f0[settled - from..settle_to - from]);
         // Candidates no later search reads.

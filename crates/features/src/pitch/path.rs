@@ -5,11 +5,17 @@
 //! costs the octave jump between two voiced candidates or a fixed voiced/unvoiced cost; both are
 //! scaled by `0.01 / dt` so that the costs per second do not depend on the time step.
 
-use super::frames::Candidates;
+use super::frames::{relative_peak, Candidates};
 use super::PitchConfig;
 
-/// F0 per frame along the best path (0 where unvoiced or at or above the ceiling).
-pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) -> Vec<f64> {
+/// F0 per frame along the best path (0 where unvoiced or at or above the ceiling), for a signal
+/// whose global peak is `global_peak` (each frame's intensity is its local peak relative to it).
+pub(super) fn best_path(
+    candidates: &Candidates,
+    global_peak: f64,
+    dt: f64,
+    config: &PitchConfig,
+) -> Vec<f64> {
     let n = candidates.len();
     if n == 0 {
         return Vec::new();
@@ -25,7 +31,7 @@ pub(super) fn best_path(candidates: &Candidates, dt: f64, config: &PitchConfig) 
         let unvoiced = if config.silence_threshold <= 0.0 {
             0.0
         } else {
-            2.0 - candidates.intensity(i)
+            2.0 - relative_peak(candidates.local_peak(i), global_peak)
                 / (config.silence_threshold / (1.0 + config.voicing_threshold))
         };
         let unvoiced = config.voicing_threshold + unvoiced.max(0.0);
