@@ -37,8 +37,6 @@ pub fn extract_from(
         Some(sr) => Box::new(Resampled::new(source, sr)),
         None => Box::new(source),
     };
-    // Both passes read the same samples: for a short recording, decode and resample them once.
-    let mut source = Kept::new(source);
     let needs_peak = config
         .blocks
         .iter()
@@ -55,11 +53,16 @@ pub fn extract_from(
         .surveyed()
         .filter(|s| s.n > 0 && s.non_finite.is_none())
         .and_then(|s| Some((s, plan(config, &s).ok()?)));
-    let (signal, blocks, check) = match counted {
-        Some((s, blocks)) => (s, blocks, praat),
+    let (signal, blocks, check, mut source) = match counted {
+        // One pass: nothing to keep for another.
+        Some((s, blocks)) => (s, blocks, praat, source),
         None => {
-            let s = survey(&mut source)?;
-            (s, plan(config, &s)?, false)
+            // Both passes read the same samples: for a short recording, decode and resample
+            // them once.
+            let mut kept = Kept::new(source);
+            let s = survey(&mut kept)?;
+            let kept: Box<dyn Source + '_> = Box::new(kept);
+            (s, plan(config, &s)?, false, kept)
         }
     };
     let (info, n) = (signal.info, signal.n);
