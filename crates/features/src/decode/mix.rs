@@ -46,6 +46,32 @@ impl<'a> MonoMixer<'a> {
         Ok(())
     }
 
+    /// Pushes little-endian 16-bit PCM samples (`bytes` holds whole samples), as
+    /// [`push`](Self::push) of each one's value over 32 768 would. A mono signal takes them a
+    /// block at a time: its samples are those values themselves, which f32 holds exactly.
+    pub(super) fn push_i16(&mut self, bytes: &[u8]) -> Result<()> {
+        debug_assert!(bytes.len().is_multiple_of(2), "whole samples");
+        let value = |pair: &[u8]| f64::from(i16::from_le_bytes([pair[0], pair[1]])) / 32_768.0;
+        if self.channels != 1 {
+            for pair in bytes.chunks_exact(2) {
+                self.push(value(pair))?;
+            }
+            return Ok(());
+        }
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            let room = CHUNK - self.chunk.len();
+            let (now, later) = rest.split_at((2 * room).min(rest.len()));
+            self.chunk
+                .extend(now.chunks_exact(2).map(|pair| value(pair) as f32));
+            rest = later;
+            if self.chunk.len() == CHUNK {
+                self.flush()?;
+            }
+        }
+        Ok(())
+    }
+
     fn flush(&mut self) -> Result<()> {
         if let Some(at) = self.chunk.iter().position(|s| !s.is_finite()) {
             return Err(FeatureError::NonFinite {
@@ -74,5 +100,62 @@ impl<'a> MonoMixer<'a> {
             self.flush()?;
         }
         Ok(self.done)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::Collect;
+
+    /// The signal a mixer hands on for 16-bit `bytes` of `channels` channels, pushed through
+    /// `push_i16` in blocks of `block` bytes, or sample by sample through `push` (`None`).
+    fn mixed(bytes: &[u8], channels: usize, block: Option<usize>) -> Vec<f32> {
+        let info = SignalInfo {
+            sample_rate: 16_000,
+            source_rate: 16_000,
+            source_channels: channels,
+            frames_hint: 0,
+        };
+        let mut out = Collect::new();
+        let path = Path::new("test.wav");
+        let mut mono = MonoMixer::new(path, info, &mut out).unwrap();
+        match block {
+            Some(block) => {
+                for piece in bytes.chunks(block) {
+                    mono.push_i16(piece).unwrap();
+                }
+            }
+            None => {
+                for pair in bytes.chunks_exact(2) {
+                    let v = i16::from_le_bytes([pair[0], pair[1]]);
+                    mono.push(f64::from(v) / 32_768.0).unwrap();
+                }
+            }
+        }
+        mono.finish().unwrap();
+        out.finish().unwrap().samples
+    }
+
+    #[test]
+    fn blocks_of_16_bit_samples_mix_as_samples_pushed_one_by_one() {
+        // Every 16-bit value, the extremes and zero among them, then a pseudo-random tail: more
+        // than two chunks, in blocks that end off a chunk's boundary.
+        let mut values: Vec<i16> = (i16::MIN..=i16::MAX).collect();
+        let mut state = 12_345u32;
+        values.extend((0..3 * CHUNK).map(|_| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 16) as i16
+        }));
+        let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+        for channels in [1, 2] {
+            let one_by_one = mixed(&bytes, channels, None);
+            assert_eq!(one_by_one.len(), values.len() / channels);
+            for block in [2, 1000, 1 << 16, 3 * CHUNK + 6] {
+                let blocks = mixed(&bytes, channels, Some(block));
+                let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&blocks), bits(&one_by_one), "{channels} ch, {block} B");
+            }
+        }
     }
 }

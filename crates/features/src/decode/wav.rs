@@ -95,9 +95,7 @@ pub(super) fn decode_wav(
                 let want = (2 * left).min(block.len());
                 let got = read_up_to(&mut data, &mut block[..want])
                     .map_err(|e| map_err(hound::Error::IoError(e), mono.frames()))?;
-                for pair in block[..got & !1].chunks_exact(2) {
-                    mono.push(f64::from(i16::from_le_bytes([pair[0], pair[1]])) / 32_768.0)?;
-                }
+                mono.push_i16(&block[..got & !1])?;
                 left -= got / 2;
                 if got < want {
                     let done = mono.frames();
