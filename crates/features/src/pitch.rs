@@ -281,9 +281,8 @@ impl PeakTracker {
 /// piece from segments of the signal ([`PitchPlan::analyse_range`], in order), then
 /// [`PitchPlan::finish`] runs the path finder over all of them with the signal's global peak
 /// ([`PeakTracker`], which can be gathered beside the frames: they keep their local peaks) — the
-/// track
-/// [`pitch_track`] gives, bit for bit. Only the candidates of every frame are kept (≈ 90 MB for an
-/// hour at 5.6 ms steps), not the signal.
+/// track [`pitch_track`] gives, bit for bit. Only the candidates of every frame are kept (≈ 90 MB
+/// for an hour at 5.6 ms steps), not the signal.
 pub struct PitchPlan {
     analyser: FrameAnalyser,
     candidates: Candidates,
