@@ -47,27 +47,39 @@ impl<'a> MonoMixer<'a> {
     }
 
     /// Pushes little-endian 16-bit PCM samples (`bytes` holds whole samples), as
-    /// [`push`](Self::push) of each one's value over 32 768 would. A mono signal takes them a
-    /// block at a time: its samples are those values themselves, which f32 holds exactly.
+    /// [`push`](Self::push) of each one's value over 32 768 would, whole frames a block at a
+    /// time: the values are multiples of 2⁻¹⁵ of magnitude at most 1, so a frame's sum is exact in
+    /// any order and only its division by the channel count and the conversion to f32 round,
+    /// as they do sample by sample.
     pub(super) fn push_i16(&mut self, bytes: &[u8]) -> Result<()> {
         debug_assert!(bytes.len().is_multiple_of(2), "whole samples");
         let value = |pair: &[u8]| f64::from(i16::from_le_bytes([pair[0], pair[1]])) / 32_768.0;
-        if self.channels != 1 {
-            for pair in bytes.chunks_exact(2) {
-                self.push(value(pair))?;
-            }
-            return Ok(());
+        // A frame a block boundary cut in two is finished sample by sample.
+        let mut at = 0;
+        while self.k != 0 && at < bytes.len() {
+            self.push(value(&bytes[at..at + 2]))?;
+            at += 2;
         }
-        let mut rest = bytes;
+        let channels = self.channels;
+        let frame_bytes = 2 * channels;
+        let left = &bytes[at..];
+        let (frames, tail) = left.split_at(left.len() / frame_bytes * frame_bytes);
+        let mut rest = frames;
         while !rest.is_empty() {
             let room = CHUNK - self.chunk.len();
-            let (now, later) = rest.split_at((2 * room).min(rest.len()));
+            let (now, later) = rest.split_at((frame_bytes * room).min(rest.len()));
             self.chunk
-                .extend(now.chunks_exact(2).map(|pair| value(pair) as f32));
+                .extend(now.chunks_exact(frame_bytes).map(|frame| {
+                    let sum = frame.chunks_exact(2).map(value).fold(0.0, |acc, v| acc + v);
+                    (sum / channels as f64) as f32
+                }));
             rest = later;
             if self.chunk.len() == CHUNK {
                 self.flush()?;
             }
+        }
+        for pair in tail.chunks_exact(2) {
+            self.push(value(pair))?;
         }
         Ok(())
     }
@@ -148,7 +160,7 @@ mod tests {
             (state >> 16) as i16
         }));
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
-        for channels in [1, 2] {
+        for channels in [1, 2, 3] {
             let one_by_one = mixed(&bytes, channels, None);
             assert_eq!(one_by_one.len(), values.len() / channels);
             for block in [2, 1000, 1 << 16, 3 * CHUNK + 6] {
