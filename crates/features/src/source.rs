@@ -84,7 +84,7 @@ pub trait Source {
         None
     }
 
-    /// What a pass this source made of its own already counted of the signal its passes give
+    /// The count a pass of this source's own has already made of the signal its passes give
     /// (the band floor's planning pass reads it whole), so that a reader can skip a pass that
     /// would only count it. `None` for a source that has not read its signal through.
     fn surveyed(&self) -> Option<Surveyed> {
