@@ -41,11 +41,6 @@ pub fn extract_from(
         .blocks
         .iter()
         .any(|b| matches!(b, FeatureBlock::Prosody(_) | FeatureBlock::Pitch(_)));
-    let praat = needs_peak
-        || config
-            .blocks
-            .iter()
-            .any(|b| matches!(b, FeatureBlock::Intensity(_)));
     // A count a stage made already (the band floor's planning pass) spares the survey where it
     // plans what the survey would: samples, none of them non-finite as counted (otherwise the
     // survey finds what to report). A sample the floor made infinite is refused as it comes.
@@ -55,7 +50,7 @@ pub fn extract_from(
         .and_then(|s| Some((s, plan(config, &s).ok()?)));
     let (signal, blocks, check, mut source) = match counted {
         // One pass: nothing to keep for another.
-        Some((s, blocks)) => (s, blocks, praat, source),
+        Some((s, blocks)) => (s, blocks, true, source),
         None => {
             // Both passes read the same samples: for a short recording, decode and resample
             // them once.
@@ -94,7 +89,8 @@ pub fn extract_from(
     Ok((assemble(config, natives, duration)?, info))
 }
 
-/// The first pass: what begins it, the samples, the first non-finite one.
+/// The first pass: what begins it and the samples; a NaN or infinite sample is refused, as
+/// [`crate::extract()`] refuses it, whatever the blocks.
 fn survey(source: &mut dyn Source) -> Result<Surveyed> {
     let mut survey = Survey::default();
     source.pass(&mut survey)?;
@@ -104,10 +100,13 @@ fn survey(source: &mut dyn Source) -> Result<Surveyed> {
         .ok_or_else(|| FeatureError::TooShort {
             reason: "the audio has no samples".into(),
         })?;
+    if let Some(index) = survey.non_finite {
+        return Err(FeatureError::NonFiniteSamples { index });
+    }
     Ok(Surveyed {
         info,
         n: survey.n,
-        non_finite: survey.non_finite,
+        non_finite: None,
     })
 }
 
@@ -117,7 +116,7 @@ fn plan(config: &FeatureConfig, s: &Surveyed) -> Result<Vec<BlockPass>> {
     config
         .blocks
         .iter()
-        .map(|b| BlockPass::plan(b, s.n, s.info.sample_rate, s.non_finite))
+        .map(|b| BlockPass::plan(b, s.n, s.info.sample_rate))
         .collect()
 }
 
@@ -289,25 +288,14 @@ impl FrameRows {
     }
 }
 
-/// The error [`crate::pitch::pitch_track`] and [`crate::intensity::intensity_track`] give for a
-/// non-finite sample.
-fn non_finite(index: Option<usize>) -> Result<()> {
-    match index {
-        Some(index) => Err(FeatureError::NonFiniteSamples { index }),
-        None => Ok(()),
-    }
-}
-
 impl BlockPass {
-    /// Plans `block` for `n` samples at `rate` whose first non-finite sample is `bad`, with the
-    /// errors [`crate::extract()`] gives.
-    fn plan(block: &FeatureBlock, n: usize, rate: u32, bad: Option<usize>) -> Result<Self> {
+    /// Plans `block` for `n` samples at `rate`, with the errors [`crate::extract()`] gives.
+    fn plan(block: &FeatureBlock, n: usize, rate: u32) -> Result<Self> {
         let fs = f64::from(rate);
         let praat = |config: &ProsodyConfig, kind: PraatKind| -> Result<Self> {
             let pitch = match kind {
                 PraatKind::Intensity => None,
                 _ => {
-                    non_finite(bad)?;
                     let plan = PitchPlan::new(n, fs, config.time_step, &config.pitch)?;
                     Some((Box::new(plan), 0))
                 }
@@ -315,7 +303,6 @@ impl BlockPass {
             let intensity = match kind {
                 PraatKind::Pitch => None,
                 _ => {
-                    non_finite(bad)?;
                     let plan = IntensityPlan::new(n, fs, config.time_step, &config.intensity)?;
                     let frames = plan.frames();
                     Some((plan, Vec::with_capacity(frames)))

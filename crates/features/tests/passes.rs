@@ -6,8 +6,7 @@ use gesture_features::bandfill::{fill_empty_band, BandFilled, DEFAULT_LEVEL_DB};
 use gesture_features::resample::{resample, Resampled};
 use gesture_features::source::{AudioSource, SignalInfo, Sink, Source};
 use gesture_features::{
-    decode_file, extract, extract_from, preset, Audio, AudioLimits, FeatureConfig, Features,
-    FileSource,
+    decode_file, extract, extract_from, preset, Audio, AudioLimits, FeatureConfig, FileSource,
 };
 use std::path::PathBuf;
 
@@ -194,18 +193,39 @@ fn an_infinity_the_floor_makes_is_found_as_a_survey_would_find_it() {
     assert!(first.is_some_and(|i| i >= 60_000), "{first:?}");
     assert!(x.iter().all(|v| v.is_finite()));
     let whole = Audio::new(whole, 44_100);
-    for name in ["trinity-demo", "prosody", "mfcc"] {
-        let config = preset(name).unwrap();
+    // Every block refuses it, as the whole-signal path does: Praat's, and MFCCs too (here the
+    // model's, at 44.1 kHz, and the 16 kHz preset's, whose resampler refuses it).
+    let mut mfcc_only = preset("trinity-demo").unwrap();
+    mfcc_only
+        .blocks
+        .retain(|b| matches!(b, gesture_features::config::FeatureBlock::Mfcc(_)));
+    let configs = [
+        ("trinity-demo", preset("trinity-demo").unwrap()),
+        ("prosody", preset("prosody").unwrap()),
+        ("mfcc", preset("mfcc").unwrap()),
+        ("trinity-demo's MFCCs", mfcc_only),
+    ];
+    for (name, config) in configs {
         let mut filled = BandFilled::new(Upsampled(x.clone()), DEFAULT_LEVEL_DB).unwrap();
-        match (extract(&whole, &config), extract_from(&mut filled, &config)) {
-            (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{name}"),
-            // MFCCs take any sample: the same values, NaNs and all.
-            (Ok(a), Ok((b, _))) => {
-                let bits = |f: &Features| f.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&a), bits(&b), "{name}");
-            }
-            (a, b) => panic!("{name}: {:?} against {:?}", a.err(), b.err()),
-        }
+        let expected = extract(&whole, &config).unwrap_err();
+        let got = extract_from(&mut filled, &config).unwrap_err();
+        assert_eq!(got.to_string(), expected.to_string(), "{name}");
+    }
+}
+
+#[test]
+fn a_non_finite_sample_is_refused_whatever_the_blocks() {
+    // A source at the analysis rate, no floor: the survey finds it, for MFCCs as for Praat.
+    let audio = decode_file(data("speech/arctic/arctic_a0007.wav")).unwrap();
+    let mut x = audio.samples.clone();
+    x[12_345] = f32::NAN;
+    let bad = Audio::new(x, audio.sample_rate);
+    for name in ["mfcc", "prosody", "mfcc+prosody"] {
+        let config = at_own_rate(preset(name).unwrap());
+        let expected = extract(&bad, &config).unwrap_err();
+        let got = extract_from(&mut AudioSource::with_chunk(&bad, 4093), &config).unwrap_err();
+        assert_eq!(got.to_string(), expected.to_string(), "{name}");
+        assert!(got.to_string().contains("12345"), "{name}: {got}");
     }
 }
 
