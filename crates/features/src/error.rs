@@ -147,6 +147,14 @@ pub enum FeatureError {
     /// Audio was given to a [`LiveExtractor`](crate::LiveExtractor) after its end.
     #[error("the live audio has ended: no samples can follow its end")]
     Ended,
+    /// The worker threads of a [pool](crate::parallel::pool) could not be started.
+    #[error("cannot start {threads} worker threads: {reason}")]
+    Threads {
+        /// Threads asked for.
+        threads: usize,
+        /// What the system said.
+        reason: String,
+    },
     /// A step of the analysis failed where it cannot fail (an FFT refusing buffers it planned):
     /// a bug, to be reported.
     #[error("internal error in the feature analysis (a bug): {reason}")]

@@ -75,19 +75,41 @@ pub fn map_each<I: Send, T: Send>(items: Vec<I>, f: impl Fn(I) -> T + Sync + Sen
     items.into_par_iter().map(f).collect()
 }
 
-/// A pool of `threads` threads, for the tests that compare results across thread counts.
-#[cfg(test)]
-pub(crate) fn test_pool(threads: usize) -> rayon::ThreadPool {
+/// A pool of `threads` threads (at least one), named `gesture-0`, `gesture-1`, …: the one a
+/// command's `--threads` runs its work on, and the ones the tests comparing thread counts
+/// [install](rayon::ThreadPool::install).
+pub fn pool(threads: usize) -> crate::Result<rayon::ThreadPool> {
+    let threads = threads.max(1);
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
+        .thread_name(|i| format!("gesture-{i}"))
         .build()
-        .expect("a pool")
+        .map_err(|e| crate::FeatureError::Threads {
+            threads,
+            reason: e.to_string(),
+        })
+}
+
+/// [`pool`] of `threads` threads, for the tests.
+#[cfg(test)]
+pub(crate) fn test_pool(threads: usize) -> rayon::ThreadPool {
+    pool(threads).expect("a pool")
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use test_pool as pool;
+
+    #[test]
+    fn a_pool_has_the_threads_asked_for_one_at_least_named_for_the_project() {
+        for (asked, got) in [(0, 1), (1, 1), (3, 3)] {
+            let p = super::pool(asked).expect("a pool");
+            assert_eq!(p.current_num_threads(), got);
+            let name = p.install(|| std::thread::current().name().map(str::to_owned));
+            assert!(name.is_some_and(|n| n.starts_with("gesture-")), "{asked}");
+        }
+    }
 
     #[test]
     fn pieces_cover_the_frames_in_order_and_keep_the_alignment() {

@@ -20,9 +20,7 @@ fn data(rel: &str) -> PathBuf {
 }
 
 fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
+    gesture_features::parallel::pool(threads)
         .expect("a pool")
         .install(f)
 }

@@ -6,20 +6,10 @@
 //! The workers and the work inside each input (frames, feature blocks, network windows) share
 //! one pool of `--threads` threads, so `-j` never multiplies the threads.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
-
-/// The pool of `threads` threads (at least one) that a command's work runs on: its model load
-/// as well as its inputs.
-pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .thread_name(|i| format!("gesture-{i}"))
-        .build()
-        .context("cannot start the worker threads")
-}
 
 /// Runs `job(i)` for every input `i`, `jobs` at a time (at least one), on `pool`; returns the
 /// exit code.

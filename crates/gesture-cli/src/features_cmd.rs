@@ -125,7 +125,7 @@ pub fn run(args: FeaturesArgs) -> Result<i32> {
             })
             .collect()
     };
-    let pool = crate::batch::pool(crate::batch::jobs(args.threads.map(|n| n.get())))?;
+    let pool = gesture_features::parallel::pool(crate::batch::jobs(args.threads.map(|n| n.get())))?;
     crate::batch::run(&pool, &args.inputs, crate::batch::jobs(args.jobs), |i| {
         one(&args.inputs[i], &outputs[i], &config, &args)
     })

@@ -150,7 +150,7 @@ pub fn run(args: GenerateArgs) -> Result<i32> {
     crate::memory::keep_briefly_for_short(&args.inputs);
     // The model is loaded on the threads the inputs will use (its graphs are prepared side by
     // side).
-    let pool = crate::batch::pool(crate::batch::jobs(args.threads.map(|n| n.get())))?;
+    let pool = gesture_features::parallel::pool(crate::batch::jobs(args.threads.map(|n| n.get())))?;
     let bundle =
         pool.install(|| load_model(args.model.as_deref(), &args.bundle_limits.limits()))?;
     let (files, any_dir) = expand(&args.inputs, args.from_features)?;

@@ -55,13 +55,10 @@ pub mod rotation;
 pub mod skeleton;
 pub mod stream;
 
-/// A pool of `threads` threads, for the tests that compare results across thread counts.
+/// [`gesture_features::parallel::pool`] of `threads` threads, for the tests.
 #[cfg(test)]
 pub(crate) fn test_pool(threads: usize) -> rayon::ThreadPool {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("a pool")
+    gesture_features::parallel::pool(threads).expect("a pool")
 }
 
 pub use bundle::{Bundle, BundleLimits};

@@ -577,10 +577,7 @@ fn retargeting_is_the_same_to_the_bit_on_any_number_of_threads() {
             }
         }
         let on = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = gesture_features::parallel::pool(threads).unwrap();
             pool.install(|| positions_to_bvh(&b.skeleton, &p).unwrap())
         };
         let one = on(1);

@@ -120,10 +120,7 @@ fn generation_does_not_depend_on_the_number_of_threads() {
     ] {
         let path = shared(rel);
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = gesture_features::parallel::pool(threads).unwrap();
             pool.install(|| {
                 let motion = gen.generate(path.as_path(), &options).unwrap();
                 let bvh = gesture_core::motion::bvh::to_bvh(&motion).unwrap();
